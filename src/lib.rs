@@ -1,1 +1,34 @@
-//! dibble
+//! # dibble
+//!
+//! Co-simulation of transplanting machines: a discrete-element (DEM) solver of soil and
+//! plug-seedling pots, with experiments built on it.
+//!
+//! ## Map of modules
+//! - [`dem`] — the solver. [`dem::particles`] (struct-of-arrays spheres with stable ids),
+//!   [`dem::material`] (materials and the per-pair interaction table),
+//!   [`dem::neighbours`] (cell list + Verlet skin, Morton reordering, contact history handed
+//!   over by id), [`dem::contact`] (contact laws behind traits, registered by name:
+//!   Hertz–Mindlin, constant-torque and epsd2 rolling resistance), [`dem::walls`] (planes and
+//!   parry shapes with poses and velocities), [`dem::timestep`] (Rayleigh and Hertz times),
+//!   [`dem::world`] (the step). It knows nothing of planters or calibration.
+//! - [`model`] — reads a model file (materials, interactions) into a material table, naming
+//!   the laws through the registry.
+//! - [`scenario`] — the scenario schema (TOML), its validation, and the particle and wall
+//!   builders it describes.
+//! - [`experiments`] — runs a scenario: settle (pour a bed and let it come to rest).
+//! - [`bench`] — the LIGGGHTS side-by-side box benchmark.
+//! - [`io`] — outputs: summary JSON, CSV time series, ParaView frames (VTU + PVD), SVG plots,
+//!   all written atomically.
+//!
+//! ## Path of the data in one run
+//! scenario TOML → [`scenario::Scenario::load`] (with the model file it names, resolved and
+//! validated) → [`scenario::Scenario::build_world`] (particles, walls, time step) →
+//! [`experiments::run`] steps the [`dem::world::World`] and samples observables →
+//! [`io`] writes summary.json, series.csv, frames/*.vtu and plots.
+
+pub mod bench;
+pub mod dem;
+pub mod experiments;
+pub mod io;
+pub mod model;
+pub mod scenario;

@@ -1,1 +1,206 @@
-fn main(){}
+//! The `dibble` command line: parses arguments, calls the library, prints results.
+
+use clap::{Parser, Subcommand};
+use dibble::bench::BoxBench;
+use dibble::experiments::{self, RunOptions};
+use dibble::scenario::Scenario;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "dibble",
+    version,
+    about = "DEM co-simulation of transplanting machines"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario (the built-in settling soil bed when no file is given).
+    Run {
+        /// Scenario file (TOML).
+        scenario: Option<PathBuf>,
+        /// Output directory (default out/<scenario name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Validate a scenario and its model without running it.
+    Check {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+    },
+    /// Benchmarks.
+    Bench {
+        #[command(subcommand)]
+        which: BenchCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// The LIGGGHTS box benchmark (peers/liggghts/in.bench_box).
+    Box {
+        /// Packing written by gen_spheres.py (x y z r per line).
+        #[arg(long)]
+        xyz: Option<PathBuf>,
+        /// Rolling friction: epsd2 or off.
+        #[arg(long, default_value = "epsd2")]
+        rolling: String,
+        /// Steps of phase 1 (fall and settle).
+        #[arg(long, default_value_t = 8000)]
+        nfall: u64,
+        /// Steps of phase 2 (settled bed).
+        #[arg(long, default_value_t = 4000)]
+        nbed: u64,
+        /// Worker threads.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// One JSON line per phase.
+        #[arg(long)]
+        json: bool,
+        /// Print a thermo line (step, kinetic energies, highest centre, coordination) to
+        /// stderr every N steps.
+        #[arg(long, default_value_t = 0)]
+        thermo: u64,
+        /// Tangential spring: displacement (LIGGGHTS' form) or incremental.
+        #[arg(long, default_value = "displacement")]
+        tangential: String,
+    },
+}
+
+fn set_threads(threads: Option<usize>) -> Result<(), String> {
+    if let Some(n) = threads {
+        if n == 0 {
+            return Err("--threads: expected at least 1".into());
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| format!("--threads: {e}"))?;
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<(), String> {
+    match cli.command {
+        Command::Run {
+            scenario,
+            out,
+            threads,
+        } => {
+            set_threads(threads)?;
+            let s = match &scenario {
+                Some(p) => Scenario::load(p)?,
+                None => Scenario::builtin_default(),
+            };
+            let out = out.unwrap_or_else(|| PathBuf::from("out").join(&s.spec.name));
+            let options = RunOptions {
+                progress: std::io::stderr().is_terminal(),
+            };
+            let summary = experiments::run(&s, &out, &options)?;
+            println!(
+                "{}: {} particles, {} steps of {:.3e} s in {:.1} s ({:.2} M particle-steps/s, {} threads)",
+                summary.scenario,
+                summary.particles,
+                summary.steps,
+                summary.dt,
+                summary.wall_seconds,
+                summary.particle_steps_per_second / 1e6,
+                summary.threads
+            );
+            for (k, v) in &summary.observables {
+                println!("  {k} = {v}");
+            }
+            println!("outputs in {}", out.display());
+            Ok(())
+        }
+        Command::Check { scenario } => {
+            let s = Scenario::load(&scenario)?;
+            let (world, ts) = s.build_world()?;
+            println!(
+                "{}: valid; {} particles, {} walls, dt {:.3e} s ({:.0} % of Rayleigh), {:.1} steps per contact at {:.2} m/s",
+                scenario.display(),
+                world.particles.len(),
+                world.walls.len(),
+                ts.dt,
+                100.0 * ts.rayleigh_fraction,
+                ts.steps_per_contact,
+                ts.impact_speed
+            );
+            for w in &ts.warnings {
+                println!("  warning: {w}");
+            }
+            Ok(())
+        }
+        Command::Bench { which } => match which {
+            BenchCommand::Box {
+                xyz,
+                rolling,
+                nfall,
+                nbed,
+                threads,
+                json,
+                thermo,
+                tangential,
+            } => {
+                set_threads(threads)?;
+                let rolling = match rolling.as_str() {
+                    "epsd2" => true,
+                    "off" => false,
+                    other => {
+                        return Err(format!(
+                            "--rolling: found \"{other}\", expected epsd2 or off"
+                        ))
+                    }
+                };
+                let displacement_spring =
+                    match tangential.as_str() {
+                        "displacement" => true,
+                        "incremental" => false,
+                        other => return Err(format!(
+                            "--tangential: found \"{other}\", expected displacement or incremental"
+                        )),
+                    };
+                let bench = BoxBench {
+                    xyz,
+                    rolling,
+                    fall_steps: nfall,
+                    bed_steps: nbed,
+                    displacement_spring,
+                    thermo_every: thermo,
+                    ..BoxBench::default()
+                };
+                bench.run(|r| {
+                    if json {
+                        println!("{}", serde_json::to_string(r).unwrap_or_default());
+                    } else {
+                        println!(
+                            "{:>4}: {} particles × {} steps on {} threads: {:.2} s, {:.2} M particle-steps/s, bed height {:.4} m, coordination {:.3}",
+                            r.phase, r.particles, r.steps, r.threads, r.wall_s, r.particle_steps_per_s / 1e6, r.bed_height_m, r.mean_coordination
+                        );
+                    }
+                })?;
+                Ok(())
+            }
+        },
+    }
+}

@@ -1,0 +1,40 @@
+//! Choosing and checking the time step: the Rayleigh time of the smallest, stiffest particle
+//! and the Hertz contact time at the fastest expected impact (physics.md, "Time step").
+
+/// Rayleigh time T_R = π R √(ρ/G) / (0.1631 ν + 0.8766).
+pub fn rayleigh_time(radius: f64, density: f64, shear_modulus: f64, poisson_ratio: f64) -> f64 {
+    std::f64::consts::PI * radius * (density / shear_modulus).sqrt()
+        / (0.1631 * poisson_ratio + 0.8766)
+}
+
+/// Duration of a head-on elastic Hertz contact, t_c = 2.868 (m*² / (R* E*² v))^{1/5}.
+pub fn hertz_contact_time(
+    effective_mass: f64,
+    effective_radius: f64,
+    effective_youngs: f64,
+    speed: f64,
+) -> f64 {
+    2.868
+        * (effective_mass * effective_mass
+            / (effective_radius * effective_youngs * effective_youngs * speed))
+            .powf(0.2)
+}
+
+/// Peak force of a head-on elastic Hertz contact: 4/3 E* √R* δ_max^{3/2} with
+/// δ_max = (15 m* v² / (16 E* √R*))^{2/5}.
+pub fn hertz_peak_force(
+    effective_mass: f64,
+    effective_radius: f64,
+    effective_youngs: f64,
+    speed: f64,
+) -> f64 {
+    let sr = effective_radius.sqrt();
+    let dmax = (15.0 * effective_mass * speed * speed / (16.0 * effective_youngs * sr)).powf(0.4);
+    4.0 / 3.0 * effective_youngs * sr * dmax.powf(1.5)
+}
+
+/// The step fraction above which a run is refused unless the scenario allows it.
+pub const MAX_RAYLEIGH_FRACTION: f64 = 0.4;
+
+/// Steps per contact below which the report warns that impacts are under-resolved.
+pub const MIN_STEPS_PER_CONTACT: f64 = 30.0;

@@ -1,0 +1,515 @@
+//! One simulation world and its step: particles, materials, walls, the neighbour list and
+//! velocity-Verlet integration of translation and rotation.
+//!
+//! Forces are computed pair by pair into a pair buffer (in parallel), then gathered per
+//! particle over its incident pairs in ascending pair order, so the floating-point sums do not
+//! depend on how rayon splits the work: the same world gives bitwise-identical results on any
+//! number of threads.
+//!
+//! ```
+//! use dibble::dem::{material::*, particles::Particles, walls::Wall, world::*, Vec3};
+//! use dibble::dem::contact::hertz_mindlin::HertzMindlin;
+//! use std::sync::Arc;
+//! let mut table = MaterialTable::new();
+//! let soil = table.add_material(Material::from_shear("soil", 1452.0, 1e6, 0.42)).unwrap();
+//! let pe = PairElastic::of(table.material(soil), table.material(soil));
+//! table.set_interaction(soil, soil, Interaction {
+//!     contact: Arc::new(HertzMindlin::new(pe.effective_youngs, pe.effective_shear, 0.5, 0.4)),
+//!     rolling: None,
+//! });
+//! let mut particles = Particles::new();
+//! particles.push(Vec3::new(0.0, 0.0, 0.01), 0.003, soil, 1452.0);
+//! let floor = Wall::plane("floor", soil, Vec3::ZERO, Vec3::Z);
+//! let config = WorldConfig { dt: 1e-5, ..WorldConfig::default() };
+//! let mut world = World::new(particles, table, vec![floor], config).unwrap();
+//! for _ in 0..20_000 { world.step().unwrap(); }
+//! // After 0.2 s the sphere rests on the floor, which carries its weight.
+//! let weight = world.particles.mass[0] * 9.81;
+//! assert!((world.walls[0].force.z + weight).abs() < 1e-3 * weight);
+//! ```
+
+use super::contact::{ContactForce, ContactGeometry};
+use super::material::MaterialTable;
+use super::neighbours::{bounding_box, NeighbourList};
+use super::particles::Particles;
+use super::walls::{update_plane_extents, Wall, WallContactLoad, WallContacts};
+use super::Vec3;
+use rayon::prelude::*;
+
+/// Settings of a world that are not particles, materials or walls.
+#[derive(Clone, Debug)]
+pub struct WorldConfig {
+    /// Time step, s.
+    pub dt: f64,
+    /// Gravitational acceleration, m/s².
+    pub gravity: Vec3,
+    /// Verlet skin, m (0: 0.2 × the largest diameter).
+    pub skin: f64,
+    /// Reorder particles along the space-filling curve every this many list builds (0: never).
+    pub reorder_every: u32,
+    /// Steps between checks for non-finite or escaped particles.
+    pub guard_every: u64,
+}
+
+impl Default for WorldConfig {
+    fn default() -> Self {
+        Self {
+            dt: 1e-5,
+            gravity: Vec3::new(0.0, 0.0, -9.81),
+            skin: 0.0,
+            reorder_every: 20,
+            guard_every: 50,
+        }
+    }
+}
+
+/// Why a run was stopped.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Instability {
+    /// Step at which it was detected.
+    pub step: u64,
+    /// Stable id of the offending particle.
+    pub particle: u32,
+    /// What went wrong and the likely cause.
+    pub reason: String,
+}
+
+impl std::fmt::Display for Instability {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "unstable at step {}, particle {}: {}",
+            self.step, self.particle, self.reason
+        )
+    }
+}
+
+impl std::error::Error for Instability {}
+
+/// Loads of one pair in the last force evaluation.
+#[derive(Clone, Copy, Debug, Default)]
+struct PairLoad {
+    force_on_i: Vec3,
+    torque_on_i: Vec3,
+    torque_on_j: Vec3,
+}
+
+/// A DEM world.
+pub struct World {
+    /// The particles.
+    pub particles: Particles,
+    /// Materials and interactions.
+    pub materials: MaterialTable,
+    /// The walls.
+    pub walls: Vec<Wall>,
+    /// The pair list.
+    pub neighbours: NeighbourList,
+    /// Sphere–wall candidates.
+    pub wall_contacts: WallContacts,
+    /// Settings.
+    pub config: WorldConfig,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Steps taken.
+    pub step_count: u64,
+    pair_loads: Vec<PairLoad>,
+    /// Interaction gap per material pair (row-major), for the early distance test.
+    gap_table: Vec<f64>,
+    reach: f64,
+    ready: bool,
+    builds_at_last_reorder: u64,
+}
+
+impl World {
+    /// A world; fails if some material pair that can meet has no interaction.
+    pub fn new(
+        particles: Particles,
+        materials: MaterialTable,
+        walls: Vec<Wall>,
+        mut config: WorldConfig,
+    ) -> Result<Self, String> {
+        if !(config.dt > 0.0 && config.dt.is_finite()) {
+            return Err(format!("time step must be > 0, found {}", config.dt));
+        }
+        let nmat = materials.materials().len();
+        let mut used = vec![false; nmat];
+        for &m in &particles.material {
+            used[m as usize] = true;
+        }
+        for a in 0..nmat {
+            for b in a..nmat {
+                if used[a] && used[b] && materials.interaction(a as u16, b as u16).is_none() {
+                    return Err(format!(
+                        "no interaction defined between materials '{}' and '{}'",
+                        materials.material(a as u16).name,
+                        materials.material(b as u16).name
+                    ));
+                }
+            }
+            for w in &walls {
+                if used[a] && materials.interaction(a as u16, w.material).is_none() {
+                    return Err(format!(
+                        "no interaction defined between materials '{}' and '{}' (wall '{}')",
+                        materials.material(a as u16).name,
+                        materials.material(w.material).name,
+                        w.name
+                    ));
+                }
+            }
+        }
+        let rmax = particles.max_radius();
+        if config.skin <= 0.0 {
+            config.skin = 0.4 * rmax;
+        }
+        let mut gap_table = vec![0.0; nmat * nmat];
+        for a in 0..nmat {
+            for b in 0..nmat {
+                if let Some(ix) = materials.interaction(a as u16, b as u16) {
+                    gap_table[a * nmat + b] = ix.contact.max_gap(rmax);
+                }
+            }
+        }
+        let reach = config.skin + materials.max_interaction_gap(rmax);
+        Ok(Self {
+            particles,
+            materials,
+            walls,
+            neighbours: NeighbourList::default(),
+            wall_contacts: WallContacts::default(),
+            config,
+            time: 0.0,
+            step_count: 0,
+            pair_loads: Vec::new(),
+            gap_table,
+            reach,
+            ready: false,
+            builds_at_last_reorder: 0,
+        })
+    }
+
+    /// Time step, s.
+    pub fn dt(&self) -> f64 {
+        self.config.dt
+    }
+
+    /// Rebuilds the pair and wall lists now (reordering particles when it is due).
+    pub fn refresh_lists(&mut self) {
+        let pair_history = self.neighbours.take_history(&self.particles.id);
+        let wall_history = self.wall_contacts.take_history(&self.particles.id);
+        let due = self.config.reorder_every > 0
+            && (self.neighbours.builds == 0
+                || self.neighbours.builds - self.builds_at_last_reorder
+                    >= self.config.reorder_every as u64);
+        if due && !self.particles.is_empty() {
+            let cell = 2.0 * self.particles.max_radius() + self.reach;
+            let order = NeighbourList::spatial_order(&self.particles, cell);
+            self.particles.permute(&order);
+            self.builds_at_last_reorder = self.neighbours.builds + 1;
+        }
+        self.neighbours
+            .build(&self.particles, self.reach, &pair_history);
+        if !self.particles.is_empty() {
+            let (lo, hi) = bounding_box(&self.particles.position);
+            update_plane_extents(&mut self.walls, lo, hi);
+        }
+        self.wall_contacts
+            .rebuild(&self.particles, &mut self.walls, self.reach, &wall_history);
+    }
+
+    /// Advances the world by one time step.
+    pub fn step(&mut self) -> Result<(), Instability> {
+        if !self.ready {
+            self.refresh_lists();
+            self.compute_forces();
+            self.ready = true;
+        }
+        let dt = self.config.dt;
+        let half = 0.5 * dt;
+        {
+            let p = &mut self.particles;
+            p.position
+                .par_iter_mut()
+                .zip(p.velocity.par_iter_mut())
+                .zip(p.omega.par_iter_mut())
+                .enumerate()
+                .with_min_len(2048)
+                .for_each(|(k, ((x, v), w))| {
+                    *v += p.force[k] * (half * p.inv_mass[k]);
+                    *w += p.torque[k] * (half * p.inv_inertia[k]);
+                    *x += *v * dt;
+                });
+        }
+        let mut wall_moved: f64 = 0.0;
+        for wall in &mut self.walls {
+            wall.advance(dt);
+            wall_moved = wall_moved.max(wall.moved);
+        }
+        if self
+            .neighbours
+            .needs_rebuild(&self.particles.position, self.config.skin, wall_moved)
+        {
+            self.refresh_lists();
+        }
+        self.compute_forces();
+        {
+            let p = &mut self.particles;
+            p.velocity
+                .par_iter_mut()
+                .zip(p.omega.par_iter_mut())
+                .enumerate()
+                .with_min_len(2048)
+                .for_each(|(k, (v, w))| {
+                    *v += p.force[k] * (half * p.inv_mass[k]);
+                    *w += p.torque[k] * (half * p.inv_inertia[k]);
+                });
+        }
+        self.time += dt;
+        self.step_count += 1;
+        if self.config.guard_every > 0 && self.step_count % self.config.guard_every == 0 {
+            self.check_finite()?;
+        }
+        Ok(())
+    }
+
+    /// Stops on the first particle with a non-finite position, velocity or spin.
+    pub fn check_finite(&self) -> Result<(), Instability> {
+        let p = &self.particles;
+        let bad = (0..p.len())
+            .into_par_iter()
+            .with_min_len(4096)
+            .find_first(|&k| {
+                !(p.position[k].is_finite() && p.velocity[k].is_finite() && p.omega[k].is_finite())
+            });
+        if let Some(k) = bad {
+            return Err(Instability {
+                step: self.step_count,
+                particle: p.id[k],
+                reason: format!(
+                    "non-finite state (position {:?}, velocity {:?}); the time step ({:.3e} s) is likely too large for the contact stiffness",
+                    p.position[k], p.velocity[k], self.config.dt
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// Evaluates all forces and torques for the current positions and velocities.
+    pub fn compute_forces(&mut self) {
+        self.compute_pair_loads();
+        self.compute_wall_loads();
+        self.gather();
+    }
+
+    fn compute_pair_loads(&mut self) {
+        let p = &self.particles;
+        let table = &self.materials;
+        let gaps = &self.gap_table;
+        let nmat = table.materials().len();
+        let dt = self.config.dt;
+        self.pair_loads
+            .resize(self.neighbours.pairs.len(), PairLoad::default());
+        self.neighbours
+            .pairs
+            .par_iter()
+            .zip(self.neighbours.history.par_iter_mut())
+            .zip(self.pair_loads.par_iter_mut())
+            .with_min_len(4096)
+            .for_each(|((&[i, j], history), load)| {
+                let (i, j) = (i as usize, j as usize);
+                let (mi, mj) = (p.material[i], p.material[j]);
+                let d = p.position[j] - p.position[i];
+                let dist2 = d.length_squared();
+                let (ri, rj) = (p.radius[i], p.radius[j]);
+                let reach = ri + rj + gaps[mi as usize * nmat + mj as usize];
+                if dist2 >= reach * reach {
+                    if !history.is_empty() {
+                        *history = Default::default();
+                    }
+                    *load = PairLoad::default();
+                    return;
+                }
+                let Some(ix) = table.interaction(mi, mj) else {
+                    *load = PairLoad::default();
+                    return;
+                };
+                let dist = dist2.sqrt();
+                let n = d / dist;
+                let overlap = ri + rj - dist;
+                let lever_i = ri - 0.5 * overlap;
+                let lever_j = rj - 0.5 * overlap;
+                let (wi, wj) = (p.omega[i], p.omega[j]);
+                let (mass_i, mass_j) = (p.mass[i], p.mass[j]);
+                let g = ContactGeometry {
+                    normal: n,
+                    overlap,
+                    effective_radius: ri * rj / (ri + rj),
+                    effective_mass: mass_i * mass_j / (mass_i + mass_j),
+                    lever_i,
+                    lever_j,
+                    relative_velocity: p.velocity[i] - p.velocity[j]
+                        + (wi * lever_i + wj * lever_j).cross(n),
+                    omega_i: wi,
+                    omega_j: wj,
+                    inertia_i: p.inertia[i],
+                    inertia_j: p.inertia[j],
+                    dt,
+                };
+                let cf: ContactForce = ix.contact.force(&g, history);
+                if !cf.active {
+                    *load = PairLoad::default();
+                    return;
+                }
+                let arm = n.cross(cf.force);
+                let mut ti = arm * lever_i;
+                let mut tj = arm * lever_j;
+                if let Some(rolling) = &ix.rolling {
+                    let (a, b) = rolling.torques(&g, &cf, history);
+                    ti += a;
+                    tj += b;
+                }
+                *load = PairLoad {
+                    force_on_i: cf.force,
+                    torque_on_i: ti,
+                    torque_on_j: tj,
+                };
+            });
+    }
+
+    fn compute_wall_loads(&mut self) {
+        let p = &self.particles;
+        let table = &self.materials;
+        let walls = &self.walls;
+        let dt = self.config.dt;
+        let reach = self.reach;
+        let wc = &mut self.wall_contacts;
+        wc.entries
+            .par_iter()
+            .zip(wc.history.par_iter_mut())
+            .zip(wc.loads.par_iter_mut())
+            .with_min_len(1024)
+            .for_each(|((&(k, w), history), load)| {
+                let k = k as usize;
+                let wall = &walls[w as usize];
+                let r = p.radius[k];
+                let c = p.position[k];
+                let hit = wall.hit(c, r, reach);
+                let ix = table.interaction(p.material[k], wall.material);
+                let (Some(hit), Some(ix)) = (hit, ix) else {
+                    *history = Default::default();
+                    *load = WallContactLoad::default();
+                    return;
+                };
+                let lever = r - 0.5 * hit.overlap.max(0.0);
+                let n = hit.normal;
+                let g = ContactGeometry {
+                    normal: n,
+                    overlap: hit.overlap,
+                    effective_radius: r,
+                    effective_mass: p.mass[k],
+                    lever_i: lever,
+                    lever_j: 0.0,
+                    relative_velocity: p.velocity[k] + (p.omega[k] * lever).cross(n)
+                        - wall.velocity_at(hit.point),
+                    omega_i: p.omega[k],
+                    omega_j: wall.angular_velocity,
+                    inertia_i: p.inertia[k],
+                    inertia_j: f64::INFINITY,
+                    dt,
+                };
+                let cf = ix.contact.force(&g, history);
+                if !cf.active {
+                    *load = WallContactLoad::default();
+                    return;
+                }
+                let mut torque = n.cross(cf.force) * lever;
+                let mut wall_rolling = Vec3::ZERO;
+                if let Some(rolling) = &ix.rolling {
+                    let (a, _) = rolling.torques(&g, &cf, history);
+                    torque += a;
+                    wall_rolling = -a;
+                }
+                let contact_point = c + n * lever;
+                *load = WallContactLoad {
+                    force: cf.force,
+                    torque,
+                    wall_torque: (contact_point - wall.pose.translation).cross(-cf.force)
+                        + wall_rolling,
+                };
+            });
+        for wall in &mut self.walls {
+            wall.force = Vec3::ZERO;
+            wall.torque = Vec3::ZERO;
+        }
+        for (k, &(_, w)) in wc.entries.iter().enumerate() {
+            let wall = &mut self.walls[w as usize];
+            wall.force -= wc.loads[k].force;
+            wall.torque += wc.loads[k].wall_torque;
+        }
+    }
+
+    fn gather(&mut self) {
+        let gravity = self.config.gravity;
+        let loads = &self.pair_loads;
+        let nl = &self.neighbours;
+        let wc = &self.wall_contacts;
+        let p = &mut self.particles;
+        let mass = &p.mass;
+        p.force
+            .par_iter_mut()
+            .zip(p.torque.par_iter_mut())
+            .enumerate()
+            .with_min_len(2048)
+            .for_each(|(k, (f, t))| {
+                let mut force = gravity * mass[k];
+                let mut torque = Vec3::ZERO;
+                for &e in &nl.incidence[nl.offsets[k] as usize..nl.offsets[k + 1] as usize] {
+                    let load = &loads[(e >> 1) as usize];
+                    if e & 1 == 0 {
+                        force += load.force_on_i;
+                        torque += load.torque_on_i;
+                    } else {
+                        force -= load.force_on_i;
+                        torque += load.torque_on_j;
+                    }
+                }
+                for load in &wc.loads[wc.offsets[k] as usize..wc.offsets[k + 1] as usize] {
+                    force += load.force;
+                    torque += load.torque;
+                }
+                *f = force;
+                *t = torque;
+            });
+    }
+
+    /// Number of particle–particle pairs in contact (overlap > 0) now.
+    pub fn contact_count(&self) -> usize {
+        let p = &self.particles;
+        self.neighbours
+            .pairs
+            .par_iter()
+            .with_min_len(4096)
+            .filter(|&&[i, j]| {
+                let (i, j) = (i as usize, j as usize);
+                let rs = p.radius[i] + p.radius[j];
+                (p.position[j] - p.position[i]).length_squared() < rs * rs
+            })
+            .count()
+    }
+
+    /// Mean number of particle–particle contacts per particle.
+    pub fn mean_coordination(&self) -> f64 {
+        if self.particles.is_empty() {
+            return 0.0;
+        }
+        2.0 * self.contact_count() as f64 / self.particles.len() as f64
+    }
+
+    /// Highest particle centre (m), the bed-height measure LIGGGHTS reports as `zmax`.
+    pub fn max_centre_height(&self) -> f64 {
+        self.particles
+            .position
+            .iter()
+            .map(|p| p.z)
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}

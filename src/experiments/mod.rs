@@ -1,0 +1,71 @@
+//! Experiments: each scenario kind composes the solver, builders and instruments into one run
+//! and reports observables. [`run`] dispatches on the kind and writes the outputs.
+
+pub mod settle;
+
+use crate::scenario::{Kind, Scenario, TimeStepReport};
+use serde::Serialize;
+use std::path::Path;
+
+/// Loads on one wall at the end of a run.
+#[derive(Clone, Debug, Serialize)]
+pub struct WallReport {
+    /// Wall name.
+    pub name: String,
+    /// Force the particles exert on it, N.
+    pub force_n: [f64; 3],
+    /// Torque about its frame origin, N m.
+    pub torque_nm: [f64; 3],
+}
+
+/// What every run writes to summary.json.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Scenario kind.
+    pub kind: Kind,
+    /// Seed.
+    pub seed: u64,
+    /// Number of particles.
+    pub particles: usize,
+    /// Steps taken.
+    pub steps: u64,
+    /// Time step, s.
+    pub dt: f64,
+    /// Simulated time, s.
+    pub simulated_time_s: f64,
+    /// Wall-clock time of the stepping, s.
+    pub wall_seconds: f64,
+    /// Particles × steps / wall seconds.
+    pub particle_steps_per_second: f64,
+    /// Worker threads.
+    pub threads: usize,
+    /// Neighbour-list builds.
+    pub neighbour_builds: u64,
+    /// Time-step facts and warnings.
+    pub time_step: TimeStepReport,
+    /// The experiment's observables.
+    pub observables: serde_json::Map<String, serde_json::Value>,
+    /// Final wall loads.
+    pub walls: Vec<WallReport>,
+}
+
+/// Options of one run.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Show a progress bar (only drawn on a terminal).
+    pub progress: bool,
+}
+
+/// Runs `scenario`, writing outputs into `out_dir`.
+pub fn run(scenario: &Scenario, out_dir: &Path, options: &RunOptions) -> Result<Summary, String> {
+    std::fs::create_dir_all(out_dir)
+        .map_err(|e| format!("{}: cannot create output directory: {e}", out_dir.display()))?;
+    let summary = match scenario.spec.kind {
+        Kind::Settle => settle::run(scenario, out_dir, options)?,
+    };
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
+    crate::io::write_atomic(&out_dir.join("summary.json"), json.as_bytes())?;
+    Ok(summary)
+}

@@ -1,0 +1,10 @@
+//! Outputs of a run: summary JSON, CSV time series, ParaView frames and SVG plots. Every file
+//! a user may open while a run goes on is written to a temporary name and renamed, so a file
+//! that exists is complete; the time series is appended row by row and flushed.
+
+pub mod atomic;
+pub mod plot;
+pub mod series;
+pub mod vtk;
+
+pub use atomic::write_atomic;

@@ -1,0 +1,194 @@
+//! Model files: what the world is made of. Materials (density, elastic constants) and, per
+//! pair of materials, the contact law and rolling law by registered name with their
+//! parameters. A model is a TOML file (models/*.toml) or a `[model]` table inside a scenario.
+//!
+//! ```toml
+//! [[material]]
+//! name = "soil"
+//! density = 1452.0
+//! shear_modulus = 1.0e6
+//! poisson_ratio = 0.42
+//!
+//! [[interaction]]
+//! materials = ["soil", "soil"]
+//! law = "hertz_mindlin"      # the default
+//! restitution = 0.45
+//! static_friction = 0.4
+//! rolling = "epsd2"          # "none" (default), "constant_torque", "epsd2"
+//! rolling_friction = 0.3
+//! ```
+
+use crate::dem::contact::{
+    contact_law_factory, contact_law_names, rolling_law_factory, rolling_law_names, LawContext,
+    ParamReader,
+};
+use crate::dem::material::{Interaction, Material, MaterialTable, PairElastic};
+use serde::Deserialize;
+use std::path::Path;
+use std::sync::Arc;
+
+/// One `[[material]]` entry.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    /// Name the rest of the files use.
+    pub name: String,
+    /// Solid density, kg/m³.
+    pub density: f64,
+    /// Shear modulus G, Pa (give this or `youngs_modulus`).
+    pub shear_modulus: Option<f64>,
+    /// Young's modulus E, Pa.
+    pub youngs_modulus: Option<f64>,
+    /// Poisson ratio ν.
+    pub poisson_ratio: f64,
+}
+
+/// The raw model: materials typed, interactions kept as tables for their laws to read.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSpec {
+    /// Materials.
+    #[serde(default)]
+    pub material: Vec<MaterialSpec>,
+    /// Interactions, one table per material pair.
+    #[serde(default)]
+    pub interaction: Vec<toml::Table>,
+}
+
+impl ModelSpec {
+    /// Reads a model file.
+    pub fn load(path: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("{}: cannot read model file: {e}", path.display()))?;
+        toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Validates the model and builds the material table; `origin` names the file (or
+    /// scenario table) in error messages.
+    pub fn build(&self, origin: &str) -> Result<MaterialTable, String> {
+        let mut table = MaterialTable::new();
+        for (k, m) in self.material.iter().enumerate() {
+            let at = format!("{origin}: [[material]] #{} ('{}')", k + 1, m.name);
+            if m.name.is_empty() {
+                return Err(format!("{at}: key 'name': expected a non-empty name"));
+            }
+            if !(m.density > 0.0 && m.density.is_finite()) {
+                return Err(format!(
+                    "{at}: key 'density': found {}, expected a value > 0 (kg/m³)",
+                    m.density
+                ));
+            }
+            if !(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5) {
+                return Err(format!(
+                    "{at}: key 'poisson_ratio': found {}, expected a value in (-1, 0.5)",
+                    m.poisson_ratio
+                ));
+            }
+            let material = match (m.shear_modulus, m.youngs_modulus) {
+                (Some(g), None) if g > 0.0 && g.is_finite() => {
+                    Material::from_shear(&m.name, m.density, g, m.poisson_ratio)
+                }
+                (None, Some(e)) if e > 0.0 && e.is_finite() => {
+                    Material::from_youngs(&m.name, m.density, e, m.poisson_ratio)
+                }
+                (Some(_), Some(_)) => {
+                    return Err(format!(
+                        "{at}: give either 'shear_modulus' or 'youngs_modulus', not both"
+                    ))
+                }
+                (None, None) => {
+                    return Err(format!(
+                        "{at}: key 'shear_modulus' (or 'youngs_modulus'): missing; expected a modulus in Pa"
+                    ))
+                }
+                (g, e) => {
+                    return Err(format!(
+                        "{at}: modulus: found {:?}, expected a value > 0 (Pa)",
+                        g.or(e)
+                    ))
+                }
+            };
+            table
+                .add_material(material)
+                .map_err(|e| format!("{at}: {e}"))?;
+        }
+        for (k, raw) in self.interaction.iter().enumerate() {
+            let (a, b) = interaction_pair(raw, &table, origin, k)?;
+            let at = format!(
+                "{origin}: [[interaction]] #{} ({}–{})",
+                k + 1,
+                table.material(a).name,
+                table.material(b).name
+            );
+            let mut reader = ParamReader::new(raw.clone(), at.clone());
+            reader.mark_used("materials");
+            let law_name = string_or(raw, "law", "hertz_mindlin", &at)?;
+            reader.mark_used("law");
+            let rolling_name = string_or(raw, "rolling", "none", &at)?;
+            reader.mark_used("rolling");
+            let ctx = LawContext {
+                material_a: table.material(a),
+                material_b: table.material(b),
+                elastic: PairElastic::of(table.material(a), table.material(b)),
+            };
+            let factory = contact_law_factory(&law_name).ok_or_else(|| {
+                format!(
+                    "{at}: key 'law': found \"{law_name}\", expected one of {:?}",
+                    contact_law_names()
+                )
+            })?;
+            let contact: Arc<_> = (factory.build)(&ctx, &mut reader)?.into();
+            let rolling = if rolling_name == "none" {
+                None
+            } else {
+                let f = rolling_law_factory(&rolling_name).ok_or_else(|| {
+                    let mut names = rolling_law_names();
+                    names.insert(0, "none");
+                    format!(
+                        "{at}: key 'rolling': found \"{rolling_name}\", expected one of {names:?}"
+                    )
+                })?;
+                Some(Arc::from((f.build)(&ctx, &mut reader)?))
+            };
+            reader.finish()?;
+            table.set_interaction(a, b, Interaction { contact, rolling });
+        }
+        Ok(table)
+    }
+}
+
+fn string_or(raw: &toml::Table, key: &str, default: &str, at: &str) -> Result<String, String> {
+    match raw.get(key) {
+        None => Ok(default.to_string()),
+        Some(toml::Value::String(s)) => Ok(s.clone()),
+        Some(v) => Err(format!(
+            "{at}: key '{key}': expected a string, found {}",
+            v.type_str()
+        )),
+    }
+}
+
+fn interaction_pair(
+    raw: &toml::Table,
+    table: &MaterialTable,
+    origin: &str,
+    k: usize,
+) -> Result<(u16, u16), String> {
+    let at = format!("{origin}: [[interaction]] #{}", k + 1);
+    let names: Vec<&str> = match raw.get("materials") {
+        Some(toml::Value::Array(a)) => a.iter().filter_map(|v| v.as_str()).collect(),
+        _ => Vec::new(),
+    };
+    if names.len() != 2 {
+        return Err(format!(
+            "{at}: key 'materials': expected two material names, e.g. [\"soil\", \"pot\"]"
+        ));
+    }
+    let find = |name: &str| {
+        table.index_of(name).ok_or_else(|| {
+            let known: Vec<&str> = table.materials().iter().map(|m| m.name.as_str()).collect();
+            format!("{at}: key 'materials': unknown material \"{name}\", expected one of {known:?}")
+        })
+    };
+    Ok((find(names[0])?, find(names[1])?))
+}

@@ -1,0 +1,281 @@
+//! Analytic checks of the contact laws (physics.md, "Analytic checks"): head-on Hertz
+//! collisions, restitution, rolling friction and sliding onset on an incline.
+
+mod common;
+
+use common::{index, table, world};
+use dibble::dem::contact::restitution::{beta_for, commercial_beta, restitution_of};
+use dibble::dem::material::PairElastic;
+use dibble::dem::particles::Particles;
+use dibble::dem::timestep::{hertz_contact_time, hertz_peak_force};
+use dibble::dem::walls::Wall;
+use dibble::dem::Vec3;
+
+const R: f64 = 0.002;
+
+/// Head-on impact of two equal spheres (or a sphere on a wall) at closing speed `v`:
+/// returns (contact time, peak normal force, rebound/approach speed ratio).
+fn head_on(
+    interaction: &str,
+    v: f64,
+    against_wall: bool,
+    steps_per_contact: f64,
+) -> (f64, f64, f64) {
+    let t = table(interaction);
+    let m = t.material(0).clone();
+    let pe = PairElastic::of(&m, &m);
+    let mass = m.density * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
+    let (m_eff, r_eff) = if against_wall {
+        (mass, R)
+    } else {
+        (0.5 * mass, 0.5 * R)
+    };
+    let tc = hertz_contact_time(m_eff, r_eff, pe.effective_youngs, v);
+    let dt = tc / steps_per_contact;
+    let mut p = Particles::new();
+    let mut walls = Vec::new();
+    if against_wall {
+        p.push(Vec3::new(0.0, 0.0, R + 0.5 * v * dt), R, 0, m.density);
+        p.velocity[0] = Vec3::new(0.0, 0.0, -v);
+        walls.push(Wall::plane("floor", 0, Vec3::ZERO, Vec3::Z));
+    } else {
+        let gap = 0.5 * v * dt;
+        p.push(Vec3::new(-R - gap, 0.0, 0.0), R, 0, m.density);
+        p.push(Vec3::new(R + gap, 0.0, 0.0), R, 0, m.density);
+        p.velocity[0] = Vec3::new(0.5 * v, 0.0, 0.0);
+        p.velocity[1] = Vec3::new(-0.5 * v, 0.0, 0.0);
+    }
+    let mut w = world(t, p, walls, dt, Vec3::ZERO);
+    let mut in_contact = 0u64;
+    let mut peak: f64 = 0.0;
+    for _ in 0..(10.0 * steps_per_contact) as u64 {
+        w.step().unwrap();
+        let f = if against_wall {
+            w.walls[0].force.length()
+        } else {
+            let a = index(&w, 0);
+            w.particles.force[a].length()
+        };
+        let overlap = if against_wall {
+            R - w.particles.position[0].z
+        } else {
+            let (a, b) = (index(&w, 0), index(&w, 1));
+            2.0 * R - (w.particles.position[b] - w.particles.position[a]).length()
+        };
+        if overlap > 0.0 {
+            in_contact += 1;
+        }
+        peak = peak.max(f);
+    }
+    let ratio = if against_wall {
+        w.particles.velocity[0].z / v
+    } else {
+        let (a, b) = (index(&w, 0), index(&w, 1));
+        (w.particles.velocity[b].x - w.particles.velocity[a].x) / v
+    };
+    (in_contact as f64 * dt, peak, ratio)
+}
+
+#[test]
+fn head_on_sphere_sphere_matches_hertz_within_1_percent() {
+    let t = table("restitution = 1.0\nstatic_friction = 0.0");
+    let m = t.material(0).clone();
+    let pe = PairElastic::of(&m, &m);
+    let mass = m.density * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
+    for v in [0.1, 1.0, 3.0] {
+        let (tc, peak, e) = head_on("restitution = 1.0\nstatic_friction = 0.0", v, false, 2000.0);
+        let tc_a = hertz_contact_time(0.5 * mass, 0.5 * R, pe.effective_youngs, v);
+        let f_a = hertz_peak_force(0.5 * mass, 0.5 * R, pe.effective_youngs, v);
+        assert!(
+            (tc / tc_a - 1.0).abs() < 0.01,
+            "v {v}: contact time {tc} vs {tc_a}"
+        );
+        assert!(
+            (peak / f_a - 1.0).abs() < 0.01,
+            "v {v}: peak force {peak} vs {f_a}"
+        );
+        assert!((e - 1.0).abs() < 1e-3, "elastic impact restitutes {e}");
+    }
+}
+
+#[test]
+fn head_on_sphere_wall_matches_hertz_within_1_percent() {
+    let t = table("restitution = 1.0\nstatic_friction = 0.0");
+    let m = t.material(0).clone();
+    let pe = PairElastic::of(&m, &m);
+    let mass = m.density * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
+    for v in [0.2, 2.0] {
+        let (tc, peak, _) = head_on("restitution = 1.0\nstatic_friction = 0.0", v, true, 2000.0);
+        let tc_a = hertz_contact_time(mass, R, pe.effective_youngs, v);
+        let f_a = hertz_peak_force(mass, R, pe.effective_youngs, v);
+        assert!(
+            (tc / tc_a - 1.0).abs() < 0.01,
+            "v {v}: contact time {tc} vs {tc_a}"
+        );
+        assert!(
+            (peak / f_a - 1.0).abs() < 0.01,
+            "v {v}: peak force {peak} vs {f_a}"
+        );
+    }
+}
+
+#[test]
+fn restitution_is_honoured_within_2_percent() {
+    for e in [0.1, 0.3, 0.5, 0.7, 0.9] {
+        for (label, keys) in [
+            (
+                "free normal force",
+                format!("restitution = {e}\nstatic_friction = 0.0"),
+            ),
+            (
+                "clamped normal force, re-solved beta",
+                format!("restitution = {e}\nstatic_friction = 0.0\nnormal_force = \"clamped\""),
+            ),
+        ] {
+            for wall in [false, true] {
+                let (_, _, measured) = head_on(&keys, 1.0, wall, 200.0);
+                assert!(
+                    (measured / e - 1.0).abs() < 0.02,
+                    "{label}, wall {wall}: asked {e}, measured {measured}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn commercial_beta_with_clamped_force_restitutes_more() {
+    // The known pitfall (physics.md): with the force clamped at zero the commercial mapping
+    // gives 0.31 → ≈ 0.40 and 0.45 → ≈ 0.51.
+    for (asked, expected) in [(0.31, 0.40), (0.45, 0.51)] {
+        let keys = format!(
+            "restitution = {asked}\nstatic_friction = 0.0\nnormal_force = \"clamped\"\nrestitution_mapping = \"commercial\""
+        );
+        let (_, _, measured) = head_on(&keys, 1.0, true, 200.0);
+        assert!(
+            (measured - expected).abs() < 0.01,
+            "asked {asked}: measured {measured}"
+        );
+        // The dimensionless model agrees with the simulation.
+        let model = restitution_of(commercial_beta(asked), true);
+        assert!(
+            (model - measured).abs() < 0.01,
+            "model {model} vs run {measured}"
+        );
+    }
+    // And the free force honours e with the commercial beta unchanged.
+    for e in [0.05, 0.31, 0.95] {
+        assert!((restitution_of(commercial_beta(e), false) - e).abs() < 1e-3);
+        assert_eq!(beta_for(e, false, true), commercial_beta(e));
+    }
+}
+
+/// A sphere rolling on a plane; returns the centre speed over time.
+fn rolling_run(rolling: &str, mu_r: f64, v0: f64, dt: f64, steps: usize) -> Vec<(f64, f64, f64)> {
+    let keys = format!("restitution = 0.5\nstatic_friction = 0.8\nrolling = \"{rolling}\"\nrolling_friction = {mu_r}");
+    let t = table(&keys);
+    let density = t.material(0).density;
+    let mut p = Particles::new();
+    // Start at the static overlap so that the sphere does not bounce.
+    let mass = density * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
+    let pe = PairElastic::of(t.material(0), t.material(0));
+    let delta = (mass * 9.81 / (4.0 / 3.0 * pe.effective_youngs * R.sqrt())).powf(2.0 / 3.0);
+    p.push(Vec3::new(0.0, 0.0, R - delta), R, 0, density);
+    p.velocity[0] = Vec3::new(v0, 0.0, 0.0);
+    p.omega[0] = Vec3::new(0.0, v0 / (R - delta), 0.0);
+    let floor = Wall::plane("floor", 0, Vec3::ZERO, Vec3::Z);
+    let mut w = world(t, p, vec![floor], dt, Vec3::new(0.0, 0.0, -9.81));
+    let mut out = Vec::new();
+    for _ in 0..steps {
+        w.step().unwrap();
+        out.push((w.time, w.particles.velocity[0].x, w.particles.omega[0].y));
+    }
+    out
+}
+
+#[test]
+fn constant_torque_rolling_decelerates_at_five_sevenths_mu_r_g() {
+    let mu_r = 0.1;
+    let dt = 2e-6;
+    let run = rolling_run("constant_torque", mu_r, 0.5, dt, 100_000);
+    // Fit the speed between 0.02 s and 0.15 s (well inside the roll, after the contact settled).
+    let pts: Vec<_> = run
+        .iter()
+        .filter(|(t, v, _)| *t > 0.02 && *t < 0.15 && *v > 0.05)
+        .collect();
+    let n = pts.len() as f64;
+    let (st, sv) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (mt, mv) = (st / n, sv / n);
+    let slope = pts.iter().map(|p| (p.0 - mt) * (p.1 - mv)).sum::<f64>()
+        / pts.iter().map(|p| (p.0 - mt).powi(2)).sum::<f64>();
+    let expected = 5.0 / 7.0 * mu_r * 9.81;
+    assert!(
+        (-slope / expected - 1.0).abs() < 0.03,
+        "deceleration {} vs {expected}",
+        -slope
+    );
+}
+
+#[test]
+fn epsd2_rolling_comes_to_rest_without_chattering() {
+    let run = rolling_run("epsd2", 0.1, 0.2, 2e-6, 150_000);
+    let last = run.last().unwrap();
+    assert!(last.1.abs() < 1e-4, "still rolling at {} m/s", last.1);
+    // Once stopped, the spin must not keep flipping sign: count sign changes in the last third.
+    let tail = &run[run.len() * 2 / 3..];
+    let flips = tail
+        .windows(2)
+        .filter(|w| w[0].2 * w[1].2 < 0.0 && w[0].2.abs() > 1e-6)
+        .count();
+    assert!(flips < 5, "spin changed sign {flips} times at rest");
+    let peak_tail = tail.iter().map(|p| p.2.abs()).fold(0.0, f64::max);
+    assert!(peak_tail < 0.05, "residual spin {peak_tail} rad/s");
+}
+
+/// A sphere that cannot rotate, resting on a plane tilted by `angle`; returns how far it slid
+/// along the slope in `time`.
+fn incline_slide(mu: f64, angle_deg: f64, time: f64) -> f64 {
+    let keys = format!("restitution = 0.3\nstatic_friction = {mu}");
+    let t = table(&keys);
+    let density = t.material(0).density;
+    let mass = density * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
+    let pe = PairElastic::of(t.material(0), t.material(0));
+    let a = angle_deg.to_radians();
+    let g = Vec3::new(9.81 * a.sin(), 0.0, -9.81 * a.cos());
+    let delta =
+        (mass * 9.81 * a.cos() / (4.0 / 3.0 * pe.effective_youngs * R.sqrt())).powf(2.0 / 3.0);
+    let mut p = Particles::new();
+    p.push(Vec3::new(0.0, 0.0, R - delta), R, 0, density);
+    // Pinned from rolling: the incline test of a block, reduced to one sphere.
+    p.inv_inertia[0] = 0.0;
+    let floor = Wall::plane("slope", 0, Vec3::ZERO, Vec3::Z);
+    let dt = 5e-6;
+    let mut w = world(t, p, vec![floor], dt, g);
+    for _ in 0..(time / dt) as usize {
+        w.step().unwrap();
+    }
+    w.particles.position[0].x
+}
+
+#[test]
+fn pinned_sphere_sticks_below_friction_angle_and_slides_above() {
+    for mu in [0.3, 0.6, 0.88] {
+        let phi = f64::atan(mu).to_degrees();
+        let below = incline_slide(mu, phi - 1.0, 0.1);
+        let above = incline_slide(mu, phi + 1.0, 0.1);
+        // Sticking: only the elastic tangential deflection (micrometres).
+        assert!(
+            below.abs() < 2e-6,
+            "mu {mu}: slid {below} m at {:.1}°",
+            phi - 1.0
+        );
+        // Sliding: ½ g (sin − μ cos) t², at least half of it.
+        let a = (phi + 1.0f64).to_radians();
+        let expected = 0.5 * 9.81 * (a.sin() - mu * a.cos()) * 0.01;
+        assert!(
+            above > 0.5 * expected,
+            "mu {mu}: slid only {above} m at {:.1}° (free sliding {expected})",
+            phi + 1.0
+        );
+    }
+}

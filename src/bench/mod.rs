@@ -2,7 +2,8 @@
 //! spheres (R = 3 mm) fall into a 0.246 m square box and settle. Same packing (the
 //! `spheres.xyz` that gen_spheres.py writes), same material (E 2.84 MPa, ν 0.42, ρ 1452,
 //! e 0.45, μ_s 0.4, μ_r 0.3), Hertz–Mindlin with tangential history in LIGGGHTS' form (normal
-//! force left free, Coulomb cap on the spring, damping added after), epsd2 rolling or none,
+//! force left free, displacement-form spring capped alone, damping only while sticking), epsd2
+//! rolling (history accumulated without turning, as LIGGGHTS) or none,
 //! six plane walls, dt 7.6e-5 s, skin 1.2 mm, phase 1 (fall + settle) then phase 2 (settled
 //! bed), each timed on its own.
 
@@ -99,7 +100,10 @@ impl BoxBench {
             Interaction {
                 contact: Arc::new(law),
                 rolling: if self.rolling {
-                    Some(Arc::new(Epsd2 { coefficient: 0.3 }))
+                    Some(Arc::new(Epsd2 {
+                        coefficient: 0.3,
+                        rotate_history: false,
+                    }))
                 } else {
                     None
                 },

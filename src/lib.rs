@@ -1,1 +1,3 @@
 //! dibble
+
+pub mod calibrate;

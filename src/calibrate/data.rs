@@ -1,0 +1,350 @@
+//! Reading experiment tables: a CSV with named columns, from which factor and response
+//! columns are picked by name, and factor-level files (low / mid / high per factor).
+//!
+//! Every error names the file and, where it applies, the line and column and what was
+//! expected there. Arbitrary input never panics.
+
+use std::fmt;
+use std::path::Path;
+
+use super::design::Factor;
+
+/// What went wrong while reading a table.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DataError {
+    /// The file could not be read.
+    Io {
+        /// File name.
+        file: String,
+        /// System message.
+        message: String,
+    },
+    /// The file has no header line or no data lines.
+    Empty {
+        /// File name.
+        file: String,
+        /// What is missing.
+        detail: String,
+    },
+    /// A requested column is not in the header.
+    MissingColumn {
+        /// File name.
+        file: String,
+        /// Requested column.
+        column: String,
+        /// Columns the header does have.
+        available: Vec<String>,
+    },
+    /// A cell that should hold a number does not.
+    NotANumber {
+        /// File name.
+        file: String,
+        /// 1-based line number in the file.
+        line: u64,
+        /// Column name.
+        column: String,
+        /// The cell text.
+        value: String,
+    },
+    /// A line that cannot be split into fields or has too few of them.
+    Malformed {
+        /// File name.
+        file: String,
+        /// 1-based line number, when known.
+        line: Option<u64>,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl fmt::Display for DataError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            DataError::Io { file, message } => write!(f, "{file}: cannot read: {message}"),
+            DataError::Empty { file, detail } => write!(f, "{file}: {detail}"),
+            DataError::MissingColumn {
+                file,
+                column,
+                available,
+            } => write!(
+                f,
+                "{file}: line 1: no column named `{column}` (the header has: {})",
+                available.join(", ")
+            ),
+            DataError::NotANumber {
+                file,
+                line,
+                column,
+                value,
+            } => write!(
+                f,
+                "{file}: line {line}, column `{column}`: expected a finite number, found `{value}`"
+            ),
+            DataError::Malformed {
+                file,
+                line: Some(line),
+                message,
+            } => write!(f, "{file}: line {line}: {message}"),
+            DataError::Malformed {
+                file,
+                line: None,
+                message,
+            } => write!(f, "{file}: {message}"),
+        }
+    }
+}
+
+impl std::error::Error for DataError {}
+
+/// Factor and response columns read from a table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dataset {
+    /// Factor column names, in the requested order.
+    pub factor_names: Vec<String>,
+    /// Response column names, in the requested order.
+    pub response_names: Vec<String>,
+    /// Factor values, one row per data line.
+    pub factors: Vec<Vec<f64>>,
+    /// Response values, one vector per response column.
+    pub responses: Vec<Vec<f64>>,
+    /// File line of each row.
+    pub lines: Vec<u64>,
+}
+
+impl Dataset {
+    /// Values of the response called `name`.
+    pub fn response(&self, name: &str) -> Option<&[f64]> {
+        let index = self.response_names.iter().position(|n| n == name)?;
+        Some(&self.responses[index])
+    }
+}
+
+/// Reads `factor_columns` and `response_columns` from the CSV file at `path`.
+pub fn read_dataset(
+    path: &Path,
+    factor_columns: &[String],
+    response_columns: &[String],
+) -> Result<Dataset, DataError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| DataError::Io {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    parse_dataset(&file, &bytes, factor_columns, response_columns)
+}
+
+/// Parses CSV `bytes` (named `file` in messages) and picks the requested columns.
+pub fn parse_dataset(
+    file: &str,
+    bytes: &[u8],
+    factor_columns: &[String],
+    response_columns: &[String],
+) -> Result<Dataset, DataError> {
+    let table = parse_table(file, bytes)?;
+    let locate = |name: &String| -> Result<usize, DataError> {
+        table
+            .header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| DataError::MissingColumn {
+                file: file.to_string(),
+                column: name.clone(),
+                available: table.header.clone(),
+            })
+    };
+    let factor_index: Vec<usize> = factor_columns
+        .iter()
+        .map(locate)
+        .collect::<Result<_, _>>()?;
+    let response_index: Vec<usize> = response_columns
+        .iter()
+        .map(locate)
+        .collect::<Result<_, _>>()?;
+
+    let mut factors = Vec::with_capacity(table.rows.len());
+    let mut responses = vec![Vec::with_capacity(table.rows.len()); response_index.len()];
+    for row in &table.rows {
+        factors.push(
+            factor_index
+                .iter()
+                .map(|&c| table.number(row, c))
+                .collect::<Result<Vec<f64>, _>>()?,
+        );
+        for (target, &c) in responses.iter_mut().zip(&response_index) {
+            target.push(table.number(row, c)?);
+        }
+    }
+    Ok(Dataset {
+        factor_names: factor_columns.to_vec(),
+        response_names: response_columns.to_vec(),
+        factors,
+        responses,
+        lines: table.rows.iter().map(|r| r.line).collect(),
+    })
+}
+
+struct Row {
+    line: u64,
+    fields: Vec<String>,
+}
+
+struct Table<'a> {
+    file: &'a str,
+    header: Vec<String>,
+    rows: Vec<Row>,
+}
+
+impl Table<'_> {
+    fn cell<'r>(&self, row: &'r Row, column: usize) -> Result<&'r str, DataError> {
+        row.fields
+            .get(column)
+            .map(String::as_str)
+            .ok_or_else(|| DataError::Malformed {
+                file: self.file.to_string(),
+                line: Some(row.line),
+                message: format!(
+                    "{} fields, but column `{}` is field {}",
+                    row.fields.len(),
+                    self.header[column],
+                    column + 1
+                ),
+            })
+    }
+
+    fn number(&self, row: &Row, column: usize) -> Result<f64, DataError> {
+        let text = self.cell(row, column)?;
+        text.parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| DataError::NotANumber {
+                file: self.file.to_string(),
+                line: row.line,
+                column: self.header[column].clone(),
+                value: text.to_string(),
+            })
+    }
+}
+
+fn parse_table<'a>(file: &'a str, bytes: &[u8]) -> Result<Table<'a>, DataError> {
+    let malformed = |line: Option<u64>, message: String| DataError::Malformed {
+        file: file.to_string(),
+        line,
+        message,
+    };
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(bytes);
+    let mut header: Option<Vec<String>> = None;
+    let mut rows = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(|e| {
+            let line = e.position().map(|p| p.line());
+            let message = match e.kind() {
+                csv::ErrorKind::Utf8 { .. } => "text is not valid UTF-8".to_string(),
+                _ => e.to_string(),
+            };
+            malformed(line, message)
+        })?;
+        let line = record.position().map_or(0, |p| p.line());
+        let fields: Vec<String> = record.iter().map(str::to_string).collect();
+        // Blank lines carry no data: skip them wherever they are.
+        if fields.iter().all(String::is_empty) {
+            continue;
+        }
+        if header.is_none() {
+            header = Some(fields);
+        } else {
+            rows.push(Row { line, fields });
+        }
+    }
+    let header = header.ok_or_else(|| DataError::Empty {
+        file: file.to_string(),
+        detail: "empty file: expected a header line with column names".to_string(),
+    })?;
+    if rows.is_empty() {
+        return Err(DataError::Empty {
+            file: file.to_string(),
+            detail: "no data lines after the header".to_string(),
+        });
+    }
+    Ok(Table { file, header, rows })
+}
+
+/// A factor with the symbol used for it in tables (such as `A`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FactorLevels {
+    /// Short symbol (`A`, `B`, …).
+    pub symbol: String,
+    /// The factor, named by its long name, with its three levels.
+    pub factor: Factor,
+}
+
+impl FactorLevels {
+    /// True when a data column called `column` refers to this factor: its symbol, its
+    /// long name, or either followed by `_coded`.
+    pub fn matches_column(&self, column: &str) -> bool {
+        let base = column.strip_suffix("_coded").unwrap_or(column);
+        base == self.symbol || base == self.factor.name
+    }
+}
+
+/// Reads a factor-level file with columns `factor,name,unit,low_-1,mid_0,high_+1`.
+pub fn read_factor_levels(path: &Path) -> Result<Vec<FactorLevels>, DataError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| DataError::Io {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    parse_factor_levels(&file, &bytes)
+}
+
+/// Parses a factor-level table (see [`read_factor_levels`]).
+pub fn parse_factor_levels(file: &str, bytes: &[u8]) -> Result<Vec<FactorLevels>, DataError> {
+    let table = parse_table(file, bytes)?;
+    let column = |name: &str| {
+        table
+            .header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| DataError::MissingColumn {
+                file: file.to_string(),
+                column: name.to_string(),
+                available: table.header.clone(),
+            })
+    };
+    let symbol_column = column("factor")?;
+    let name_column = column("name")?;
+    let unit_column = column("unit")?;
+    let low_column = column("low_-1")?;
+    let mid_column = column("mid_0")?;
+    let high_column = column("high_+1")?;
+    let mut levels = Vec::new();
+    for row in &table.rows {
+        let low = table.number(row, low_column)?;
+        let mid = table.number(row, mid_column)?;
+        let high = table.number(row, high_column)?;
+        let symbol = table.cell(row, symbol_column)?.to_string();
+        let name = table.cell(row, name_column)?;
+        let unit = row.fields.get(unit_column).cloned().unwrap_or_default();
+        let factor = Factor::new(if name.is_empty() { &symbol } else { name }, low, high)
+            .with_mid(mid)
+            .with_unit(unit);
+        let factor = if factor.is_evenly_spaced() {
+            Factor {
+                mid: None,
+                ..factor
+            }
+        } else {
+            factor
+        };
+        factor.validate().map_err(|e| DataError::Malformed {
+            file: file.to_string(),
+            line: Some(row.line),
+            message: e.to_string(),
+        })?;
+        levels.push(FactorLevels { symbol, factor });
+    }
+    Ok(levels)
+}

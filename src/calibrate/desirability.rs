@@ -1,0 +1,1 @@
+//! Derringer–Suich desirability.

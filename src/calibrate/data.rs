@@ -240,14 +240,16 @@ fn parse_table<'a>(file: &'a str, bytes: &[u8]) -> Result<Table<'a>, DataError> 
     let mut rows = Vec::new();
     for record in reader.records() {
         let record = record.map_err(|e| {
-            let line = e.position().map(|p| p.line());
+            let line = e.position().map(|p| line_of_offset(bytes, p.byte()));
             let message = match e.kind() {
                 csv::ErrorKind::Utf8 { .. } => "text is not valid UTF-8".to_string(),
                 _ => e.to_string(),
             };
             malformed(line, message)
         })?;
-        let line = record.position().map_or(0, |p| p.line());
+        let line = record
+            .position()
+            .map_or(0, |p| line_of_offset(bytes, p.byte()));
         let fields: Vec<String> = record.iter().map(str::to_string).collect();
         // Blank lines carry no data: skip them wherever they are.
         if fields.iter().all(String::is_empty) {
@@ -270,6 +272,25 @@ fn parse_table<'a>(file: &'a str, bytes: &[u8]) -> Result<Table<'a>, DataError> 
         });
     }
     Ok(Table { file, header, rows })
+}
+
+/// 1-based line number of the record starting at byte `offset`. The CSV parser's own
+/// line count ignores blank lines and its record offsets point before them, so both are
+/// corrected here; `\r\n`, `\n` and a lone `\r` each end a line.
+fn line_of_offset(bytes: &[u8], offset: u64) -> u64 {
+    let mut end = usize::try_from(offset)
+        .unwrap_or(usize::MAX)
+        .min(bytes.len());
+    while end < bytes.len() && matches!(bytes[end], b'\r' | b'\n') {
+        end += 1;
+    }
+    let head = &bytes[..end];
+    let breaks = head
+        .iter()
+        .enumerate()
+        .filter(|&(i, &b)| b == b'\n' || (b == b'\r' && head.get(i + 1) != Some(&b'\n')))
+        .count();
+    breaks as u64 + 1
 }
 
 /// A factor with the symbol used for it in tables (such as `A`).
@@ -347,4 +368,16 @@ pub fn parse_factor_levels(file: &str, bytes: &[u8]) -> Result<Vec<FactorLevels>
         levels.push(FactorLevels { symbol, factor });
     }
     Ok(levels)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_numbers_count_blank_lines() {
+        let bytes = b"A,y\n1,2\n\n0,oops\n";
+        assert_eq!(line_of_offset(bytes, 8), 4);
+        assert_eq!(line_of_offset(b"a\r\nb\rc", 5), 3);
+    }
 }

@@ -357,6 +357,10 @@ fn reported_optimum_predicts_the_measured_targets() {
             "{what}: {value} vs {target}"
         );
     };
+    // With the design's own coding (B = 0.5) the refitted models give 7.886 N (+0.20 %)
+    // and 5.021 % (+0.02 %); the rounded Formulas (16) and (17) give 7.885 N (+0.19 %)
+    // and 5.018 % (−0.03 %). A single linear coding of B, (0.88 − 0.835)/0.085 = 0.529,
+    // would give 7.826 N (−0.56 %) and 4.989 % (−0.62 %), also within 1 %.
     within_one_percent("refitted F", force_reduced.predict(&coded), 7.87);
     within_one_percent("refitted P1", loss_reduced.predict(&coded), 5.02);
     within_one_percent("Formula (16)", formula_value(&FORMULA_16, &coded), 7.87);

@@ -3,6 +3,8 @@
 //! optimiser and a feasible-set analysis, a checked CSV reader, and the command-line
 //! entry points the binary calls.
 
+#![warn(missing_docs)]
+
 pub mod cli;
 pub mod data;
 pub mod design;

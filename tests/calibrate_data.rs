@@ -26,11 +26,30 @@ fn missing_column_names_file_and_column() {
         &columns(&["y"]),
     )
     .unwrap_err();
-    assert!(matches!(error, DataError::MissingColumn { .. }));
+    assert!(matches!(error, DataError::MissingColumn { line: 1, .. }));
     let message = error.to_string();
+    assert!(
+        message.starts_with("runs.csv: line 1 (header):"),
+        "{message}"
+    );
     assert!(message.contains("runs.csv"), "{message}");
     assert!(message.contains("`y`"), "{message}");
     assert!(message.contains("A, B"), "{message}");
+}
+
+#[test]
+fn header_after_blank_lines_is_located() {
+    let error = parse_dataset(
+        "runs.csv",
+        b"\n\nA,B\n1,2\n",
+        &columns(&["A"]),
+        &columns(&["y"]),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(error, DataError::MissingColumn { line: 3, .. }),
+        "{error}"
+    );
 }
 
 #[test]

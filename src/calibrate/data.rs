@@ -30,6 +30,8 @@ pub enum DataError {
     MissingColumn {
         /// File name.
         file: String,
+        /// 1-based line number of the header.
+        line: u64,
         /// Requested column.
         column: String,
         /// Columns the header does have.
@@ -64,11 +66,12 @@ impl fmt::Display for DataError {
             DataError::Empty { file, detail } => write!(f, "{file}: {detail}"),
             DataError::MissingColumn {
                 file,
+                line,
                 column,
                 available,
             } => write!(
                 f,
-                "{file}: line 1: no column named `{column}` (the header has: {})",
+                "{file}: line {line} (header): no column named `{column}` (the header has: {})",
                 available.join(", ")
             ),
             DataError::NotANumber {
@@ -148,6 +151,7 @@ pub fn parse_dataset(
             .position(|h| h == name)
             .ok_or_else(|| DataError::MissingColumn {
                 file: file.to_string(),
+                line: table.header_line,
                 column: name.clone(),
                 available: table.header.clone(),
             })
@@ -191,6 +195,7 @@ struct Row {
 struct Table<'a> {
     file: &'a str,
     header: Vec<String>,
+    header_line: u64,
     rows: Vec<Row>,
 }
 
@@ -236,7 +241,7 @@ fn parse_table<'a>(file: &'a str, bytes: &[u8]) -> Result<Table<'a>, DataError> 
         .flexible(true)
         .trim(csv::Trim::All)
         .from_reader(bytes);
-    let mut header: Option<Vec<String>> = None;
+    let mut header: Option<(Vec<String>, u64)> = None;
     let mut rows = Vec::new();
     for record in reader.records() {
         let record = record.map_err(|e| {
@@ -256,12 +261,12 @@ fn parse_table<'a>(file: &'a str, bytes: &[u8]) -> Result<Table<'a>, DataError> 
             continue;
         }
         if header.is_none() {
-            header = Some(fields);
+            header = Some((fields, line));
         } else {
             rows.push(Row { line, fields });
         }
     }
-    let header = header.ok_or_else(|| DataError::Empty {
+    let (header, header_line) = header.ok_or_else(|| DataError::Empty {
         file: file.to_string(),
         detail: "empty file: expected a header line with column names".to_string(),
     })?;
@@ -271,7 +276,12 @@ fn parse_table<'a>(file: &'a str, bytes: &[u8]) -> Result<Table<'a>, DataError> 
             detail: "no data lines after the header".to_string(),
         });
     }
-    Ok(Table { file, header, rows })
+    Ok(Table {
+        file,
+        header,
+        header_line,
+        rows,
+    })
 }
 
 /// 1-based line number of the record starting at byte `offset`. The CSV parser's own
@@ -331,6 +341,7 @@ pub fn parse_factor_levels(file: &str, bytes: &[u8]) -> Result<Vec<FactorLevels>
             .position(|h| h == name)
             .ok_or_else(|| DataError::MissingColumn {
                 file: file.to_string(),
+                line: table.header_line,
                 column: name.to_string(),
                 available: table.header.clone(),
             })

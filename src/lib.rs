@@ -16,6 +16,10 @@
 //! - [`scenario`] — the scenario schema (TOML), its validation, and the particle and wall
 //!   builders it describes.
 //! - [`experiments`] — runs a scenario: settle (pour a bed and let it come to rest).
+//! - [`calibrate`] — designs of experiments (Box–Behnken, central composite, factorial, Latin
+//!   hypercube), response surfaces with the ANOVA of standard DOE software, desirability
+//!   optimisation and the feasible set of an underdetermined calibration. It sees runs only
+//!   as tables of factors and responses.
 //! - [`bench`] — the LIGGGHTS side-by-side box benchmark.
 //! - [`io`] — outputs: summary JSON, CSV time series, ParaView frames (VTU + PVD), SVG plots,
 //!   all written atomically.
@@ -27,6 +31,7 @@
 //! [`io`] writes summary.json, series.csv, frames/*.vtu and plots.
 
 pub mod bench;
+pub mod calibrate;
 pub mod dem;
 pub mod experiments;
 pub mod io;

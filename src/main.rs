@@ -37,6 +37,12 @@ enum Command {
         /// Scenario file (TOML).
         scenario: PathBuf,
     },
+    /// Fit response surfaces (full quadratic + ANOVA, reduced models) to a table of runs.
+    Rsm(dibble::calibrate::cli::RsmArgs),
+    /// Write a design of experiments (Box–Behnken, central composite, factorial, Latin hypercube).
+    Doe(dibble::calibrate::cli::DoeArgs),
+    /// Desirability optimisation toward targets on fitted surfaces, with the feasible set.
+    Optimize(dibble::calibrate::cli::OptimizeArgs),
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -133,6 +139,18 @@ fn dispatch(cli: Cli) -> Result<(), String> {
             println!("outputs in {}", out.display());
             Ok(())
         }
+        Command::Rsm(args) => {
+            print!("{}", dibble::calibrate::cli::run_rsm(&args)?);
+            Ok(())
+        }
+        Command::Doe(args) => {
+            print!("{}", dibble::calibrate::cli::run_doe(&args)?);
+            Ok(())
+        }
+        Command::Optimize(args) => {
+            print!("{}", dibble::calibrate::cli::run_optimize(&args)?);
+            Ok(())
+        }
         Command::Check { scenario } => {
             let s = Scenario::load(&scenario)?;
             let (world, ts) = s.build_world()?;
@@ -172,14 +190,15 @@ fn dispatch(cli: Cli) -> Result<(), String> {
                         ))
                     }
                 };
-                let displacement_spring =
-                    match tangential.as_str() {
-                        "displacement" => true,
-                        "incremental" => false,
-                        other => return Err(format!(
+                let displacement_spring = match tangential.as_str() {
+                    "displacement" => true,
+                    "incremental" => false,
+                    other => {
+                        return Err(format!(
                             "--tangential: found \"{other}\", expected displacement or incremental"
-                        )),
-                    };
+                        ))
+                    }
+                };
                 let bench = BoxBench {
                     xyz,
                     rolling,

@@ -492,7 +492,7 @@ impl Scenario {
                             "a lattice needs 'region_min' and 'region_max' ([x, y, z] in m)",
                         ));
                     };
-                    if (0..3).any(|a| !(hi[a] > lo[a])) {
+                    if !increasing(lo, hi) {
                         return Err(self.err(
                             &key("region_max"),
                             format!("found {hi:?}, expected each coordinate > region_min {lo:?}"),
@@ -543,7 +543,7 @@ impl Scenario {
                     WallSpec::BoxContainer {
                         material, min, max, ..
                     } => {
-                        if (0..3).any(|a| !(max[a] > min[a])) {
+                        if !increasing(*min, *max) {
                             return Err(self.err(
                                 &format!("wall[{k}].max"),
                                 format!("found {max:?}, expected each coordinate > min {min:?}"),
@@ -556,7 +556,7 @@ impl Scenario {
                         half_extents,
                         ..
                     } => {
-                        if half_extents.iter().any(|h| !(*h > 0.0)) {
+                        if !half_extents.iter().all(|h| h.is_finite() && *h > 0.0) {
                             return Err(self.err(
                                 &format!("wall[{k}].half_extents"),
                                 format!("found {half_extents:?}, expected each > 0 (m)"),
@@ -761,6 +761,11 @@ impl Scenario {
             .map_err(|e| format!("{}: {e}", self.origin))?;
         Ok((world, report))
     }
+}
+
+/// True when every coordinate of `hi` exceeds that of `lo` (false for NaN).
+fn increasing(lo: [f64; 3], hi: [f64; 3]) -> bool {
+    (0..3).all(|a| hi[a] > lo[a])
 }
 
 fn unknown_material(name: &str, table: &MaterialTable) -> String {

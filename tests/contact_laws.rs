@@ -218,7 +218,8 @@ fn constant_torque_rolling_decelerates_at_five_sevenths_mu_r_g() {
 
 #[test]
 fn epsd2_rolling_comes_to_rest_without_chattering() {
-    let run = rolling_run("epsd2", 0.1, 0.2, 2e-6, 150_000);
+    // From 0.1 m/s the sphere stops after ≈ 0.15 s; the last 0.1 s must be at rest.
+    let run = rolling_run("epsd2", 0.1, 0.1, 2e-6, 150_000);
     let last = run.last().unwrap();
     assert!(last.1.abs() < 1e-4, "still rolling at {} m/s", last.1);
     // Once stopped, the spin must not keep flipping sign: count sign changes in the last third.
@@ -233,7 +234,7 @@ fn epsd2_rolling_comes_to_rest_without_chattering() {
 }
 
 /// A sphere that cannot rotate, resting on a plane tilted by `angle`; returns how far it slid
-/// along the slope in `time`.
+/// along the slope between `time / 2` and `time` (after the contact has settled).
 fn incline_slide(mu: f64, angle_deg: f64, time: f64) -> f64 {
     let keys = format!("restitution = 0.3\nstatic_friction = {mu}");
     let t = table(&keys);
@@ -251,10 +252,15 @@ fn incline_slide(mu: f64, angle_deg: f64, time: f64) -> f64 {
     let floor = Wall::plane("slope", 0, Vec3::ZERO, Vec3::Z);
     let dt = 5e-6;
     let mut w = world(t, p, vec![floor], dt, g);
-    for _ in 0..(time / dt) as usize {
+    let steps = (time / dt) as usize;
+    let mut half = 0.0;
+    for s in 0..steps {
+        if s == steps / 2 {
+            half = w.particles.position[0].x;
+        }
         w.step().unwrap();
     }
-    w.particles.position[0].x
+    w.particles.position[0].x - half
 }
 
 #[test]

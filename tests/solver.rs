@@ -58,7 +58,11 @@ fn frictionless_elastic_gas_conserves_energy_within_0_1_percent() {
             0.004 + 0.0055 * (k / 100) as f64,
         );
         let id = p.push(c, r, 0, m.density);
-        p.velocity[id as usize] = Vec3::new(rng.range(-0.5, 0.5), rng.range(-0.5, 0.5), rng.range(-0.5, 0.5));
+        p.velocity[id as usize] = Vec3::new(
+            rng.range(-0.5, 0.5),
+            rng.range(-0.5, 0.5),
+            rng.range(-0.5, 0.5),
+        );
     }
     let walls = vec![
         Wall::plane("x0", 0, Vec3::ZERO, Vec3::X),
@@ -86,7 +90,11 @@ fn frictionless_elastic_gas_conserves_energy_within_0_1_percent() {
     let e = total_energy(&w, e_star);
     worst = worst.max((e / e0 - 1.0).abs());
     assert!(collisions_seen, "the gas must actually collide");
-    assert!(w.neighbours.builds > 10, "lists rebuilt {} times", w.neighbours.builds);
+    assert!(
+        w.neighbours.builds > 10,
+        "lists rebuilt {} times",
+        w.neighbours.builds
+    );
     assert!(worst < 1e-3, "energy drifted by {:.3e}", worst);
 }
 
@@ -96,12 +104,16 @@ fn repo(path: &str) -> std::path::PathBuf {
 
 /// A reduced copy of the default scenario: a 60 mm bin, 2 × 8 × 8 … layers.
 fn small_bed(extra: &str) -> Scenario {
+    small_bed_with("models/soil-sandy-loam.toml", extra)
+}
+
+fn small_bed_with(model: &str, extra: &str) -> Scenario {
     let text = format!(
         r#"
 name = "small-bed"
 kind = "settle"
 seed = 3
-model = "models/soil-sandy-loam.toml"
+model = "{model}"
 [time]
 duration = 0.6
 rayleigh_fraction = 0.2
@@ -137,23 +149,44 @@ fn poured_bed_comes_to_rest() {
     }
     let (kt, kr) = w.particles.kinetic_energy();
     assert!(w.particles.len() > 500);
-    assert!((kt + kr) < 1e-6 * peak, "kinetic energy {} of peak {}", kt + kr, peak);
+    assert!(
+        (kt + kr) < 1e-6 * peak,
+        "kinetic energy {} of peak {}",
+        kt + kr,
+        peak
+    );
     // The floor carries the bed's weight.
     let weight: f64 = w.particles.mass.iter().sum::<f64>() * 9.81;
     let floor = w.walls.iter().find(|w| w.name == "bin.zmin").unwrap();
-    assert!((-floor.force.z / weight - 1.0).abs() < 0.01, "floor carries {} of {}", -floor.force.z, weight);
+    assert!(
+        (-floor.force.z / weight - 1.0).abs() < 0.01,
+        "floor carries {} of {}",
+        -floor.force.z,
+        weight
+    );
 }
 
 fn run_with_threads(threads: usize, steps: usize) -> (Vec<u32>, Vec<[u64; 3]>, Vec<[u64; 3]>) {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
     pool.install(|| {
         let s = small_bed("[solver]\nreorder_every = 3");
         let (mut w, _) = s.build_world().unwrap();
         for _ in 0..steps {
             w.step().unwrap();
         }
-        let bits = |v: &Vec<Vec3>| v.iter().map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]).collect::<Vec<_>>();
-        (w.particles.id.clone(), bits(&w.particles.position), bits(&w.particles.omega))
+        let bits = |v: &Vec<Vec3>| {
+            v.iter()
+                .map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
+                .collect::<Vec<_>>()
+        };
+        (
+            w.particles.id.clone(),
+            bits(&w.particles.position),
+            bits(&w.particles.omega),
+        )
     })
 }
 
@@ -175,7 +208,8 @@ fn moving_plane_pushes_a_sphere_with_its_velocity() {
     let mut p = Particles::new();
     p.push(Vec3::new(0.0, 0.0, 0.00199), 0.002, 0, density);
     p.inv_inertia[0] = 0.0;
-    let floor = Wall::plane("belt", 0, Vec3::ZERO, Vec3::Z).with_velocity(Vec3::new(0.2, 0.0, 0.0), Vec3::ZERO);
+    let floor = Wall::plane("belt", 0, Vec3::ZERO, Vec3::Z)
+        .with_velocity(Vec3::new(0.2, 0.0, 0.0), Vec3::ZERO);
     let mut w = world(t, p, vec![floor], 5e-6, Vec3::new(0.0, 0.0, -9.81));
     for _ in 0..40_000 {
         w.step().unwrap();
@@ -214,38 +248,55 @@ fn moving_cuboid_piston_pushes_a_sphere_ahead() {
 
 #[test]
 fn sphere_rests_on_a_cylinder_wall() {
-    // A horizontal cylinder (axis along y after rotating the local y axis) carries a sphere
-    // placed on its top: the wall force balances the weight and points down.
-    let t = table("restitution = 0.3\nstatic_friction = 0.5\nrolling = \"epsd2\"\nrolling_friction = 0.3");
+    // An upright cylinder carries a sphere placed on its top face: the wall force balances
+    // the weight and points down.
+    let t = table(
+        "restitution = 0.3\nstatic_friction = 0.5\nrolling = \"epsd2\"\nrolling_friction = 0.3",
+    );
     let density = t.material(0).density;
     let mut p = Particles::new();
-    p.push(Vec3::new(0.0, 0.0, 0.0105), 0.002, 0, density);
-    let cyl = Wall::shape("drum", 0, Arc::new(Cylinder::new(0.05, 0.01)), true, Pose::from_rotation(parry3d_f64::math::Rotation::from_rotation_x(std::f64::consts::FRAC_PI_2)));
+    p.push(Vec3::new(0.003, 0.0, 0.05199), 0.002, 0, density);
+    let cyl = Wall::shape(
+        "drum",
+        0,
+        Arc::new(Cylinder::new(0.05, 0.01)),
+        true,
+        Pose::from_rotation(parry3d_f64::math::Rotation::from_rotation_x(
+            std::f64::consts::FRAC_PI_2,
+        )),
+    );
     let mut w = world(t, p, vec![cyl], 5e-6, Vec3::new(0.0, 0.0, -9.81));
     for _ in 0..40_000 {
         w.step().unwrap();
     }
     let weight = w.particles.mass[0] * 9.81;
-    assert!((w.walls[0].force.z + weight).abs() < 1e-3 * weight, "cylinder carries {:?}", w.walls[0].force);
-    assert!((w.particles.position[0].z - 0.012).abs() < 1e-4);
+    assert!(
+        (w.walls[0].force.z + weight).abs() < 1e-3 * weight,
+        "cylinder carries {:?}",
+        w.walls[0].force
+    );
+    assert!((w.particles.position[0].z - 0.052).abs() < 1e-4);
 }
 
 #[test]
 fn contact_history_survives_rebuilds_and_reordering() {
-    // Two spheres stuck by friction on a slope below the friction angle: if the tangential
-    // spring were lost at a rebuild the upper one would creep. Force a rebuild and a reorder
+    // Under gravity tilted by 20° (below the friction angle of μ = 0.6), sphere 1 sits on a
+    // fixed sphere 0 and sphere 2 on a plane, both held only by static friction. If a
+    // tangential spring were lost at a rebuild they would slip. Force a rebuild and a reorder
     // every step and compare with an undisturbed run.
     let run = |disturb: bool| {
         let t = table("restitution = 0.3\nstatic_friction = 0.6");
         let density = t.material(0).density;
-        let a = 25f64.to_radians();
+        let a = 20f64.to_radians();
         let g = Vec3::new(9.81 * a.sin(), 0.0, -9.81 * a.cos());
         let mut p = Particles::new();
-        p.push(Vec3::new(0.0, 0.0, 0.00199), 0.002, 0, density);
-        p.push(Vec3::new(0.01, 0.0, 0.00199), 0.002, 0, density);
-        p.inv_inertia[0] = 0.0;
+        p.push(Vec3::new(0.0, 0.0, 0.0), 0.002, 0, density);
+        p.fix(0);
+        p.push(Vec3::new(0.0, 0.0, 0.00399), 0.002, 0, density);
+        p.push(Vec3::new(0.02, 0.0, -0.01 + 0.00199), 0.002, 0, density);
         p.inv_inertia[1] = 0.0;
-        let floor = Wall::plane("slope", 0, Vec3::ZERO, Vec3::Z);
+        p.inv_inertia[2] = 0.0;
+        let floor = Wall::plane("floor", 0, Vec3::new(0.0, 0.0, -0.01), Vec3::Z);
         let mut w = world(t, p, vec![floor], 5e-6, g);
         w.config.reorder_every = if disturb { 1 } else { 0 };
         for _ in 0..20_000 {
@@ -254,12 +305,27 @@ fn contact_history_survives_rebuilds_and_reordering() {
             }
             w.step().unwrap();
         }
-        let k = index(&w, 1);
-        (w.particles.position[k].x, w.neighbours.builds)
+        let (b, c) = (index(&w, 1), index(&w, 2));
+        (
+            w.particles.position[b].x,
+            w.particles.position[c].x,
+            w.neighbours.builds,
+            w.contact_count(),
+        )
     };
-    let (quiet, quiet_builds) = run(false);
-    let (disturbed, builds) = run(true);
-    assert!(builds > 19_000 && quiet_builds < 10, "builds {builds} vs {quiet_builds}");
-    assert!((quiet - 0.01).abs() < 2e-6, "sphere crept to {quiet}");
-    assert!((disturbed - quiet).abs() < 1e-9, "history lost: {disturbed} vs {quiet}");
+    let (b, c, quiet_builds, contacts) = run(false);
+    let (b2, c2, builds, _) = run(true);
+    assert_eq!(contacts, 1, "sphere 1 rests on sphere 0");
+    assert!(
+        builds > 19_000 && quiet_builds < 10,
+        "builds {builds} vs {quiet_builds}"
+    );
+    // Sticking: only the elastic deflection of the springs (micrometres), no sliding.
+    assert!(b.abs() < 2e-5, "sphere 1 slid to {b}");
+    assert!((c - 0.02).abs() < 2e-5, "sphere 2 slid to {c}");
+    // Rebuilds and reordering change only the order of additions: equal to rounding.
+    assert!(
+        (b2 - b).abs() < 1e-12 && (c2 - c).abs() < 1e-12,
+        "history lost: {b2} vs {b}, {c2} vs {c}"
+    );
 }

@@ -265,7 +265,7 @@ impl World {
         }
         self.time += dt;
         self.step_count += 1;
-        if self.config.guard_every > 0 && self.step_count % self.config.guard_every == 0 {
+        if self.config.guard_every > 0 && self.step_count.is_multiple_of(self.config.guard_every) {
             self.check_finite()?;
         }
         Ok(())
@@ -350,6 +350,8 @@ impl World {
                         + (wi * lever_i + wj * lever_j).cross(n),
                     omega_i: wi,
                     omega_j: wj,
+                    mass_i,
+                    mass_j,
                     inertia_i: p.inertia[i],
                     inertia_j: p.inertia[j],
                     dt,
@@ -412,6 +414,8 @@ impl World {
                         - wall.velocity_at(hit.point),
                     omega_i: p.omega[k],
                     omega_j: wall.angular_velocity,
+                    mass_i: p.mass[k],
+                    mass_j: f64::INFINITY,
                     inertia_i: p.inertia[k],
                     inertia_j: f64::INFINITY,
                     dt,

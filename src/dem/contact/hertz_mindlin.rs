@@ -21,7 +21,8 @@
 //! let g = ContactGeometry {
 //!     normal: Vec3::Z, overlap: 1e-5, effective_radius: 1e-3, effective_mass: 1e-3,
 //!     lever_i: 1e-3, lever_j: 1e-3, relative_velocity: Vec3::ZERO, omega_i: Vec3::ZERO,
-//!     omega_j: Vec3::ZERO, inertia_i: 1e-9, inertia_j: 1e-9, dt: 1e-6,
+//!     omega_j: Vec3::ZERO, mass_i: 2e-3, mass_j: 2e-3, inertia_i: 1e-9, inertia_j: 1e-9,
+//!     dt: 1e-6,
 //! };
 //! let f = law.force(&g, &mut ContactHistory::default());
 //! // 4/3 E* √R* δ^{3/2}, pushing i away from j (against the normal).

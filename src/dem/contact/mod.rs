@@ -12,6 +12,7 @@
 //! pair is approaching.
 
 pub mod constant_torque;
+pub mod epsd;
 pub mod epsd2;
 pub mod hertz_mindlin;
 pub mod params;
@@ -42,6 +43,10 @@ pub struct ContactGeometry {
     pub omega_i: Vec3,
     /// Angular velocity of j (the wall's for a wall contact).
     pub omega_j: Vec3,
+    /// Mass of i.
+    pub mass_i: f64,
+    /// Mass of j (infinite for a wall).
+    pub mass_j: f64,
     /// Moment of inertia of i about its centre.
     pub inertia_i: f64,
     /// Moment of inertia of j (infinite for a wall).
@@ -127,6 +132,13 @@ pub struct LawContext<'a> {
     pub elastic: PairElastic,
 }
 
+/// Builds a contact law from its context and parameters.
+pub type ContactLawBuilder =
+    fn(&LawContext, &mut ParamReader) -> Result<Box<dyn ContactLaw>, String>;
+/// Builds a rolling law from its context and parameters.
+pub type RollingLawBuilder =
+    fn(&LawContext, &mut ParamReader) -> Result<Box<dyn RollingLaw>, String>;
+
 /// Registers a contact law under a name.
 pub struct ContactLawFactory {
     /// Name used in model files (`law = "..."`).
@@ -134,7 +146,7 @@ pub struct ContactLawFactory {
     /// One line that says what the law is.
     pub summary: &'static str,
     /// Builds the law, reading its own parameters.
-    pub build: fn(&LawContext, &mut ParamReader) -> Result<Box<dyn ContactLaw>, String>,
+    pub build: ContactLawBuilder,
 }
 
 /// Registers a rolling-resistance law under a name.
@@ -144,7 +156,7 @@ pub struct RollingLawFactory {
     /// One line that says what the law is.
     pub summary: &'static str,
     /// Builds the law, reading its own parameters.
-    pub build: fn(&LawContext, &mut ParamReader) -> Result<Box<dyn RollingLaw>, String>,
+    pub build: RollingLawBuilder,
 }
 
 inventory::collect!(ContactLawFactory);

@@ -216,6 +216,11 @@ fn dispatch(cli: Cli) -> Result<(), String> {
                             "{:>4}: {} particles × {} steps on {} threads: {:.2} s, {:.2} M particle-steps/s, bed height {:.4} m, coordination {:.3}",
                             r.phase, r.particles, r.steps, r.threads, r.wall_s, r.particle_steps_per_s / 1e6, r.bed_height_m, r.mean_coordination
                         );
+                        let t = &r.timings;
+                        println!(
+                            "      {} list builds; seconds in integrate {:.2}, lists {:.2}, pairs {:.2}, walls {:.2}, gather {:.2}",
+                            r.list_builds, t.integrate_s, t.lists_s, t.pairs_s, t.walls_s, t.gather_s
+                        );
                     }
                 })?;
                 Ok(())

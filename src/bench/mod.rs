@@ -74,6 +74,10 @@ pub struct PhaseResult {
     pub bed_height_m: f64,
     /// Mean particle–particle contacts per particle at the end of the phase.
     pub mean_coordination: f64,
+    /// Neighbour-list builds during the phase.
+    pub list_builds: u64,
+    /// Where the time went during the phase.
+    pub timings: crate::dem::world::StepTimings,
 }
 
 const L: f64 = 0.246;
@@ -157,6 +161,8 @@ impl BoxBench {
         let mut out = Vec::new();
         for (phase, steps) in [("fall", self.fall_steps), ("bed", self.bed_steps)] {
             let t0 = Instant::now();
+            let builds0 = world.neighbours.builds;
+            let timings0 = world.timings;
             for _ in 0..steps {
                 world.step().map_err(|e| e.to_string())?;
                 if self.thermo_every > 0 && world.step_count % self.thermo_every == 0 {
@@ -182,6 +188,14 @@ impl BoxBench {
                 particle_steps_per_s: n as f64 * steps as f64 / wall_s.max(1e-12),
                 bed_height_m: world.max_centre_height(),
                 mean_coordination: world.mean_coordination(),
+                list_builds: world.neighbours.builds - builds0,
+                timings: crate::dem::world::StepTimings {
+                    integrate_s: world.timings.integrate_s - timings0.integrate_s,
+                    lists_s: world.timings.lists_s - timings0.lists_s,
+                    pairs_s: world.timings.pairs_s - timings0.pairs_s,
+                    walls_s: world.timings.walls_s - timings0.walls_s,
+                    gather_s: world.timings.gather_s - timings0.gather_s,
+                },
             };
             on_phase(&r);
             out.push(r);

@@ -19,6 +19,16 @@ use rustc_hash::FxHashMap;
 /// A pair of particle indices (i < j at build time).
 pub type Pair = [u32; 2];
 
+/// How a rebuild takes over the contact history of the previous list.
+pub enum HistoryCarry {
+    /// Particles kept their indices since the last build: look each pair up in the old list
+    /// (its pairs are grouped by i and sorted by j), no hashing needed.
+    SameIndices,
+    /// Particles were reordered: histories keyed by stable ids (see
+    /// [`NeighbourList::take_history`]).
+    ByIds(FxHashMap<u64, ContactHistory>),
+}
+
 /// The Verlet pair list with per-pair history.
 #[derive(Clone, Default)]
 pub struct NeighbourList {
@@ -166,13 +176,9 @@ impl NeighbourList {
         keyed.into_iter().map(|(_, k)| k).collect()
     }
 
-    /// Builds the list of pairs closer than R_i + R_j + `reach`, taking over `old` histories.
-    pub fn build(
-        &mut self,
-        particles: &Particles,
-        reach: f64,
-        old: &FxHashMap<u64, ContactHistory>,
-    ) {
+    /// Builds the list of pairs closer than R_i + R_j + `reach`, taking over the histories
+    /// of the previous list as `carry` says.
+    pub fn build(&mut self, particles: &Particles, reach: f64, carry: &HistoryCarry) {
         let n = particles.len();
         let cell = 2.0 * particles.max_radius() + reach;
         let grid = CellGrid::new(particles, cell.max(1e-9));
@@ -237,18 +243,46 @@ impl NeighbourList {
                 acc
             })
             .collect();
-        self.pairs = chunks.concat();
-        let ids = &particles.id;
-        self.history = self
-            .pairs
-            .par_iter()
-            .with_min_len(4096)
-            .map(|&[i, j]| {
-                old.get(&pair_key(ids[i as usize], ids[j as usize]))
-                    .copied()
-                    .unwrap_or_default()
-            })
-            .collect();
+        let pairs = chunks.concat();
+        self.history = match carry {
+            HistoryCarry::SameIndices if self.offsets.len() == n + 1 => {
+                // Rows of the old list: pairs with first index i start at row[i].
+                let mut row = vec![0u32; n + 1];
+                for &[i, _] in &self.pairs {
+                    row[i as usize + 1] += 1;
+                }
+                for k in 0..n {
+                    row[k + 1] += row[k];
+                }
+                let (old_pairs, old_history) = (&self.pairs, &self.history);
+                pairs
+                    .par_iter()
+                    .with_min_len(4096)
+                    .map(|&[i, j]| {
+                        let seg =
+                            &old_pairs[row[i as usize] as usize..row[i as usize + 1] as usize];
+                        match seg.binary_search_by_key(&j, |p| p[1]) {
+                            Ok(k) => old_history[row[i as usize] as usize + k],
+                            Err(_) => ContactHistory::default(),
+                        }
+                    })
+                    .collect()
+            }
+            HistoryCarry::SameIndices => vec![ContactHistory::default(); pairs.len()],
+            HistoryCarry::ByIds(old) => {
+                let ids = &particles.id;
+                pairs
+                    .par_iter()
+                    .with_min_len(4096)
+                    .map(|&[i, j]| {
+                        old.get(&pair_key(ids[i as usize], ids[j as usize]))
+                            .copied()
+                            .unwrap_or_default()
+                    })
+                    .collect()
+            }
+        };
+        self.pairs = pairs;
         // Incidence lists in ascending pair order: the gather sums in this fixed order.
         self.offsets = vec![0; n + 1];
         for &[i, j] in &self.pairs {
@@ -268,6 +302,11 @@ impl NeighbourList {
         }
         self.reference = particles.position.clone();
         self.builds += 1;
+    }
+
+    /// Positions at the last build (empty before the first).
+    pub fn reference(&self) -> &[Vec3] {
+        &self.reference
     }
 
     /// Forgets the reference positions so the next step rebuilds.

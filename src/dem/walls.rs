@@ -68,6 +68,8 @@ pub struct Wall {
     /// Distance from the frame origin within which particle contacts can occur (for the
     /// rotation part of `moved`).
     pub(crate) extent: f64,
+    /// A plane's normal in world coordinates, refreshed whenever the pose changes.
+    plane_normal: Vec3,
 }
 
 impl Wall {
@@ -114,6 +116,19 @@ impl Wall {
             torque: Vec3::ZERO,
             moved: 0.0,
             extent,
+            plane_normal: Vec3::Z,
+        }
+        .with_pose_refreshed()
+    }
+
+    fn with_pose_refreshed(mut self) -> Self {
+        self.refresh_pose();
+        self
+    }
+
+    fn refresh_pose(&mut self) {
+        if let WallGeometry::Plane { normal } = &self.geometry {
+            self.plane_normal = self.pose.rotation * *normal;
         }
     }
 
@@ -141,6 +156,7 @@ impl Wall {
         if ang > 0.0 {
             let turn = Rotation::from_scaled_axis(self.angular_velocity * dt);
             self.pose.rotation = (turn * self.pose.rotation).normalize();
+            self.refresh_pose();
         }
         self.moved += (lin + ang * self.extent) * dt;
     }
@@ -155,6 +171,7 @@ impl Wall {
         self.pose = pose;
         self.linear_velocity = linear;
         self.angular_velocity = angular;
+        self.refresh_pose();
     }
 
     /// The contact of a sphere (centre `c`, radius `r`) with this wall, if the gap is at
@@ -162,8 +179,8 @@ impl Wall {
     #[inline]
     pub fn hit(&self, c: Vec3, r: f64, reach: f64) -> Option<WallHit> {
         match &self.geometry {
-            WallGeometry::Plane { normal } => {
-                let n = self.pose.rotation * *normal;
+            WallGeometry::Plane { .. } => {
+                let n = self.plane_normal;
                 let d = (c - self.pose.translation).dot(n);
                 if d - r > reach {
                     return None;

@@ -30,11 +30,12 @@
 
 use super::contact::{ContactForce, ContactGeometry};
 use super::material::MaterialTable;
-use super::neighbours::{bounding_box, NeighbourList};
+use super::neighbours::{bounding_box, HistoryCarry, NeighbourList};
 use super::particles::Particles;
 use super::walls::{update_plane_extents, Wall, WallContactLoad, WallContacts};
 use super::Vec3;
 use rayon::prelude::*;
+use std::time::Instant;
 
 /// Settings of a world that are not particles, materials or walls.
 #[derive(Clone, Debug)]
@@ -86,6 +87,22 @@ impl std::fmt::Display for Instability {
 
 impl std::error::Error for Instability {}
 
+/// Wall-clock seconds spent in each part of the step since the world was made, to see where
+/// the time goes.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct StepTimings {
+    /// Half kicks and drift.
+    pub integrate_s: f64,
+    /// Neighbour-list and wall-list rebuilds (with reordering).
+    pub lists_s: f64,
+    /// Particle–particle contact forces.
+    pub pairs_s: f64,
+    /// Sphere–wall contact forces.
+    pub walls_s: f64,
+    /// Gathering forces per particle.
+    pub gather_s: f64,
+}
+
 /// Loads of one pair in the last force evaluation.
 #[derive(Clone, Copy, Debug, Default)]
 struct PairLoad {
@@ -112,6 +129,8 @@ pub struct World {
     pub time: f64,
     /// Steps taken.
     pub step_count: u64,
+    /// Where the time went.
+    pub timings: StepTimings,
     pair_loads: Vec<PairLoad>,
     /// Interaction gap per material pair (row-major), for the early distance test.
     gap_table: Vec<f64>,
@@ -179,6 +198,7 @@ impl World {
             config,
             time: 0.0,
             step_count: 0,
+            timings: StepTimings::default(),
             pair_loads: Vec::new(),
             gap_table,
             reach,
@@ -194,26 +214,30 @@ impl World {
 
     /// Rebuilds the pair and wall lists now (reordering particles when it is due).
     pub fn refresh_lists(&mut self) {
-        let pair_history = self.neighbours.take_history(&self.particles.id);
+        let started = Instant::now();
         let wall_history = self.wall_contacts.take_history(&self.particles.id);
         let due = self.config.reorder_every > 0
             && (self.neighbours.builds == 0
                 || self.neighbours.builds - self.builds_at_last_reorder
                     >= self.config.reorder_every as u64);
-        if due && !self.particles.is_empty() {
+        let carry = if due && !self.particles.is_empty() {
+            let carry = HistoryCarry::ByIds(self.neighbours.take_history(&self.particles.id));
             let cell = 2.0 * self.particles.max_radius() + self.reach;
             let order = NeighbourList::spatial_order(&self.particles, cell);
             self.particles.permute(&order);
             self.builds_at_last_reorder = self.neighbours.builds + 1;
-        }
-        self.neighbours
-            .build(&self.particles, self.reach, &pair_history);
+            carry
+        } else {
+            HistoryCarry::SameIndices
+        };
+        self.neighbours.build(&self.particles, self.reach, &carry);
         if !self.particles.is_empty() {
             let (lo, hi) = bounding_box(&self.particles.position);
             update_plane_extents(&mut self.walls, lo, hi);
         }
         self.wall_contacts
             .rebuild(&self.particles, &mut self.walls, self.reach, &wall_history);
+        self.timings.lists_s += started.elapsed().as_secs_f64();
     }
 
     /// Advances the world by one time step.
@@ -225,44 +249,44 @@ impl World {
         }
         let dt = self.config.dt;
         let half = 0.5 * dt;
-        {
+        let started = Instant::now();
+        // Half kick and drift, measuring how far particles moved since the last list build in
+        // the same pass (a maximum: exact and order-independent).
+        let max_moved2 = {
             let p = &mut self.particles;
+            let reference = self.neighbours.reference();
+            let have_reference = reference.len() == p.position.len();
             p.position
                 .par_iter_mut()
                 .zip(p.velocity.par_iter_mut())
                 .zip(p.omega.par_iter_mut())
                 .enumerate()
                 .with_min_len(2048)
-                .for_each(|(k, ((x, v), w))| {
+                .map(|(k, ((x, v), w))| {
                     *v += p.force[k] * (half * p.inv_mass[k]);
                     *w += p.torque[k] * (half * p.inv_inertia[k]);
                     *x += *v * dt;
-                });
-        }
+                    if have_reference {
+                        (*x - reference[k]).length_squared()
+                    } else {
+                        f64::INFINITY
+                    }
+                })
+                .reduce(|| 0.0, f64::max)
+        };
+        self.timings.integrate_s += started.elapsed().as_secs_f64();
         let mut wall_moved: f64 = 0.0;
         for wall in &mut self.walls {
             wall.advance(dt);
             wall_moved = wall_moved.max(wall.moved);
         }
-        if self
-            .neighbours
-            .needs_rebuild(&self.particles.position, self.config.skin, wall_moved)
-        {
+        let max_moved = max_moved2.sqrt();
+        let skin = self.config.skin;
+        if 2.0 * max_moved > skin || max_moved + wall_moved > skin {
             self.refresh_lists();
         }
-        self.compute_forces();
-        {
-            let p = &mut self.particles;
-            p.velocity
-                .par_iter_mut()
-                .zip(p.omega.par_iter_mut())
-                .enumerate()
-                .with_min_len(2048)
-                .for_each(|(k, (v, w))| {
-                    *v += p.force[k] * (half * p.inv_mass[k]);
-                    *w += p.torque[k] * (half * p.inv_inertia[k]);
-                });
-        }
+        // Forces, then the second half kick fused into the gather.
+        self.evaluate(half);
         self.time += dt;
         self.step_count += 1;
         if self.config.guard_every > 0 && self.step_count.is_multiple_of(self.config.guard_every) {
@@ -295,9 +319,21 @@ impl World {
 
     /// Evaluates all forces and torques for the current positions and velocities.
     pub fn compute_forces(&mut self) {
+        self.evaluate(0.0);
+    }
+
+    /// Forces and torques, then a kick of `half_dt` with them (0: none).
+    fn evaluate(&mut self, half_dt: f64) {
+        let t0 = Instant::now();
         self.compute_pair_loads();
+        let t1 = Instant::now();
         self.compute_wall_loads();
-        self.gather();
+        let t2 = Instant::now();
+        self.gather(half_dt);
+        let t3 = Instant::now();
+        self.timings.pairs_s += (t1 - t0).as_secs_f64();
+        self.timings.walls_s += (t2 - t1).as_secs_f64();
+        self.timings.gather_s += (t3 - t2).as_secs_f64();
     }
 
     fn compute_pair_loads(&mut self) {
@@ -451,19 +487,21 @@ impl World {
         }
     }
 
-    fn gather(&mut self) {
+    fn gather(&mut self, half_dt: f64) {
         let gravity = self.config.gravity;
         let loads = &self.pair_loads;
         let nl = &self.neighbours;
         let wc = &self.wall_contacts;
         let p = &mut self.particles;
-        let mass = &p.mass;
+        let (mass, inv_mass, inv_inertia) = (&p.mass, &p.inv_mass, &p.inv_inertia);
         p.force
             .par_iter_mut()
             .zip(p.torque.par_iter_mut())
+            .zip(p.velocity.par_iter_mut())
+            .zip(p.omega.par_iter_mut())
             .enumerate()
             .with_min_len(2048)
-            .for_each(|(k, (f, t))| {
+            .for_each(|(k, (((f, t), v), w))| {
                 let mut force = gravity * mass[k];
                 let mut torque = Vec3::ZERO;
                 for &e in &nl.incidence[nl.offsets[k] as usize..nl.offsets[k + 1] as usize] {
@@ -482,6 +520,8 @@ impl World {
                 }
                 *f = force;
                 *t = torque;
+                *v += force * (half_dt * inv_mass[k]);
+                *w += torque * (half_dt * inv_inertia[k]);
             });
     }
 

@@ -64,6 +64,9 @@ pub struct HertzMindlin {
     static_friction: f64,
     /// −2 √(5/6) β, positive for e < 1.
     damping_factor: f64,
+    /// √(2 E*) and √(8 G*): with q = √(√(R*δ) m*), √(S_n m*) = √(2E*) q and √(S_t m*) = √(8G*) q.
+    sqrt_2e: f64,
+    sqrt_8g: f64,
     clamp_tensile: bool,
     cap: FrictionCap,
     spring: TangentialSpring,
@@ -79,6 +82,8 @@ impl HertzMindlin {
             restitution,
             static_friction: mu,
             damping_factor: damping_factor(restitution::beta_for(restitution, false, true)),
+            sqrt_2e: (2.0 * effective_youngs).sqrt(),
+            sqrt_8g: (8.0 * effective_shear).sqrt(),
             clamp_tensile: false,
             cap: FrictionCap::Strict,
             spring: TangentialSpring::Incremental,
@@ -116,12 +121,14 @@ impl HertzMindlin {
         (2.0 / 3.0 * sn * overlap, sn)
     }
 
-    /// Tangential force on i for a repulsive normal force `normal_force`, updating the spring.
+    /// Tangential force on i for a repulsive normal force `normal_force`, updating the spring;
+    /// `sqrt_rd` is √(R*δ) (or the contact radius a), `q` is √(sqrt_rd · m*).
     #[inline]
     pub fn tangential(
         &self,
         g: &ContactGeometry,
         sqrt_rd: f64,
+        q: f64,
         normal_force: f64,
         history: &mut ContactHistory,
     ) -> (super::Vec3, f64) {
@@ -133,7 +140,7 @@ impl HertzMindlin {
             TangentialSpring::Incremental => stored - vt * (st * g.dt),
             TangentialSpring::Displacement => (stored + vt * g.dt) * -st,
         };
-        let damping = vt * (-self.damping_factor * (st * g.effective_mass).sqrt());
+        let damping = vt * (-self.damping_factor * self.sqrt_8g * q);
         let cap = self.static_friction * normal_force.abs();
         let ft = match self.cap {
             FrictionCap::Strict => {
@@ -185,13 +192,14 @@ impl ContactLaw for HertzMindlin {
         let n = g.normal;
         let sqrt_rd = (g.effective_radius * overlap).sqrt();
         let sn = 2.0 * self.effective_youngs * sqrt_rd;
+        let q = (sqrt_rd * g.effective_mass).sqrt();
         let approach = g.relative_velocity.dot(n);
-        let mut fnorm = 2.0 / 3.0 * sn * overlap
-            + self.damping_factor * (sn * g.effective_mass).sqrt() * approach;
+        let mut fnorm =
+            2.0 / 3.0 * sn * overlap + self.damping_factor * self.sqrt_2e * q * approach;
         if self.clamp_tensile && fnorm < 0.0 {
             fnorm = 0.0;
         }
-        let (ft, st) = self.tangential(g, sqrt_rd, fnorm, history);
+        let (ft, st) = self.tangential(g, sqrt_rd, q, fnorm, history);
         history.flags |= ContactHistory::TOUCHED;
         ContactForce {
             force: ft - n * fnorm,

@@ -15,6 +15,7 @@ pub mod constant_torque;
 pub mod epsd;
 pub mod epsd2;
 pub mod hertz_mindlin;
+pub mod jkr;
 pub mod params;
 pub mod restitution;
 

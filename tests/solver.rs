@@ -329,3 +329,52 @@ fn contact_history_survives_rebuilds_and_reordering() {
         "history lost: {b2} vs {b}, {c2} vs {c}"
     );
 }
+
+/// A sphere dropped onto `wall` comes to rest carrying its weight; returns its final height.
+fn rest_on(wall: Wall, start: Vec3) -> f64 {
+    let t = table("restitution = 0.3\nstatic_friction = 0.5\nrolling = \"epsd\"\nrolling_friction = 0.3");
+    let density = t.material(0).density;
+    let mut p = Particles::new();
+    p.push(start, 0.002, 0, density);
+    let mut w = world(t, p, vec![wall], 5e-6, Vec3::new(0.0, 0.0, -9.81));
+    for _ in 0..60_000 {
+        w.step().unwrap();
+    }
+    let weight = w.particles.mass[0] * 9.81;
+    assert!(
+        (w.walls[0].force.z + weight).abs() < 1e-3 * weight,
+        "wall '{}' carries {:?} of {weight}",
+        w.walls[0].name,
+        w.walls[0].force
+    );
+    w.particles.position[0].z
+}
+
+#[test]
+fn spheres_rest_on_triangle_mesh_and_convex_mesh_walls() {
+    use parry3d_f64::shape::{ConvexPolyhedron, TriMesh};
+    // A square floor of two triangles at z = 0, seen as a surface.
+    let vertices = vec![
+        Vec3::new(-0.05, -0.05, 0.0),
+        Vec3::new(0.05, -0.05, 0.0),
+        Vec3::new(0.05, 0.05, 0.0),
+        Vec3::new(-0.05, 0.05, 0.0),
+    ];
+    let mesh = TriMesh::new(vertices, vec![[0, 1, 2], [0, 2, 3]]).unwrap();
+    let floor = Wall::shape("mesh floor", 0, Arc::new(mesh), false, Pose::IDENTITY);
+    let z = rest_on(floor, Vec3::new(0.01, 0.0, 0.003));
+    assert!((z - 0.002).abs() < 1e-4, "rests at {z}");
+    // The convex hull of a box's corners, tilted by nothing: top face at z = 0.01.
+    let mut corners = Vec::new();
+    for k in 0..8 {
+        corners.push(Vec3::new(
+            if k & 1 == 0 { -0.02 } else { 0.02 },
+            if k & 2 == 0 { -0.02 } else { 0.02 },
+            if k & 4 == 0 { -0.01 } else { 0.01 },
+        ));
+    }
+    let hull = ConvexPolyhedron::from_convex_hull(&corners).unwrap();
+    let block = Wall::shape("hull", 0, Arc::new(hull), true, Pose::IDENTITY);
+    let z = rest_on(block, Vec3::new(0.0, 0.005, 0.013));
+    assert!((z - 0.012).abs() < 1e-4, "rests at {z}");
+}

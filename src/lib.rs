@@ -20,6 +20,7 @@
 //!   hypercube), response surfaces with the ANOVA of standard DOE software, desirability
 //!   optimisation and the feasible set of an underdetermined calibration. It sees runs only
 //!   as tables of factors and responses.
+//! - [`instruments`] — virtual measuring devices fed with simulated loads: the pressure film.
 //! - [`bench`] — the LIGGGHTS side-by-side box benchmark.
 //! - [`io`] — outputs: summary JSON, CSV time series, ParaView frames (VTU + PVD), SVG plots,
 //!   all written atomically.
@@ -34,6 +35,7 @@ pub mod bench;
 pub mod calibrate;
 pub mod dem;
 pub mod experiments;
+pub mod instruments;
 pub mod io;
 pub mod model;
 pub mod scenario;

@@ -330,3 +330,29 @@ fn the_pressure_map_picture_has_one_rect_per_sensel() {
     assert!(json.contains("\"recorded_peak_force_n\""));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_scan_reading_between_steps_interpolates_them() {
+    // Steps 1 ms apart, frames every 10 ms from 0.25 ms: each instant falls a quarter of the
+    // way through a step interval.
+    let config = FilmConfig::tekscan_5250()
+        .saturation(None)
+        .phase_offset(0.00025);
+    let mut film = PressureFilm::new(config).unwrap();
+    for step in 0..=40 {
+        let t = step as f64 * 1e-3;
+        film.record_step(t, &[PointLoad::new(0.0, 0.0, 1000.0 * t, 0.0)])
+            .unwrap();
+    }
+    let frames = film.frames();
+    assert_eq!(frames.len(), 4);
+    for (k, frame) in frames.iter().enumerate() {
+        let t = 0.00025 + 0.01 * k as f64;
+        assert!((frame.time_s - t).abs() < 1e-15);
+        assert!(
+            (frame.total_force_n - 1000.0 * t).abs() < 1e-9,
+            "frame {k} reads {} N",
+            frame.total_force_n
+        );
+    }
+}

@@ -14,7 +14,9 @@
 //! - [`FrameSampling::Exposure`]: each frame is the time average over its frame period;
 //! - no frame rate: every step is a frame.
 //!
-//! Between two steps the sensel pressures are taken as varying linearly in time.
+//! Between two steps the sensel pressures are taken as varying linearly in time. A sensel
+//! saturates on the pressure it feels at an instant: a scan clips its reading, an exposure
+//! averages the pressures clipped at each step.
 
 use super::sensels::{PatchSpreader, PressureMap, SenselGrid, SparseSensels};
 use serde::Serialize;
@@ -111,7 +113,7 @@ pub struct FilmConfig {
     pub saturation_pa: Option<f64>,
     /// Frames per second; `None` records every step.
     pub frame_rate_hz: Option<f64>,
-    /// How a frame is formed.
+    /// How a frame is formed (irrelevant when every step is a frame).
     pub sampling: FrameSampling,
     /// Phase of the frame clock.
     pub phase: FramePhase,
@@ -354,7 +356,8 @@ pub struct FilmSummary {
     pub peak_ratio: Option<f64>,
     /// ∫ applied total force dt over the steps (N s).
     pub applied_impulse_ns: f64,
-    /// Σ frame force × frame period, or ∫ over the frames when every step is one (N s).
+    /// Σ frame force × frame period (exact for exposures, a rectangle-rule estimate for
+    /// scans), or ∫ over the frames when every step is one (N s).
     pub recorded_impulse_ns: f64,
     /// ∫ force falling outside the sensing area dt (N s).
     pub lost_impulse_ns: f64,

@@ -163,6 +163,17 @@ fn write_colour_bar(
         );
         tick += step_kpa;
     }
+    // The top of the scale is labelled too unless a tick already sits next to it.
+    let last_tick = tick - step_kpa;
+    if scale_kpa - last_tick > 0.3 * step_kpa {
+        let _ = writeln!(
+            svg,
+            r#"<text x="{}" y="{}" font-size="12">{:.3}</text>"#,
+            bar_left + bar_width + 8.0,
+            top + 4.0,
+            scale_kpa
+        );
+    }
     let _ = writeln!(
         svg,
         r#"<text x="{}" y="{}" font-size="14" text-anchor="middle">kPa</text>"#,

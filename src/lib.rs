@@ -21,6 +21,8 @@
 //!   optimisation and the feasible set of an underdetermined calibration. It sees runs only
 //!   as tables of factors and responses.
 //! - [`instruments`] — virtual measuring devices fed with simulated loads: the pressure film.
+//! - [`build`] — builders of soil beds and plug-seedling pots (pour, settle, trim), with
+//!   snapshots cached by a hash of their recipe.
 //! - [`bench`] — the LIGGGHTS side-by-side box benchmark.
 //! - [`io`] — outputs: summary JSON, CSV time series, ParaView frames (VTU + PVD), SVG plots,
 //!   all written atomically.
@@ -32,6 +34,7 @@
 //! [`io`] writes summary.json, series.csv, frames/*.vtu and plots.
 
 pub mod bench;
+pub mod build;
 pub mod calibrate;
 pub mod dem;
 pub mod experiments;

@@ -332,7 +332,9 @@ fn contact_history_survives_rebuilds_and_reordering() {
 
 /// A sphere dropped onto `wall` comes to rest carrying its weight; returns its final height.
 fn rest_on(wall: Wall, start: Vec3) -> f64 {
-    let t = table("restitution = 0.3\nstatic_friction = 0.5\nrolling = \"epsd\"\nrolling_friction = 0.3");
+    let t = table(
+        "restitution = 0.3\nstatic_friction = 0.5\nrolling = \"epsd\"\nrolling_friction = 0.3",
+    );
     let density = t.material(0).density;
     let mut p = Particles::new();
     p.push(start, 0.002, 0, density);

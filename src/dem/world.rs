@@ -103,6 +103,23 @@ pub struct StepTimings {
     pub gather_s: f64,
 }
 
+/// One loaded particle–particle contact, as instruments see it.
+#[derive(Clone, Copy, Debug)]
+pub struct ContactLoad {
+    /// Index of particle i.
+    pub i: u32,
+    /// Index of particle j.
+    pub j: u32,
+    /// Force on i (j feels the opposite).
+    pub force_on_i: Vec3,
+    /// Unit normal from i to j.
+    pub normal: Vec3,
+    /// Contact point.
+    pub point: Vec3,
+    /// Overlap (negative inside an attractive range).
+    pub overlap: f64,
+}
+
 /// Loads of one pair in the last force evaluation.
 #[derive(Clone, Copy, Debug, Default)]
 struct PairLoad {
@@ -538,6 +555,33 @@ impl World {
                 (p.position[j] - p.position[i]).length_squared() < rs * rs
             })
             .count()
+    }
+
+    /// Particle–particle contacts that carried a load in the last force evaluation, in pair
+    /// order: what instruments (pressure film, balance) read.
+    pub fn contact_loads(&self) -> Vec<ContactLoad> {
+        let p = &self.particles;
+        self.neighbours
+            .pairs
+            .iter()
+            .zip(&self.pair_loads)
+            .filter(|(_, load)| load.force_on_i != Vec3::ZERO)
+            .map(|(&[i, j], load)| {
+                let (iu, ju) = (i as usize, j as usize);
+                let d = p.position[ju] - p.position[iu];
+                let dist = d.length();
+                let n = d / dist;
+                let overlap = p.radius[iu] + p.radius[ju] - dist;
+                ContactLoad {
+                    i,
+                    j,
+                    force_on_i: load.force_on_i,
+                    normal: n,
+                    point: p.position[iu] + n * (p.radius[iu] - 0.5 * overlap),
+                    overlap,
+                }
+            })
+            .collect()
     }
 
     /// Mean number of particle–particle contacts per particle.

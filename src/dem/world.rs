@@ -120,6 +120,20 @@ pub struct ContactLoad {
     pub overlap: f64,
 }
 
+/// What the pair loop reads of one particle, packed together so that a neighbour costs two
+/// cache lines instead of one per array.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(64))]
+struct Kinematics {
+    position: Vec3,
+    velocity: Vec3,
+    omega: Vec3,
+    radius: f64,
+    mass: f64,
+    inertia: f64,
+    material: u16,
+}
+
 /// Loads of one pair in the last force evaluation.
 #[derive(Clone, Copy, Debug, Default)]
 struct PairLoad {
@@ -149,6 +163,10 @@ pub struct World {
     /// Where the time went.
     pub timings: StepTimings,
     pair_loads: Vec<PairLoad>,
+    /// Packed copy of the particle state, refreshed before each pair-force pass.
+    kinematics: Vec<Kinematics>,
+    /// Whether each pair carried a load in the last evaluation (its slot is valid).
+    pair_active: Vec<bool>,
     /// Interaction gap per material pair (row-major), for the early distance test.
     gap_table: Vec<f64>,
     reach: f64,
@@ -217,6 +235,8 @@ impl World {
             step_count: 0,
             timings: StepTimings::default(),
             pair_loads: Vec::new(),
+            kinematics: Vec::new(),
+            pair_active: Vec::new(),
             gap_table,
             reach,
             ready: false,
@@ -354,66 +374,91 @@ impl World {
     }
 
     fn compute_pair_loads(&mut self) {
-        let p = &self.particles;
+        {
+            let p = &self.particles;
+            self.kinematics.resize(p.len(), Kinematics::default());
+            self.kinematics
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(4096)
+                .for_each(|(k, kin)| {
+                    *kin = Kinematics {
+                        position: p.position[k],
+                        velocity: p.velocity[k],
+                        omega: p.omega[k],
+                        radius: p.radius[k],
+                        mass: p.mass[k],
+                        inertia: p.inertia[k],
+                        material: p.material[k],
+                    }
+                });
+        }
+        let kin = &self.kinematics;
         let table = &self.materials;
         let gaps = &self.gap_table;
         let nmat = table.materials().len();
         let dt = self.config.dt;
         self.pair_loads
             .resize(self.neighbours.pairs.len(), PairLoad::default());
+        self.pair_active.resize(self.neighbours.pairs.len(), false);
+        // Pairs out of range only clear their flag: their load slot is neither written here
+        // nor read by the gather, which saves memory traffic for about half the list.
         self.neighbours
             .pairs
             .par_iter()
             .zip(self.neighbours.history.par_iter_mut())
             .zip(self.pair_loads.par_iter_mut())
+            .zip(self.pair_active.par_iter_mut())
             .with_min_len(4096)
-            .for_each(|((&[i, j], history), load)| {
-                let (i, j) = (i as usize, j as usize);
-                let (mi, mj) = (p.material[i], p.material[j]);
-                let d = p.position[j] - p.position[i];
+            .for_each(|(((&[i, j], history), load), active)| {
+                *active = false;
+                let (a, b) = (&kin[i as usize], &kin[j as usize]);
+                let (mi, mj) = (a.material, b.material);
+                let d = b.position - a.position;
                 let dist2 = d.length_squared();
-                let (ri, rj) = (p.radius[i], p.radius[j]);
+                let (ri, rj) = (a.radius, b.radius);
                 let reach = ri + rj + gaps[mi as usize * nmat + mj as usize];
                 if dist2 >= reach * reach {
                     if !history.is_empty() {
                         *history = Default::default();
                     }
-                    *load = PairLoad::default();
                     return;
                 }
                 let Some(ix) = table.interaction(mi, mj) else {
-                    *load = PairLoad::default();
                     return;
                 };
                 let dist = dist2.sqrt();
-                let n = d / dist;
+                let n = d * (1.0 / dist);
                 let overlap = ri + rj - dist;
                 let lever_i = ri - 0.5 * overlap;
                 let lever_j = rj - 0.5 * overlap;
-                let (wi, wj) = (p.omega[i], p.omega[j]);
-                let (mass_i, mass_j) = (p.mass[i], p.mass[j]);
+                let (wi, wj) = (a.omega, b.omega);
+                let (mass_i, mass_j) = (a.mass, b.mass);
+                // R* and m* with one division.
+                let (rs, ms) = (ri + rj, mass_i + mass_j);
+                let inv = 1.0 / (rs * ms);
                 let g = ContactGeometry {
                     normal: n,
                     overlap,
-                    effective_radius: ri * rj / (ri + rj),
-                    effective_mass: mass_i * mass_j / (mass_i + mass_j),
+                    effective_radius: ri * rj * ms * inv,
+                    effective_mass: mass_i * mass_j * rs * inv,
                     lever_i,
                     lever_j,
-                    relative_velocity: p.velocity[i] - p.velocity[j]
+                    relative_velocity: a.velocity - b.velocity
                         + (wi * lever_i + wj * lever_j).cross(n),
                     omega_i: wi,
                     omega_j: wj,
                     mass_i,
                     mass_j,
-                    inertia_i: p.inertia[i],
-                    inertia_j: p.inertia[j],
+                    inertia_i: a.inertia,
+                    inertia_j: b.inertia,
                     dt,
                 };
                 let cf: ContactForce = ix.contact.force(&g, history);
                 if !cf.active {
-                    *load = PairLoad::default();
                     return;
                 }
+                *active = true;
                 let arm = n.cross(cf.force);
                 let mut ti = arm * lever_i;
                 let mut tj = arm * lever_j;
@@ -507,6 +552,7 @@ impl World {
     fn gather(&mut self, half_dt: f64) {
         let gravity = self.config.gravity;
         let loads = &self.pair_loads;
+        let active = &self.pair_active;
         let nl = &self.neighbours;
         let wc = &self.wall_contacts;
         let p = &mut self.particles;
@@ -522,6 +568,9 @@ impl World {
                 let mut force = gravity * mass[k];
                 let mut torque = Vec3::ZERO;
                 for &e in &nl.incidence[nl.offsets[k] as usize..nl.offsets[k + 1] as usize] {
+                    if !active[(e >> 1) as usize] {
+                        continue;
+                    }
                     let load = &loads[(e >> 1) as usize];
                     if e & 1 == 0 {
                         force += load.force_on_i;
@@ -565,8 +614,9 @@ impl World {
             .pairs
             .iter()
             .zip(&self.pair_loads)
-            .filter(|(_, load)| load.force_on_i != Vec3::ZERO)
-            .map(|(&[i, j], load)| {
+            .zip(&self.pair_active)
+            .filter(|(_, &active)| active)
+            .map(|((&[i, j], load), _)| {
                 let (iu, ju) = (i as usize, j as usize);
                 let d = p.position[ju] - p.position[iu];
                 let dist = d.length();

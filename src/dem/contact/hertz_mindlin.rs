@@ -135,20 +135,32 @@ impl HertzMindlin {
         let n = g.normal;
         let vt = g.relative_velocity - n * g.relative_velocity.dot(n);
         let st = 8.0 * self.effective_shear * sqrt_rd;
-        let stored = super::rotate_onto_plane(history.tangential, n);
-        let mut spring = match self.spring {
-            TangentialSpring::Incremental => stored - vt * (st * g.dt),
-            TangentialSpring::Displacement => (stored + vt * g.dt) * -st,
-        };
         let damping = vt * (-self.damping_factor * self.sqrt_8g * q);
         let cap = self.static_friction * normal_force.abs();
+        let cap2 = cap * cap;
+        // `spring` is the spring force on i; `scale_history` maps a change of it back to the
+        // stored quantity (the force itself, or the displacement ξ = −F/S_t).
+        let (mut spring, displacement) = match self.spring {
+            TangentialSpring::Incremental => {
+                (super::rotate_onto_plane(history.tangential, n) - vt * (st * g.dt), None)
+            }
+            TangentialSpring::Displacement => {
+                // As LIGGGHTS: project the stored displacement onto the tangent plane (no
+                // rescaling), add this step's slip.
+                let h = history.tangential;
+                let xi = h - n * h.dot(n) + vt * g.dt;
+                (xi * -st, Some(xi))
+            }
+        };
+        let mut ratio = 1.0;
         let ft = match self.cap {
             FrictionCap::Strict => {
                 let trial = spring + damping;
                 let t2 = trial.length_squared();
-                if t2 > cap * cap {
+                if t2 > cap2 {
                     let capped = trial * (cap / t2.sqrt());
                     spring = capped;
+                    ratio = f64::NAN; // the stored value is recomputed from the capped force
                     capped
                 } else {
                     trial
@@ -156,18 +168,20 @@ impl HertzMindlin {
             }
             FrictionCap::SpringOnly => {
                 let s2 = spring.length_squared();
-                if s2 > cap * cap {
-                    spring *= cap / s2.sqrt();
+                if s2 > cap2 {
+                    ratio = cap / s2.sqrt();
+                    spring *= ratio;
                     spring
                 } else {
                     spring + damping
                 }
             }
         };
-        history.tangential = match self.spring {
-            TangentialSpring::Incremental => spring,
-            TangentialSpring::Displacement if st > 0.0 => spring / -st,
-            TangentialSpring::Displacement => super::Vec3::ZERO,
+        history.tangential = match displacement {
+            None => spring,
+            Some(xi) if !ratio.is_nan() => xi * ratio,
+            Some(_) if st > 0.0 => spring / -st,
+            Some(_) => super::Vec3::ZERO,
         };
         (ft, st)
     }

@@ -7,6 +7,7 @@
 //! order and second half kick (parallel). Because every sum is taken in an order that does not
 //! depend on the thread count, a run is bitwise identical on any number of threads.
 
+pub mod bonds;
 pub mod contact;
 pub mod material;
 pub mod neighbours;

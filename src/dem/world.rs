@@ -28,6 +28,7 @@
 //! assert!((world.walls[0].force.z + weight).abs() < 1e-3 * weight);
 //! ```
 
+use super::bonds::BondSet;
 use super::contact::{ContactForce, ContactGeometry};
 use super::material::MaterialTable;
 use super::neighbours::{bounding_box, HistoryCarry, NeighbourList};
@@ -148,6 +149,8 @@ pub struct World {
     pub step_count: u64,
     /// Where the time went.
     pub timings: StepTimings,
+    /// Bonds between particles (see [`super::bonds`]).
+    pub bonds: BondSet,
     pair_loads: Vec<PairLoad>,
     /// Interaction gap per material pair (row-major), for the early distance test.
     gap_table: Vec<f64>,
@@ -216,6 +219,7 @@ impl World {
             time: 0.0,
             step_count: 0,
             timings: StepTimings::default(),
+            bonds: BondSet::default(),
             pair_loads: Vec::new(),
             gap_table,
             reach,
@@ -343,6 +347,7 @@ impl World {
     fn evaluate(&mut self, half_dt: f64) {
         let t0 = Instant::now();
         self.compute_pair_loads();
+        self.compute_bond_loads(half_dt > 0.0);
         let t1 = Instant::now();
         self.compute_wall_loads();
         let t2 = Instant::now();
@@ -509,6 +514,7 @@ impl World {
         let loads = &self.pair_loads;
         let nl = &self.neighbours;
         let wc = &self.wall_contacts;
+        let bonds = &self.bonds;
         let p = &mut self.particles;
         let (mass, inv_mass, inv_inertia) = (&p.mass, &p.inv_mass, &p.inv_inertia);
         p.force
@@ -531,6 +537,7 @@ impl World {
                         torque += load.torque_on_j;
                     }
                 }
+                bonds.add_loads(k, &mut force, &mut torque);
                 for load in &wc.loads[wc.offsets[k] as usize..wc.offsets[k + 1] as usize] {
                     force += load.force;
                     torque += load.torque;

@@ -1,0 +1,737 @@
+//! Bonded particles: elastic beams of circular cross-section glued between pairs of spheres
+//! (the parallel-bond model of Potyondy & Cundall), acting alongside the ordinary contact law
+//! until they break.
+//!
+//! # The bond
+//! A bond between particles i and j (stored by their stable ids, i the smaller) is a disk of
+//! radius R_B at the bond point on the line of centres, the point where the contact law also
+//! acts (at R_i − δ/2 from i's centre, δ = R_i + R_j − distance). With A = π R_B² and
+//! J = π R_B⁴ / 2 it carries
+//! - a normal force F_n (scalar along n),
+//! - a shear force F_t (vector in the tangent plane),
+//! - a twist moment M_n (vector along n),
+//! - a bending moment M_t (vector in the tangent plane),
+//!
+//! all starting at zero when the bond forms and grown incrementally each step from the relative
+//! motion of the two particles at the bond point:
+//!
+//! ```text
+//! ΔF_n = −v_n S_n A Δt        ΔF_t = −v_t S_t A Δt
+//! ΔM_n = −ω_n S_t J Δt        ΔM_t = −ω_t S_n (J/2) Δt
+//! ```
+//!
+//! with S_n, S_t the normal and shear stiffness per unit area (N/m³). No damping is added:
+//! the bond is purely elastic, and energy leaves the system only through the contact laws.
+//!
+//! # Sign conventions
+//! - n is the unit vector from i to j.
+//! - The relative motion is that of j with respect to i: v = u_j − u_i at the bond point
+//!   (u the surface velocity, translation plus spin), split into v_n = v·n (positive when the
+//!   pair separates) and v_t = v − v_n n; ω = ω_j − ω_i, split into ω_n (along n, twist) and
+//!   ω_t (tangent plane, bending).
+//! - The stored loads are those the bond exerts on j: force F_n n + F_t and moment M_n + M_t.
+//!   Particle i feels the opposite force and the moment −(M_n + M_t); the shear force also
+//!   gives each particle a torque through its lever arm to the bond point, so that angular
+//!   momentum is conserved.
+//! - Hence **F_n > 0 is compression** (it pushes j away from i, like a contact's repulsive
+//!   normal force) and F_n < 0 is tension.
+//!
+//! # The bond frame follows the particles
+//! Each step the stored shear force and bending moment are rotated with the pair before the
+//! increment is added: first by the smallest rotation that takes the previous normal onto the
+//! current one, then about the normal by the pair's mean spin ½(ω_i + ω_j)·n Δt. The twist
+//! moment stays along the current normal with its signed magnitude. A pair turning as a rigid
+//! body therefore keeps its loads, seen from the particles.
+//!
+//! # Breakage
+//! With the beam formulas σ = F/A + M R_B / I (I = J/2 for bending) the bond breaks when
+//!
+//! ```text
+//! tensile stress  σ = −F_n / A + 2 |M_t| R_B / J  >  σ_c      (tension or bending)
+//! shear stress    τ =  |F_t| / A +  |M_n| R_B / J  >  τ_c      (shear or twist)
+//! ```
+//!
+//! The sign of F_n is kept: compression lowers σ, so a bond squeezed without bending never
+//! breaks however hard it is pressed. Bending breaks it on the stretched side whatever the
+//! normal force. A broken bond stays broken and exerts nothing from the step it broke on; the
+//! pair then interacts through its contact law only. The breaking step, time, mode (the
+//! criterion exceeded by the larger ratio to its strength) and both stresses are kept.
+//!
+//! # Determinism
+//! Bond loads are computed per bond in parallel into a buffer, then added per particle in the
+//! world's gather over a compressed incidence list in ascending bond order: the sums do not
+//! depend on the thread count. Bonds are keyed by stable ids, so they survive neighbour-list
+//! rebuilds and particle reordering; their array indices are looked up again after every list
+//! build (the only place particles are reordered).
+//!
+//! ```
+//! use dibble::dem::bonds::BondParams;
+//! use dibble::dem::contact::hertz_mindlin::HertzMindlin;
+//! use dibble::dem::{material::*, particles::Particles, world::*, Vec3};
+//! use std::sync::Arc;
+//! let mut table = MaterialTable::new();
+//! let m = table.add_material(Material::from_shear("m", 1000.0, 1e6, 0.3)).unwrap();
+//! let pe = PairElastic::of(table.material(m), table.material(m));
+//! table.set_interaction(m, m, Interaction {
+//!     contact: Arc::new(HertzMindlin::new(pe.effective_youngs, pe.effective_shear, 0.5, 0.4)),
+//!     rolling: None,
+//! });
+//! let mut particles = Particles::new();
+//! particles.push(Vec3::ZERO, 0.002, m, 1000.0);
+//! particles.push(Vec3::new(0.0, 0.0, 0.004), 0.002, m, 1000.0);
+//! let config = WorldConfig { dt: 1e-5, gravity: Vec3::ZERO, ..WorldConfig::default() };
+//! let mut world = World::new(particles, table, vec![], config).unwrap();
+//! let params = BondParams::new(1e9, 1e9, 1e6, 1e6, 0.001);
+//! assert_eq!(world.form_bonds(|_, _| Some(params), 1.01), 1);
+//! // Pull the pair apart at 2 mm/s for 100 steps: 2 µm of stretch.
+//! for k in 0..2 {
+//!     world.particles.fix(k);
+//! }
+//! world.particles.velocity[0] = Vec3::new(0.0, 0.0, -0.001);
+//! world.particles.velocity[1] = Vec3::new(0.0, 0.0, 0.001);
+//! for _ in 0..100 {
+//!     world.step().unwrap();
+//! }
+//! let bond = &world.bonds.bonds()[0];
+//! let expected = -bond.properties.normal_stiffness * bond.properties.area() * 2e-6;
+//! assert!((bond.normal_force / expected - 1.0).abs() < 1e-9);
+//! assert_eq!(world.bonds.intact_count(), 1);
+//! ```
+
+use super::neighbours::{HistoryCarry, NeighbourList, Pair};
+use super::particles::Particles;
+use super::world::World;
+use super::Vec3;
+use rayon::prelude::*;
+use rustc_hash::{FxHashMap, FxHashSet};
+use std::f64::consts::PI;
+
+/// How the radius of a bond's disk is chosen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BondRadius {
+    /// The same radius R_B (m) for every bond.
+    Fixed(f64),
+    /// R_B = ratio × min(R_i, R_j), for polydisperse packings.
+    RatioOfSmaller(f64),
+}
+
+/// Parameters of the bonds between two materials.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BondParams {
+    /// Normal stiffness per unit area S_n^b, N/m³.
+    pub normal_stiffness: f64,
+    /// Shear stiffness per unit area S_t^b, N/m³.
+    pub shear_stiffness: f64,
+    /// Tensile strength σ_c, Pa.
+    pub tensile_strength: f64,
+    /// Shear strength τ_c, Pa.
+    pub shear_strength: f64,
+    /// Radius of the bond disk.
+    pub radius: BondRadius,
+}
+
+impl BondParams {
+    /// Parameters with a fixed bond radius `radius` (m).
+    pub fn new(
+        normal_stiffness: f64,
+        shear_stiffness: f64,
+        tensile_strength: f64,
+        shear_strength: f64,
+        radius: f64,
+    ) -> Self {
+        Self {
+            normal_stiffness,
+            shear_stiffness,
+            tensile_strength,
+            shear_strength,
+            radius: BondRadius::Fixed(radius),
+        }
+    }
+
+    /// Parameters whose bond radius is `ratio` × the smaller particle radius.
+    pub fn with_radius_ratio(
+        normal_stiffness: f64,
+        shear_stiffness: f64,
+        tensile_strength: f64,
+        shear_strength: f64,
+        ratio: f64,
+    ) -> Self {
+        Self {
+            radius: BondRadius::RatioOfSmaller(ratio),
+            ..Self::new(
+                normal_stiffness,
+                shear_stiffness,
+                tensile_strength,
+                shear_strength,
+                0.0,
+            )
+        }
+    }
+
+    /// Checks that stiffnesses and the radius are positive and finite and the strengths
+    /// positive (an infinite strength makes an unbreakable bond).
+    pub fn validate(&self) -> Result<(), String> {
+        let positive_finite = [
+            ("normal_stiffness", self.normal_stiffness),
+            ("shear_stiffness", self.shear_stiffness),
+            match self.radius {
+                BondRadius::Fixed(r) => ("radius", r),
+                BondRadius::RatioOfSmaller(r) => ("radius_ratio", r),
+            },
+        ];
+        for (name, value) in positive_finite {
+            if !(value > 0.0 && value.is_finite()) {
+                return Err(format!("bond {name} must be > 0 and finite, found {value}"));
+            }
+        }
+        for (name, value) in [
+            ("tensile_strength", self.tensile_strength),
+            ("shear_strength", self.shear_strength),
+        ] {
+            if value.is_nan() || value <= 0.0 {
+                return Err(format!("bond {name} must be > 0, found {value}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The properties of one bond between spheres of radii `ri` and `rj`.
+    pub fn resolve(&self, ri: f64, rj: f64) -> BondProperties {
+        BondProperties {
+            normal_stiffness: self.normal_stiffness,
+            shear_stiffness: self.shear_stiffness,
+            tensile_strength: self.tensile_strength,
+            shear_strength: self.shear_strength,
+            radius: match self.radius {
+                BondRadius::Fixed(r) => r,
+                BondRadius::RatioOfSmaller(ratio) => ratio * ri.min(rj),
+            },
+        }
+    }
+}
+
+/// The constants of one bond (its radius resolved).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BondProperties {
+    /// S_n^b, N/m³.
+    pub normal_stiffness: f64,
+    /// S_t^b, N/m³.
+    pub shear_stiffness: f64,
+    /// σ_c, Pa.
+    pub tensile_strength: f64,
+    /// τ_c, Pa.
+    pub shear_strength: f64,
+    /// R_B, m.
+    pub radius: f64,
+}
+
+impl BondProperties {
+    /// Cross-section area A = π R_B².
+    pub fn area(&self) -> f64 {
+        PI * self.radius * self.radius
+    }
+
+    /// Polar moment of area J = π R_B⁴ / 2 (the bending moment of area is J / 2).
+    pub fn polar_moment(&self) -> f64 {
+        0.5 * PI * self.radius.powi(4)
+    }
+}
+
+/// Which strength a bond exceeded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BreakMode {
+    /// Tensile stress −F_n/A + 2|M_t|R_B/J above σ_c (tension and/or bending).
+    Tension,
+    /// Shear stress |F_t|/A + |M_n|R_B/J above τ_c (shear and/or twist).
+    Shear,
+}
+
+/// When and why a bond broke.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Breakage {
+    /// `World::step_count` at the end of the step in which it broke.
+    pub step: u64,
+    /// Simulated time at the end of that step, s.
+    pub time: f64,
+    /// The criterion exceeded (the larger stress-to-strength ratio when both were).
+    pub mode: BreakMode,
+    /// Tensile stress at breakage, Pa.
+    pub tensile_stress: f64,
+    /// Shear stress at breakage, Pa.
+    pub shear_stress: f64,
+}
+
+/// One bond and its state. Loads are those the bond exerts on the second particle (see the
+/// module documentation for the signs); a broken bond keeps the loads it carried when it broke
+/// but no longer applies them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bond {
+    /// Stable ids of the two particles, smaller first.
+    pub ids: [u32; 2],
+    /// Stiffnesses, strengths and radius.
+    pub properties: BondProperties,
+    /// Normal force along n, N (positive: compression).
+    pub normal_force: f64,
+    /// Shear force in the tangent plane, N.
+    pub shear_force: Vec3,
+    /// Twist moment along n, N m.
+    pub twist_moment: Vec3,
+    /// Bending moment in the tangent plane, N m.
+    pub bending_moment: Vec3,
+    /// Unit normal from the first to the second particle at the last update.
+    pub normal: Vec3,
+    /// Set once the bond has broken.
+    pub broken: Option<Breakage>,
+}
+
+impl Bond {
+    /// A bond without load between particles `ids` whose current normal is `normal`.
+    pub fn new(ids: [u32; 2], properties: BondProperties, normal: Vec3) -> Self {
+        let ids = if ids[0] <= ids[1] {
+            ids
+        } else {
+            [ids[1], ids[0]]
+        };
+        Self {
+            ids,
+            properties,
+            normal_force: 0.0,
+            shear_force: Vec3::ZERO,
+            twist_moment: Vec3::ZERO,
+            bending_moment: Vec3::ZERO,
+            normal,
+            broken: None,
+        }
+    }
+
+    /// True until the bond breaks.
+    pub fn is_intact(&self) -> bool {
+        self.broken.is_none()
+    }
+
+    /// Tensile stress −F_n/A + 2|M_t|R_B/J, Pa (negative under pure compression).
+    pub fn tensile_stress(&self) -> f64 {
+        let p = &self.properties;
+        -self.normal_force / p.area()
+            + 2.0 * self.bending_moment.length() * p.radius / p.polar_moment()
+    }
+
+    /// Shear stress |F_t|/A + |M_n|R_B/J, Pa.
+    pub fn shear_stress(&self) -> f64 {
+        let p = &self.properties;
+        self.shear_force.length() / p.area()
+            + self.twist_moment.length() * p.radius / p.polar_moment()
+    }
+}
+
+/// Loads of one bond in the last force evaluation.
+#[derive(Clone, Copy, Debug, Default)]
+struct BondLoad {
+    force_on_first: Vec3,
+    torque_on_first: Vec3,
+    torque_on_second: Vec3,
+}
+
+/// Marks a bond end whose particle no longer exists.
+const MISSING: u32 = u32::MAX;
+
+/// All bonds of a world, with the per-particle incidence lists the gather walks.
+#[derive(Clone, Debug, Default)]
+pub struct BondSet {
+    bonds: Vec<Bond>,
+    /// Array indices of each bond's particles (`MISSING` where gone).
+    ends: Vec<[u32; 2]>,
+    /// `offsets[p]..offsets[p + 1]` index `incidence` for particle p.
+    offsets: Vec<u32>,
+    /// Bond index × 2 + side (0: the particle is the first of the bond, 1: the second).
+    incidence: Vec<u32>,
+    loads: Vec<BondLoad>,
+    /// Neighbour-list build count at which `ends` was last computed (`None`: stale).
+    indexed_at_build: Option<u64>,
+}
+
+impl BondSet {
+    /// No bonds.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The bonds, in the order they were formed.
+    pub fn bonds(&self) -> &[Bond] {
+        &self.bonds
+    }
+
+    /// Number of bonds, intact or broken.
+    pub fn len(&self) -> usize {
+        self.bonds.len()
+    }
+
+    /// True when there are no bonds.
+    pub fn is_empty(&self) -> bool {
+        self.bonds.is_empty()
+    }
+
+    /// Number of intact bonds.
+    pub fn intact_count(&self) -> usize {
+        self.bonds.iter().filter(|b| b.is_intact()).count()
+    }
+
+    /// Number of broken bonds.
+    pub fn broken_count(&self) -> usize {
+        self.bonds.len() - self.intact_count()
+    }
+
+    /// Bonds that broke after step `step` (`World::step_count`), in bond order.
+    pub fn broken_since(&self, step: u64) -> Vec<&Bond> {
+        self.bonds
+            .iter()
+            .filter(|b| b.broken.is_some_and(|k| k.step > step))
+            .collect()
+    }
+
+    /// The bond between the particles with stable ids `a` and `b`, if any (a linear search).
+    pub fn between(&self, a: u32, b: u32) -> Option<&Bond> {
+        let key = if a <= b { [a, b] } else { [b, a] };
+        self.bonds.iter().find(|bond| bond.ids == key)
+    }
+
+    /// Adds bonds (their loads as given); pairs that already have a bond are skipped. Returns
+    /// how many were added.
+    pub fn add(&mut self, bonds: impl IntoIterator<Item = Bond>) -> usize {
+        let mut existing: FxHashSet<[u32; 2]> = self.bonds.iter().map(|b| b.ids).collect();
+        let before = self.bonds.len();
+        for bond in bonds {
+            if existing.insert(bond.ids) {
+                self.bonds.push(bond);
+            }
+        }
+        self.invalidate_indices();
+        self.bonds.len() - before
+    }
+
+    /// Removes every bond.
+    pub fn clear(&mut self) {
+        *self = Self::default();
+    }
+
+    /// Forces the particle indices to be looked up again at the next evaluation; needed only
+    /// if particles are reordered or replaced outside [`World::refresh_lists`].
+    pub fn invalidate_indices(&mut self) {
+        self.indexed_at_build = None;
+    }
+
+    /// Stable ids of every particle connected to one of `seed_ids` through intact bonds (the
+    /// seeds included), ascending.
+    pub fn bonded_components(&self, seed_ids: &[u32]) -> Vec<u32> {
+        let mut adjacent: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
+        for bond in self.bonds.iter().filter(|b| b.is_intact()) {
+            let [a, b] = bond.ids;
+            adjacent.entry(a).or_default().push(b);
+            adjacent.entry(b).or_default().push(a);
+        }
+        let mut reached: FxHashSet<u32> = seed_ids.iter().copied().collect();
+        let mut frontier: Vec<u32> = reached.iter().copied().collect();
+        while let Some(id) = frontier.pop() {
+            for &next in adjacent.get(&id).map_or(&[][..], |v| v.as_slice()) {
+                if reached.insert(next) {
+                    frontier.push(next);
+                }
+            }
+        }
+        let mut ids: Vec<u32> = reached.into_iter().collect();
+        ids.sort_unstable();
+        ids
+    }
+
+    /// Maps ids to indices and rebuilds the incidence lists.
+    fn reindex(&mut self, particles: &Particles) {
+        let index_of = particles.index_of_ids();
+        let lookup = |id: u32| {
+            index_of
+                .get(id as usize)
+                .copied()
+                .flatten()
+                .unwrap_or(MISSING)
+        };
+        self.ends = self
+            .bonds
+            .iter()
+            .map(|b| [lookup(b.ids[0]), lookup(b.ids[1])])
+            .collect();
+        let n = particles.len();
+        self.offsets = vec![0; n + 1];
+        let present = |e: &[u32; 2]| e[0] != MISSING && e[1] != MISSING;
+        for e in self.ends.iter().filter(|e| present(e)) {
+            self.offsets[e[0] as usize + 1] += 1;
+            self.offsets[e[1] as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.offsets[k + 1] += self.offsets[k];
+        }
+        let mut fill = self.offsets.clone();
+        self.incidence = vec![0; self.offsets[n] as usize];
+        for (b, e) in self.ends.iter().enumerate() {
+            if !present(e) {
+                continue;
+            }
+            for (side, &particle) in e.iter().enumerate() {
+                let slot = &mut fill[particle as usize];
+                self.incidence[*slot as usize] = ((b as u32) << 1) | side as u32;
+                *slot += 1;
+            }
+        }
+    }
+
+    /// Updates every intact bond for one step of length `dt` (0: only evaluate the loads of
+    /// the current state) and fills the load buffer. `list_builds` is the neighbour list's
+    /// build count (indices are looked up again whenever it changes); `step` and `time`
+    /// label breakages and are those at the end of the step.
+    pub(crate) fn compute_loads(
+        &mut self,
+        particles: &Particles,
+        list_builds: u64,
+        dt: f64,
+        step: u64,
+        time: f64,
+    ) {
+        if self.bonds.is_empty() {
+            return;
+        }
+        if self.indexed_at_build != Some(list_builds) || self.offsets.len() != particles.len() + 1 {
+            self.reindex(particles);
+            self.indexed_at_build = Some(list_builds);
+        }
+        self.loads.resize(self.bonds.len(), BondLoad::default());
+        let p = particles;
+        self.bonds
+            .par_iter_mut()
+            .zip(self.ends.par_iter())
+            .zip(self.loads.par_iter_mut())
+            .with_min_len(512)
+            .for_each(|((bond, &[a, b]), load)| {
+                *load = BondLoad::default();
+                if bond.broken.is_some() || a == MISSING || b == MISSING {
+                    return;
+                }
+                let (a, b) = (a as usize, b as usize);
+                debug_assert!(p.id[a] == bond.ids[0] && p.id[b] == bond.ids[1]);
+                *load = update_bond(bond, p, a, b, dt, step, time);
+            });
+    }
+
+    /// Adds the bond loads on particle `k` of the last evaluation, in ascending bond order.
+    #[inline]
+    pub(crate) fn add_loads(&self, k: usize, force: &mut Vec3, torque: &mut Vec3) {
+        if k + 1 >= self.offsets.len() {
+            return;
+        }
+        for &e in &self.incidence[self.offsets[k] as usize..self.offsets[k + 1] as usize] {
+            let load = &self.loads[(e >> 1) as usize];
+            if e & 1 == 0 {
+                *force += load.force_on_first;
+                *torque += load.torque_on_first;
+            } else {
+                *force -= load.force_on_first;
+                *torque += load.torque_on_second;
+            }
+        }
+    }
+}
+
+/// The rotation by the smallest angle taking unit vector `from` onto unit vector `to`, applied
+/// to `v` (Rodrigues' formula with axis from × to; identity when they are opposite).
+#[inline]
+fn rotate_between(v: Vec3, from: Vec3, to: Vec3) -> Vec3 {
+    let axis = from.cross(to);
+    let cos = from.dot(to);
+    if cos <= -1.0 + 1e-12 {
+        return v;
+    }
+    v * cos + axis.cross(v) + axis * (axis.dot(v) / (1.0 + cos))
+}
+
+/// Rotation of `v` by `angle` about unit vector `axis`.
+#[inline]
+fn rotate_about(v: Vec3, axis: Vec3, angle: f64) -> Vec3 {
+    if angle == 0.0 {
+        return v;
+    }
+    let (sin, cos) = angle.sin_cos();
+    v * cos + axis.cross(v) * sin + axis * (axis.dot(v) * (1.0 - cos))
+}
+
+/// One bond's step: rotate its loads with the pair, add the increments, test for breakage and
+/// return what it exerts on its particles `a` (first) and `b` (second).
+fn update_bond(
+    bond: &mut Bond,
+    p: &Particles,
+    a: usize,
+    b: usize,
+    dt: f64,
+    step: u64,
+    time: f64,
+) -> BondLoad {
+    let d = p.position[b] - p.position[a];
+    let dist = d.length();
+    if dist == 0.0 {
+        return BondLoad::default();
+    }
+    let n = d / dist;
+    let (wa, wb) = (p.omega[a], p.omega[b]);
+    // Follow the pair: tilt of the normal, then the mean spin about it.
+    let tilt = |v: Vec3| rotate_between(v, bond.normal, n);
+    let spin = 0.5 * (wa + wb).dot(n) * dt;
+    let follow = |v: Vec3| {
+        let r = rotate_about(tilt(v), n, spin);
+        r - n * r.dot(n)
+    };
+    let mut shear_force = follow(bond.shear_force);
+    let mut bending_moment = follow(bond.bending_moment);
+    let mut twist = bond.twist_moment.dot(bond.normal);
+    let mut normal_force = bond.normal_force;
+    // Relative motion of b with respect to a at the bond point.
+    let overlap = p.radius[a] + p.radius[b] - dist;
+    let lever_a = p.radius[a] - 0.5 * overlap;
+    let lever_b = p.radius[b] - 0.5 * overlap;
+    let v = p.velocity[b] - p.velocity[a] - (wa * lever_a + wb * lever_b).cross(n);
+    let v_n = v.dot(n);
+    let v_t = v - n * v_n;
+    let w = wb - wa;
+    let w_n = w.dot(n);
+    let w_t = w - n * w_n;
+    let props = bond.properties;
+    let area = props.area();
+    let polar = props.polar_moment();
+    normal_force -= v_n * props.normal_stiffness * area * dt;
+    shear_force -= v_t * (props.shear_stiffness * area * dt);
+    twist -= w_n * props.shear_stiffness * polar * dt;
+    bending_moment -= w_t * (props.normal_stiffness * 0.5 * polar * dt);
+    bond.normal = n;
+    bond.normal_force = normal_force;
+    bond.shear_force = shear_force;
+    bond.twist_moment = n * twist;
+    bond.bending_moment = bending_moment;
+    let sigma = bond.tensile_stress();
+    let tau = bond.shear_stress();
+    let tension_ratio = sigma / props.tensile_strength;
+    let shear_ratio = tau / props.shear_strength;
+    if tension_ratio > 1.0 || shear_ratio > 1.0 {
+        bond.broken = Some(Breakage {
+            step,
+            time,
+            mode: if tension_ratio >= shear_ratio {
+                BreakMode::Tension
+            } else {
+                BreakMode::Shear
+            },
+            tensile_stress: sigma,
+            shear_stress: tau,
+        });
+        return BondLoad::default();
+    }
+    let force_on_b = n * normal_force + shear_force;
+    let moment_on_b = bond.twist_moment + bending_moment;
+    let shear_arm = n.cross(shear_force);
+    BondLoad {
+        force_on_first: -force_on_b,
+        torque_on_first: -shear_arm * lever_a - moment_on_b,
+        torque_on_second: -shear_arm * lever_b + moment_on_b,
+    }
+}
+
+impl World {
+    /// Bonds every pair closer than `contact_radius_factor` × (R_i + R_j) whose materials get
+    /// `Some(params)` from `params_for`; pairs already bonded are skipped. Returns the number
+    /// of new bonds.
+    ///
+    /// # Panics
+    /// If the factor is not positive or `params_for` returns invalid parameters.
+    pub fn form_bonds(
+        &mut self,
+        params_for: impl Fn(u16, u16) -> Option<BondParams>,
+        contact_radius_factor: f64,
+    ) -> usize {
+        self.form_bonds_where(params_for, contact_radius_factor, |_, _| true)
+    }
+
+    /// As [`World::form_bonds`], but only for pairs whose stable ids (smaller first) pass
+    /// `include`: to bond one body (a pot) while a neighbouring one (the soil bed) is bonded
+    /// separately with other parameters, and never across the two.
+    ///
+    /// # Panics
+    /// If the factor is not positive or `params_for` returns invalid parameters.
+    pub fn form_bonds_where(
+        &mut self,
+        params_for: impl Fn(u16, u16) -> Option<BondParams>,
+        contact_radius_factor: f64,
+        include: impl Fn(u32, u32) -> bool,
+    ) -> usize {
+        assert!(
+            contact_radius_factor > 0.0 && contact_radius_factor.is_finite(),
+            "bond contact radius factor must be > 0, found {contact_radius_factor}"
+        );
+        if self.particles.is_empty() {
+            return 0;
+        }
+        self.refresh_lists();
+        // The pair list reaches at least a skin beyond touching; a wider bonding radius needs
+        // its own list.
+        let needed = (contact_radius_factor - 1.0).max(0.0) * 2.0 * self.particles.max_radius();
+        let wider;
+        let pairs: &[Pair] = if needed <= self.config.skin {
+            &self.neighbours.pairs
+        } else {
+            let mut list = NeighbourList::default();
+            list.build(&self.particles, needed * 1.001, &HistoryCarry::SameIndices);
+            wider = list;
+            &wider.pairs
+        };
+        let p = &self.particles;
+        let mut formed: Vec<Bond> = pairs
+            .iter()
+            .filter_map(|&[i, j]| {
+                let (i, j) = (i as usize, j as usize);
+                let (first, second) = if p.id[i] < p.id[j] { (i, j) } else { (j, i) };
+                let ids = [p.id[first], p.id[second]];
+                if !include(ids[0], ids[1]) {
+                    return None;
+                }
+                let d = p.position[second] - p.position[first];
+                let dist = d.length();
+                let reach = contact_radius_factor * (p.radius[first] + p.radius[second]);
+                if !(dist < reach && dist > 0.0) {
+                    return None;
+                }
+                let params = params_for(p.material[first], p.material[second])?;
+                if let Err(e) = params.validate() {
+                    panic!("invalid bond parameters for particles {ids:?}: {e}");
+                }
+                let properties = params.resolve(p.radius[first], p.radius[second]);
+                Some(Bond::new(ids, properties, d / dist))
+            })
+            .collect();
+        // Bond order (and so summation order) must not depend on the particle order.
+        formed.sort_unstable_by_key(|b| b.ids);
+        self.bonds.add(formed)
+    }
+
+    /// Bond loads for the current state; `advance`: as part of a step (the bonds take the
+    /// step's increments), otherwise only evaluated.
+    pub(crate) fn compute_bond_loads(&mut self, advance: bool) {
+        let (dt, step) = if advance {
+            (self.config.dt, self.step_count + 1)
+        } else {
+            (0.0, self.step_count)
+        };
+        let time = self.time + dt;
+        let builds = self.neighbours.builds;
+        self.bonds
+            .compute_loads(&self.particles, builds, dt, step, time);
+    }
+
+    /// Stable ids of all particles connected to `seed_ids` through intact bonds (seeds
+    /// included), ascending: the part of a bonded body that is still held together with them.
+    pub fn bonded_components(&self, seed_ids: &[u32]) -> Vec<u32> {
+        self.bonds.bonded_components(seed_ids)
+    }
+}

@@ -53,6 +53,75 @@ pub struct ModelSpec {
     /// Interactions, one table per material pair.
     #[serde(default)]
     pub interaction: Vec<toml::Table>,
+    /// Bonds formed between particles of a material pair when an experiment bonds a body.
+    #[serde(default)]
+    pub bond: Vec<BondSpec>,
+}
+
+/// One `[[bond]]` entry: parallel-bond parameters for a pair of materials.
+#[derive(Clone, Debug, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BondSpec {
+    /// The two materials.
+    pub materials: [String; 2],
+    /// Normal stiffness per unit area S_n^b, N/m³.
+    pub normal_stiffness: f64,
+    /// Shear stiffness per unit area S_t^b, N/m³.
+    pub shear_stiffness: f64,
+    /// Tensile strength σ_c, Pa.
+    pub tensile_strength: f64,
+    /// Shear strength τ_c, Pa.
+    pub shear_strength: f64,
+    /// Bond disk radius R_B, m (give this or `radius_ratio`).
+    pub radius: Option<f64>,
+    /// Bond disk radius as a multiple of the smaller particle radius.
+    pub radius_ratio: Option<f64>,
+}
+
+impl ModelSpec {
+    /// Bond parameters per material pair (both orders), validated; `origin` names the file.
+    pub fn bond_params(
+        &self,
+        table: &MaterialTable,
+        origin: &str,
+    ) -> Result<Vec<(u16, u16, crate::dem::bonds::BondParams)>, String> {
+        use crate::dem::bonds::BondParams;
+        let mut out = Vec::new();
+        for (k, b) in self.bond.iter().enumerate() {
+            let at = format!("{origin}: [[bond]] #{}", k + 1);
+            let find = |name: &str| {
+                table
+                    .index_of(name)
+                    .ok_or_else(|| format!("{at}: key 'materials': unknown material \"{name}\""))
+            };
+            let (a, c) = (find(&b.materials[0])?, find(&b.materials[1])?);
+            let params = match (b.radius, b.radius_ratio) {
+                (Some(r), None) => BondParams::new(
+                    b.normal_stiffness,
+                    b.shear_stiffness,
+                    b.tensile_strength,
+                    b.shear_strength,
+                    r,
+                ),
+                (None, Some(q)) => BondParams::with_radius_ratio(
+                    b.normal_stiffness,
+                    b.shear_stiffness,
+                    b.tensile_strength,
+                    b.shear_strength,
+                    q,
+                ),
+                _ => {
+                    return Err(format!(
+                        "{at}: give exactly one of 'radius' (m) and 'radius_ratio'"
+                    ))
+                }
+            };
+            params.validate().map_err(|e| format!("{at}: {e}"))?;
+            out.push((a, c, params));
+            out.push((c, a, params));
+        }
+        Ok(out)
+    }
 }
 
 impl ModelSpec {

@@ -273,6 +273,8 @@ impl Default for OutputSpec {
 pub enum Kind {
     /// Build the particles, let them fall and come to rest.
     Settle,
+    /// Drop a bonded pot onto a bonded soil bed (the study's free-drop test).
+    Drop,
 }
 
 /// A scenario file as written.
@@ -302,6 +304,8 @@ pub struct ScenarioSpec {
     /// Outputs.
     #[serde(default)]
     pub output: OutputSpec,
+    /// The drop test (kind = "drop").
+    pub drop: Option<crate::experiments::drop::DropSpec>,
 }
 
 /// A loaded, validated scenario.
@@ -471,6 +475,17 @@ impl Scenario {
             ));
         }
         let table = self.model.build(&self.model_origin)?;
+        self.model.bond_params(&table, &self.model_origin)?;
+        match (self.spec.kind, &self.spec.drop) {
+            (Kind::Drop, Some(d)) => d.validate(&self.origin)?,
+            (Kind::Drop, None) => {
+                return Err(self.err("drop", "missing; kind = \"drop\" needs a [drop] table"))
+            }
+            (_, Some(_)) => {
+                return Err(self.err("drop", "a [drop] table belongs to kind = \"drop\" only"))
+            }
+            _ => {}
+        }
         for (k, b) in self.spec.particles.iter().enumerate() {
             let key = |f: &str| format!("particles[{k}].{f}");
             if table.index_of(&b.material).is_none() {

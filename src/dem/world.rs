@@ -616,13 +616,20 @@ impl World {
     /// Particle–particle contacts that carried a load in the last force evaluation, in pair
     /// order: what instruments (pressure film, balance) read.
     pub fn contact_loads(&self) -> Vec<ContactLoad> {
+        self.contact_loads_where(|_, _| true)
+    }
+
+    /// As [`World::contact_loads`], for the pairs whose materials (of i, of j) pass `keep`.
+    pub fn contact_loads_where(&self, keep: impl Fn(u16, u16) -> bool) -> Vec<ContactLoad> {
         let p = &self.particles;
         self.neighbours
             .pairs
             .iter()
             .zip(&self.pair_loads)
             .zip(&self.pair_active)
-            .filter(|(_, &active)| active)
+            .filter(|((&[i, j], _), &active)| {
+                active && keep(p.material[i as usize], p.material[j as usize])
+            })
             .map(|((&[i, j], load), _)| {
                 let (iu, ju) = (i as usize, j as usize);
                 let d = p.position[ju] - p.position[iu];

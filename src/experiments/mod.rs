@@ -1,6 +1,7 @@
 //! Experiments: each scenario kind composes the solver, builders and instruments into one run
 //! and reports observables. [`run`] dispatches on the kind and writes the outputs.
 
+pub mod drop;
 pub mod settle;
 
 use crate::scenario::{Kind, Scenario, TimeStepReport};
@@ -64,6 +65,7 @@ pub fn run(scenario: &Scenario, out_dir: &Path, options: &RunOptions) -> Result<
         .map_err(|e| format!("{}: cannot create output directory: {e}", out_dir.display()))?;
     let summary = match scenario.spec.kind {
         Kind::Settle => settle::run(scenario, out_dir, options)?,
+        Kind::Drop => drop::run(scenario, out_dir, options)?,
     };
     let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
     crate::io::write_atomic(&out_dir.join("summary.json"), json.as_bytes())?;

@@ -141,9 +141,10 @@ impl HertzMindlin {
         // `spring` is the spring force on i; `scale_history` maps a change of it back to the
         // stored quantity (the force itself, or the displacement ξ = −F/S_t).
         let (mut spring, displacement) = match self.spring {
-            TangentialSpring::Incremental => {
-                (super::rotate_onto_plane(history.tangential, n) - vt * (st * g.dt), None)
-            }
+            TangentialSpring::Incremental => (
+                super::rotate_onto_plane(history.tangential, n) - vt * (st * g.dt),
+                None,
+            ),
             TangentialSpring::Displacement => {
                 // As LIGGGHTS: project the stored displacement onto the tangent plane (no
                 // rescaling), add this step's slip.

@@ -1,0 +1,511 @@
+//! The free-drop test of the study, in simulation: a bonded plug-seedling pot released from a
+//! height onto a bonded soil bed, with the study's instruments. The pressure film under the
+//! soil surface records the pot–soil contact pressure at its frame rate (the study's impact
+//! force); the balance weighs what still holds to the seedling's root ball (matrix loss); the
+//! pot's tracked centre gives the bounce height and restitution √(h2/h1).
+//!
+//! The free flight down to just above the bed is computed analytically (no drag): the pot
+//! starts 0.2 mm above the surface with the speed √(2 g (h − 0.2 mm)). Soil bed and pot come
+//! from their builders and are cached by recipe, so repeated drops do not re-form soil.
+
+use super::{RunOptions, Summary, WallReport};
+use crate::build::pot::{self, PotSpec};
+use crate::build::snapshot;
+use crate::build::soil::{self, SoilBedSpec};
+use crate::dem::particles::Particles;
+use crate::dem::world::World;
+use crate::dem::Vec3;
+use crate::instruments::{FilmConfig, FrameSampling, PointLoad, PressureFilm};
+use crate::io::plot::{line_plot, Curve};
+use crate::io::series::SeriesWriter;
+use crate::io::vtk::{write_pvd, write_vtu};
+use crate::scenario::Scenario;
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use std::path::Path;
+use std::time::Instant;
+
+/// The `[drop]` table of a drop scenario.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DropSpec {
+    /// Drop height: the pot's bottom above the soil surface at release, m.
+    pub height: f64,
+    /// The soil bed.
+    #[serde(default)]
+    pub soil: SoilBedSpec,
+    /// The pot.
+    #[serde(default)]
+    pub pot: PotSpec,
+    /// The pressure film.
+    #[serde(default)]
+    pub film: FilmSpec,
+    /// Pairs closer than this factor × (R_i + R_j) get a bond.
+    #[serde(default = "default_bond_factor")]
+    pub bond_radius_factor: f64,
+    /// The run stops early once the pot's centre has been slower than this for 20 ms after
+    /// the impact, m/s.
+    #[serde(default = "default_rest_speed")]
+    pub rest_speed: f64,
+    /// Where built soil beds and pots are cached, relative to the scenario (default
+    /// `cache/` beside it).
+    pub cache_dir: Option<String>,
+}
+
+fn default_bond_factor() -> f64 {
+    1.05
+}
+fn default_rest_speed() -> f64 {
+    0.01
+}
+
+/// Settings of the virtual pressure film.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FilmSpec {
+    /// Frames per second (0: every step).
+    #[serde(default = "default_rate")]
+    pub frame_rate_hz: f64,
+    /// "scan" (instantaneous frames) or "exposure" (frame means).
+    #[serde(default = "default_sampling")]
+    pub sampling: String,
+    /// Seed of the frame clock's phase.
+    #[serde(default)]
+    pub seed: u64,
+    /// Saturation pressure, Pa (0: none).
+    #[serde(default = "default_saturation")]
+    pub saturation_pa: f64,
+}
+
+fn default_rate() -> f64 {
+    100.0
+}
+fn default_sampling() -> String {
+    "scan".into()
+}
+fn default_saturation() -> f64 {
+    0.179e6
+}
+
+impl Default for FilmSpec {
+    fn default() -> Self {
+        Self {
+            frame_rate_hz: default_rate(),
+            sampling: default_sampling(),
+            seed: 0,
+            saturation_pa: default_saturation(),
+        }
+    }
+}
+
+impl DropSpec {
+    /// Checks ranges; `at` names the scenario file.
+    pub fn validate(&self, at: &str) -> Result<(), String> {
+        let bad = |key: &str, found: f64, expected: &str| {
+            Err(format!(
+                "{at}: key 'drop.{key}': found {found}, expected {expected}"
+            ))
+        };
+        if !(self.height > 0.0 && self.height.is_finite()) {
+            return bad("height", self.height, "a height > 0 (m)");
+        }
+        if !(self.bond_radius_factor > 0.0 && self.bond_radius_factor < 2.0) {
+            return bad(
+                "bond_radius_factor",
+                self.bond_radius_factor,
+                "a value in (0, 2)",
+            );
+        }
+        if !(self.film.frame_rate_hz >= 0.0 && self.film.frame_rate_hz.is_finite()) {
+            return bad(
+                "film.frame_rate_hz",
+                self.film.frame_rate_hz,
+                "≥ 0 (0: every step)",
+            );
+        }
+        if !matches!(self.film.sampling.as_str(), "scan" | "exposure") {
+            return Err(format!(
+                "{at}: key 'drop.film.sampling': found \"{}\", expected \"scan\" or \"exposure\"",
+                self.film.sampling
+            ));
+        }
+        for (key, v) in [
+            ("soil.radius", self.soil.radius),
+            ("soil.depth", self.soil.depth),
+            ("soil.length", self.soil.length),
+            ("soil.width", self.soil.width),
+            ("pot.radius", self.pot.radius),
+            ("pot.height", self.pot.height),
+            ("pot.mass", self.pot.mass),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return bad(key, v, "a value > 0");
+            }
+        }
+        if self.pot.bottom_side <= 0.0 || self.pot.top_side < self.pot.bottom_side {
+            return bad(
+                "pot.top_side",
+                self.pot.top_side,
+                "top_side ≥ bottom_side > 0",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Builds (or reads from the cache) a soil bed or pot, keyed by its recipe.
+fn cached<R: Serialize + for<'de> Deserialize<'de>>(
+    cache: &Path,
+    kind: &str,
+    recipe: &str,
+    build: impl FnOnce() -> Result<(Vec<(Vec3, f64)>, R), String>,
+) -> Result<(Vec<(Vec3, f64)>, R), String> {
+    let path = snapshot::cached_path(cache, kind, recipe);
+    let report_path = path.with_extension("json");
+    if path.exists() && report_path.exists() {
+        let report: Result<R, _> = serde_json::from_str(
+            &std::fs::read_to_string(&report_path)
+                .map_err(|e| format!("{}: {e}", report_path.display()))?,
+        );
+        if let Ok(report) = report {
+            return Ok((snapshot::load(&path)?, report));
+        }
+    }
+    let (particles, report) = build()?;
+    snapshot::save(
+        &path,
+        &[format!("dibble {kind}"), recipe.replace('\n', " ")],
+        &particles,
+    )?;
+    let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
+    crate::io::write_atomic(&report_path, json.as_bytes())?;
+    Ok((particles, report))
+}
+
+/// Runs a drop scenario.
+pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summary, String> {
+    let spec = scenario
+        .spec
+        .drop
+        .as_ref()
+        .ok_or_else(|| format!("{}: kind = \"drop\" needs a [drop] table", scenario.origin))?;
+    let table = scenario.model.build(&scenario.model_origin)?;
+    let bond_params = scenario.model.bond_params(&table, &scenario.model_origin)?;
+    let cache = scenario
+        .base_dir
+        .join(spec.cache_dir.as_deref().unwrap_or("cache"));
+    let soil_m = table.index_of(&spec.soil.material).ok_or_else(|| {
+        format!(
+            "{}: drop.soil.material '{}' is not in the model",
+            scenario.origin, spec.soil.material
+        )
+    })?;
+    let pot_m = table.index_of(&spec.pot.material).ok_or_else(|| {
+        format!(
+            "{}: drop.pot.material '{}' is not in the model",
+            scenario.origin, spec.pot.material
+        )
+    })?;
+    let material_recipe = |m: u16| {
+        let name = &table.material(m).name;
+        let mat = scenario.model.material.iter().find(|x| &x.name == name);
+        let ix = scenario.model.interaction.iter().find(|t| {
+            t.get("materials")
+                .and_then(|v| v.as_array())
+                .is_some_and(|a| a.iter().all(|s| s.as_str() == Some(name)))
+        });
+        format!("{mat:?} {ix:?}")
+    };
+    let soil_recipe = format!("soil-v1 {:?} {}", spec.soil, material_recipe(soil_m));
+    let (soil_particles, soil_report) = cached(&cache, "soil", &soil_recipe, || {
+        soil::build(&spec.soil, &table)
+    })?;
+    let pot_recipe = format!("pot-v1 {:?} {}", spec.pot, material_recipe(pot_m));
+    let (pot_particles, pot_report) =
+        cached(&cache, "pot", &pot_recipe, || pot::build(&spec.pot, &table))?;
+
+    // Assemble: bed as built, pot centred over the bin just above the surface, falling at the
+    // speed of a free fall from the drop height.
+    let gravity = scenario
+        .spec
+        .solver
+        .gravity
+        .map(crate::dem::vec3)
+        .unwrap_or(Vec3::new(0.0, 0.0, -9.81));
+    let g = gravity.length();
+    let gap = 2e-4;
+    let surface = soil_particles
+        .iter()
+        .map(|(c, r)| c.z + r)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let origin = Vec3::new(0.5 * spec.soil.length, 0.5 * spec.soil.width, surface + gap);
+    let impact_speed = (2.0 * g * (spec.height - gap).max(0.0)).sqrt();
+    let mut particles = Particles::new();
+    let soil_density = table.material(soil_m).density;
+    for (c, r) in &soil_particles {
+        particles.push(*c, *r, soil_m, soil_density);
+    }
+    let n_soil = particles.len() as u32;
+    let mut anchor = Vec::new();
+    for (c, r) in &pot_particles {
+        let id = particles.push(*c + origin, *r, pot_m, pot_report.particle_density);
+        particles.velocity[id as usize] = Vec3::new(0.0, 0.0, -impact_speed);
+        if spec.pot.is_anchor(*c, Vec3::ZERO) {
+            anchor.push(id);
+        }
+    }
+    let pot_mass: f64 = (n_soil as usize..particles.len())
+        .map(|k| particles.mass[k])
+        .sum();
+    let walls = soil::bin_walls(
+        soil_m,
+        spec.soil.length,
+        spec.soil.width,
+        surface + spec.height + 0.2,
+    );
+    let ts = scenario.time_step(&table, &particles)?;
+    for w in &ts.warnings {
+        eprintln!("warning: {}: {w}", scenario.origin);
+    }
+    let s = &scenario.spec.solver;
+    let config = crate::dem::world::WorldConfig {
+        dt: ts.dt,
+        gravity,
+        skin: s.skin.unwrap_or(0.0),
+        reorder_every: s.reorder_every.unwrap_or(20),
+        ..Default::default()
+    };
+    let mut world = World::new(particles, table.clone(), walls, config)
+        .map_err(|e| format!("{}: {e}", scenario.origin))?;
+    let lookup = |a: u16, b: u16| {
+        bond_params
+            .iter()
+            .find(|(x, y, _)| *x == a && *y == b)
+            .map(|(_, _, p)| *p)
+    };
+    let soil_bonds = world.form_bonds_where(lookup, spec.bond_radius_factor, |a, b| {
+        a < n_soil && b < n_soil
+    });
+    let pot_bonds = world.form_bonds_where(lookup, spec.bond_radius_factor, |a, b| {
+        a >= n_soil && b >= n_soil
+    });
+
+    let mut film_config = FilmConfig::tekscan_5250()
+        .centred_at(origin.x, origin.y)
+        .phase_seed(spec.film.seed)
+        .sampling(if spec.film.sampling == "scan" {
+            FrameSampling::Scan
+        } else {
+            FrameSampling::Exposure
+        })
+        .saturation(if spec.film.saturation_pa > 0.0 {
+            Some(spec.film.saturation_pa)
+        } else {
+            None
+        });
+    film_config = if spec.film.frame_rate_hz > 0.0 {
+        film_config.frame_rate(Some(spec.film.frame_rate_hz))
+    } else {
+        film_config.every_step()
+    };
+    let mut film = PressureFilm::new(film_config)?;
+
+    let steps = (scenario.spec.time.duration / ts.dt).ceil() as u64;
+    let frame_every = if scenario.spec.output.frame_interval > 0.0 {
+        ((scenario.spec.output.frame_interval / ts.dt).round() as u64).max(1)
+    } else {
+        0
+    };
+    let series_every = ((scenario.spec.output.series_interval / ts.dt).round() as u64).max(1);
+    let frames_dir = out.join("frames");
+    if frame_every > 0 {
+        std::fs::create_dir_all(&frames_dir)
+            .map_err(|e| format!("{}: {e}", frames_dir.display()))?;
+    }
+    let columns: Vec<String> = [
+        "time_s",
+        "pot_centre_z_m",
+        "pot_centre_vz_m_s",
+        "pot_soil_force_n",
+        "bonds_broken",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let mut series = SeriesWriter::create(&out.join("series.csv"), &columns)?;
+    let mut frames = Vec::new();
+    let bar = super::settle::progress_bar(options.progress, steps);
+    let started = Instant::now();
+    let (mut impact_time, mut impact_z, mut apex_z) = (None::<f64>, 0.0, f64::NEG_INFINITY);
+    let mut rising = false;
+    let mut rest_since: Option<f64> = None;
+    let mut force_curve = Vec::new();
+    let mut loads: Vec<PointLoad> = Vec::new();
+    let mut taken = 0;
+    for step in 1..=steps {
+        world.step().map_err(|e| {
+            let _ = write_vtu(&out.join("unstable.vtu"), &world.particles);
+            format!("{}: {e}", scenario.origin)
+        })?;
+        taken = step;
+        // Pot–soil contacts as the film sees them: the vertical push on the soil.
+        loads.clear();
+        let p = &world.particles;
+        for c in world
+            .contact_loads_where(|a, b| (a == pot_m && b == soil_m) || (a == soil_m && b == pot_m))
+        {
+            let pot_is_i = p.material[c.i as usize] == pot_m;
+            let on_soil = if pot_is_i {
+                -c.force_on_i
+            } else {
+                c.force_on_i
+            };
+            let down = -on_soil.z;
+            if down > 0.0 {
+                let (ri, rj) = (p.radius[c.i as usize], p.radius[c.j as usize]);
+                let a = (ri * rj / (ri + rj) * c.overlap.max(0.0)).sqrt();
+                loads.push(PointLoad::new(c.point.x, c.point.y, down, a));
+            }
+        }
+        let total: f64 = loads.iter().map(|l| l.normal_force_n).sum();
+        film.record_step(world.time, &loads)?;
+        // The pot's centre of mass.
+        let (mut mz, mut mvz) = (0.0, 0.0);
+        for k in 0..p.len() {
+            if p.id[k] >= n_soil {
+                mz += p.mass[k] * p.position[k].z;
+                mvz += p.mass[k] * p.velocity[k].z;
+            }
+        }
+        let (cz, cvz) = (mz / pot_mass, mvz / pot_mass);
+        if impact_time.is_none() && total > 0.0 {
+            impact_time = Some(world.time);
+            impact_z = cz;
+        }
+        if impact_time.is_some() {
+            if cvz > 0.0 {
+                rising = true;
+            }
+            if rising {
+                apex_z = apex_z.max(cz);
+            }
+            let speed_ok = cvz.abs() < spec.rest_speed;
+            rest_since = if speed_ok {
+                rest_since.or(Some(world.time))
+            } else {
+                None
+            };
+        }
+        if step % series_every == 0 {
+            series.row(&[
+                world.time,
+                cz,
+                cvz,
+                total,
+                world.bonds.broken_count() as f64,
+            ])?;
+            force_curve.push((world.time, total));
+        }
+        if frame_every > 0 && step % frame_every == 0 {
+            let name = format!("frame_{:06}.vtu", frames.len());
+            write_vtu(&frames_dir.join(&name), &world.particles)?;
+            frames.push((world.time, format!("frames/{name}")));
+            write_pvd(&out.join("particles.pvd"), &frames)?;
+        }
+        if step % 200 == 0 {
+            bar.set_position(step);
+        }
+        if rest_since.is_some_and(|t| world.time - t > 0.02) {
+            break;
+        }
+    }
+    bar.finish_and_clear();
+    let wall_seconds = started.elapsed().as_secs_f64();
+
+    // The balance: what still holds to the root ball through intact bonds.
+    let held = world.bonded_components(&anchor);
+    let index = world.particles.index_of_ids();
+    let held_mass: f64 = held
+        .iter()
+        .filter(|&&id| id >= n_soil)
+        .filter_map(|&id| index.get(id as usize).copied().flatten())
+        .map(|k| world.particles.mass[k as usize])
+        .sum();
+    let matrix_loss = 100.0 * (pot_mass - held_mass) / pot_mass;
+    let h2 = if apex_z.is_finite() {
+        (apex_z - impact_z).max(0.0)
+    } else {
+        0.0
+    };
+    let film_summary = film.summary();
+    crate::instruments::film_output::write_film_outputs(&film, out, "film")?;
+    line_plot(
+        &out.join("pot_soil_force.svg"),
+        &format!("{}: pot–soil force", scenario.spec.name),
+        "time (s)",
+        "force (N)",
+        &[Curve {
+            label: "total normal force on the soil",
+            points: force_curve,
+        }],
+        false,
+    )?;
+    let mut obs = serde_json::Map::new();
+    obs.insert("drop_height_m".into(), json!(spec.height));
+    obs.insert("impact_speed_m_s".into(), json!(impact_speed));
+    obs.insert(
+        "impact_force_peak_n".into(),
+        json!(film_summary.true_peak_force_n),
+    );
+    obs.insert(
+        "impact_force_sensor_n".into(),
+        json!(film_summary.recorded_peak_force_n),
+    );
+    obs.insert(
+        "sensor_contact_area_m2".into(),
+        json!(film_summary.recorded_peak_contact_area_m2),
+    );
+    obs.insert(
+        "sensor_peak_stress_pa".into(),
+        json!(film_summary.recorded_peak_stress_pa),
+    );
+    obs.insert("matrix_loss_pct".into(), json!(matrix_loss));
+    obs.insert("bounce_height_mm".into(), json!(h2 * 1e3));
+    obs.insert("restitution".into(), json!((h2 / spec.height).sqrt()));
+    obs.insert("pot_mass_kg".into(), json!(pot_mass));
+    obs.insert("pot_particles".into(), json!(pot_report.particles));
+    obs.insert("soil_particles".into(), json!(soil_report.particles));
+    obs.insert("soil_bed".into(), json!(soil_report));
+    obs.insert("pot".into(), json!(pot_report));
+    obs.insert(
+        "bonds_formed".into(),
+        json!({"soil": soil_bonds, "pot": pot_bonds}),
+    );
+    obs.insert("bonds_broken".into(), json!(world.bonds.broken_count()));
+    obs.insert("film".into(), json!(film_summary));
+    let n = world.particles.len();
+    Ok(Summary {
+        scenario: scenario.spec.name.clone(),
+        kind: scenario.spec.kind,
+        seed: scenario.spec.seed,
+        particles: n,
+        steps: taken,
+        dt: ts.dt,
+        simulated_time_s: world.time,
+        wall_seconds,
+        particle_steps_per_second: n as f64 * taken as f64 / wall_seconds.max(1e-9),
+        threads: rayon::current_num_threads(),
+        neighbour_builds: world.neighbours.builds,
+        time_step: ts,
+        observables: obs,
+        walls: world
+            .walls
+            .iter()
+            .map(|w| WallReport {
+                name: w.name.clone(),
+                force_n: w.force.to_array(),
+                torque_nm: w.torque.to_array(),
+            })
+            .collect(),
+    })
+}

@@ -529,3 +529,89 @@ fn formation_bonds_pairs_within_the_radius_once() {
     assert_eq!(w.bonded_components(&[0]), vec![0, 1, 2, 3]);
     assert_eq!(w.bonds.intact_count(), 3);
 }
+
+#[test]
+fn loads_turn_with_a_pair_rotating_as_a_rigid_body() {
+    // Load the bond in tension, shear and bending, then turn the pair rigidly by 45° about y
+    // (tilting the normal from z towards x), then spin it half a turn about its axis.
+    let params = stiff_params(f64::INFINITY, f64::INFINITY);
+    let mut w = beam(params);
+    let (u, spin) = (1e-2, 0.05);
+    drive(
+        &mut w,
+        [Vec3::new(-u, 0.0, -u), Vec3::new(u, 0.0, u)],
+        [Vec3::new(-spin, 0.0, 0.0), Vec3::new(spin, 0.0, 0.0)],
+    );
+    run(&mut w, 100);
+    let loaded = w.bonds.bonds()[0];
+    assert!(loaded.normal_force < 0.0 && loaded.shear_force.x < 0.0);
+    assert!(loaded.bending_moment.x < 0.0);
+    // Rigid motion: v = Ω × (x − centre), ω = Ω for both; the velocities follow the turn.
+    // Straight drift steps off the circle stretch the pair by about d Ω Δt θ / 2 (0.2 % of the
+    // initial stretch here): that is the time integration, not the bond.
+    let turn = |w: &mut World, rate: Vec3, steps: usize| {
+        for _ in 0..steps {
+            let (a, b) = (index(w, 0), index(w, 1));
+            let centre = 0.5 * (w.particles.position[a] + w.particles.position[b]);
+            for k in [a, b] {
+                w.particles.velocity[k] = rate.cross(w.particles.position[k] - centre);
+                w.particles.omega[k] = rate;
+            }
+            w.step().unwrap();
+        }
+    };
+    let rate = 2.0;
+    let eighth = (std::f64::consts::FRAC_PI_4 / (rate * DT)).round() as usize;
+    turn(&mut w, Vec3::new(0.0, rate, 0.0), eighth);
+    let turned = w.bonds.bonds()[0];
+    let tilt = turned.normal.x.atan2(turned.normal.z) - loaded.normal.x.atan2(loaded.normal.z);
+    assert!(
+        (tilt.to_degrees() - 45.0).abs() < 0.1,
+        "normal now {:?}",
+        turned.normal
+    );
+    let normal_change = turned.normal_force / loaded.normal_force - 1.0;
+    eprintln!("rigid turn: normal force changed by {normal_change:.1e}");
+    assert!(normal_change.abs() < 0.01);
+    let same = |a: f64, b: f64| (a / b - 1.0).abs() < 1e-6;
+    assert!(same(
+        turned.shear_force.length(),
+        loaded.shear_force.length()
+    ));
+    assert!(same(
+        turned.bending_moment.length(),
+        loaded.bending_moment.length()
+    ));
+    // Both started along −x = −y × n and must stay so.
+    let expected = -Vec3::Y.cross(turned.normal);
+    let shear_dir = turned.shear_force.normalize();
+    let bending_dir = turned.bending_moment.normalize();
+    assert!(
+        (shear_dir - expected).length() < 1e-9,
+        "shear along {shear_dir:?}"
+    );
+    assert!(
+        (bending_dir - expected).length() < 1e-9,
+        "bending along {bending_dir:?}"
+    );
+    // Half a turn about the bond axis reverses the tangential loads (rounded to whole steps).
+    let axis = turned.normal;
+    let spin_rate = 20.0;
+    let half = (std::f64::consts::PI / (spin_rate * DT)).round() as usize;
+    turn(&mut w, axis * spin_rate, half);
+    let spun = w.bonds.bonds()[0];
+    let angle = half as f64 * spin_rate * DT;
+    let expected = shear_dir * angle.cos() + axis.cross(shear_dir) * angle.sin();
+    let flipped = spun.shear_force.normalize();
+    assert!(
+        (flipped - expected).length() < 1e-9,
+        "shear along {flipped:?}"
+    );
+    assert!((flipped + shear_dir).length() < 1e-4);
+    assert!(same(spun.shear_force.length(), loaded.shear_force.length()));
+    assert!(same(spun.normal_force, turned.normal_force));
+    // Spinning together twists nothing.
+    assert!(
+        (spun.twist_moment - turned.twist_moment).length() <= 1e-9 * turned.twist_moment.length()
+    );
+}

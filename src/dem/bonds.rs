@@ -57,6 +57,11 @@
 //! pair then interacts through its contact law only. The breaking step, time, mode (the
 //! criterion exceeded by the larger ratio to its strength) and both stresses are kept.
 //!
+//! # What it avoids
+//! Bond state lives with the bond, keyed by stable ids, never with a thread's share of the
+//! work; there is no hidden damping factor; breakage keeps the sign of the normal force; and
+//! the moment terms of both criteria are stated above.
+//!
 //! # Determinism
 //! Bond loads are computed per bond in parallel into a buffer, then added per particle in the
 //! world's gather over a compressed incidence list in ascending bond order: the sums do not
@@ -285,12 +290,13 @@ pub struct Bond {
 }
 
 impl Bond {
-    /// A bond without load between particles `ids` whose current normal is `normal`.
+    /// A bond without load between particles `ids`, `normal` being the current unit vector
+    /// from `ids[0]` to `ids[1]` (both are swapped if the ids come larger first).
     pub fn new(ids: [u32; 2], properties: BondProperties, normal: Vec3) -> Self {
-        let ids = if ids[0] <= ids[1] {
-            ids
+        let (ids, normal) = if ids[0] <= ids[1] {
+            (ids, normal)
         } else {
-            [ids[1], ids[0]]
+            ([ids[1], ids[0]], -normal)
         };
         Self {
             ids,

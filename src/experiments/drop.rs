@@ -309,6 +309,8 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         film_config.every_step()
     };
     let mut film = PressureFilm::new(film_config)?;
+    let grid = film.grid();
+    let mut net = vec![(0.0f64, 0.0f64, 0.0f64, 0.0f64); grid.sensel_count()];
 
     let steps = (scenario.spec.time.duration / ts.dt).ceil() as u64;
     let frame_every = if scenario.spec.output.frame_interval > 0.0 {
@@ -348,9 +350,13 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
             format!("{}: {e}", scenario.origin)
         })?;
         taken = step;
-        // Pot–soil contacts as the film sees them: the vertical push on the soil.
+        // Pot–soil contacts as the film sees them. Under the soil layer the film feels the
+        // net vertical push of each sensel's patch: with cohesion some contacts pull while
+        // others push, so the signed forces are summed per sensel and only a net push is
+        // recorded (at the sensel's force-weighted centre).
         loads.clear();
         let p = &world.particles;
+        net.iter_mut().for_each(|c| *c = (0.0, 0.0, 0.0, 0.0));
         for c in world
             .contact_loads_where(|a, b| (a == pot_m && b == soil_m) || (a == soil_m && b == pot_m))
         {
@@ -361,10 +367,22 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
                 c.force_on_i
             };
             let down = -on_soil.z;
-            if down > 0.0 {
-                let (ri, rj) = (p.radius[c.i as usize], p.radius[c.j as usize]);
-                let a = (ri * rj / (ri + rj) * c.overlap.max(0.0)).sqrt();
-                loads.push(PointLoad::new(c.point.x, c.point.y, down, a));
+            match grid.sensel_at(c.point.x, c.point.y) {
+                Some(k) => {
+                    let cell = &mut net[k];
+                    cell.0 += down;
+                    cell.1 += down.abs() * c.point.x;
+                    cell.2 += down.abs() * c.point.y;
+                    cell.3 += down.abs();
+                }
+                // Off the film: passed on so that the film counts it as lost.
+                None if down > 0.0 => loads.push(PointLoad::new(c.point.x, c.point.y, down, 0.0)),
+                None => {}
+            }
+        }
+        for &(f, wx, wy, w) in &net {
+            if f > 0.0 && w > 0.0 {
+                loads.push(PointLoad::new(wx / w, wy / w, f, 0.0));
             }
         }
         let total: f64 = loads.iter().map(|l| l.normal_force_n).sum();

@@ -380,3 +380,27 @@ fn spheres_rest_on_triangle_mesh_and_convex_mesh_walls() {
     let z = rest_on(block, Vec3::new(0.0, 0.005, 0.013));
     assert!((z - 0.012).abs() < 1e-4, "rests at {z}");
 }
+
+#[test]
+fn a_too_large_time_step_is_stopped_with_step_particle_and_reason() {
+    // Two spheres colliding at 20 m/s with a step of about half the contact time: they pass
+    // deep into each other, and the guard names the pair and the likely cause.
+    let t = table("restitution = 0.5\nstatic_friction = 0.3");
+    let density = t.material(0).density;
+    let mut p = Particles::new();
+    p.push(Vec3::new(-0.0021, 0.0, 0.0), 0.002, 0, density);
+    p.push(Vec3::new(0.0021, 0.0, 0.0), 0.002, 0, density);
+    p.velocity[0] = Vec3::new(10.0, 0.0, 0.0);
+    p.velocity[1] = Vec3::new(-10.0, 0.0, 0.0);
+    let mut w = world(t, p, vec![], 5e-5, Vec3::ZERO);
+    w.config.guard_every = 1;
+    let err = (0..100)
+        .find_map(|_| w.step().err())
+        .expect("the guard must stop the run");
+    assert!(err.step >= 1 && err.step < 100, "{err}");
+    let text = err.to_string();
+    assert!(
+        text.contains("overlap") && text.contains("time step"),
+        "{text}"
+    );
+}

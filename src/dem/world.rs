@@ -49,8 +49,10 @@ pub struct WorldConfig {
     pub skin: f64,
     /// Reorder particles along the space-filling curve every this many list builds (0: never).
     pub reorder_every: u32,
-    /// Steps between checks for non-finite or escaped particles.
+    /// Steps between checks for non-finite state and excessive overlaps (0: never).
     pub guard_every: u64,
+    /// Largest overlap allowed, as a fraction of the smaller radius of the pair.
+    pub max_overlap_ratio: f64,
 }
 
 impl Default for WorldConfig {
@@ -61,6 +63,7 @@ impl Default for WorldConfig {
             skin: 0.0,
             reorder_every: 20,
             guard_every: 50,
+            max_overlap_ratio: 0.5,
         }
     }
 }
@@ -121,20 +124,6 @@ pub struct ContactLoad {
     pub overlap: f64,
 }
 
-/// What the pair loop reads of one particle, packed together so that a neighbour costs two
-/// cache lines instead of one per array.
-#[derive(Clone, Copy, Debug, Default)]
-#[repr(C, align(64))]
-struct Kinematics {
-    position: Vec3,
-    velocity: Vec3,
-    omega: Vec3,
-    radius: f64,
-    mass: f64,
-    inertia: f64,
-    material: u16,
-}
-
 /// Loads of one pair in the last force evaluation.
 #[derive(Clone, Copy, Debug, Default)]
 struct PairLoad {
@@ -166,8 +155,6 @@ pub struct World {
     /// Bonds between particles (see [`super::bonds`]).
     pub bonds: BondSet,
     pair_loads: Vec<PairLoad>,
-    /// Packed copy of the particle state, refreshed before each pair-force pass.
-    kinematics: Vec<Kinematics>,
     /// Whether each pair carried a load in the last evaluation (its slot is valid).
     pair_active: Vec<bool>,
     /// Interaction gap per material pair (row-major), for the early distance test.
@@ -239,7 +226,6 @@ impl World {
             timings: StepTimings::default(),
             bonds: BondSet::default(),
             pair_loads: Vec::new(),
-            kinematics: Vec::new(),
             pair_active: Vec::new(),
             gap_table,
             reach,
@@ -332,6 +318,45 @@ impl World {
         self.step_count += 1;
         if self.config.guard_every > 0 && self.step_count.is_multiple_of(self.config.guard_every) {
             self.check_finite()?;
+            self.check_overlaps()?;
+        }
+        Ok(())
+    }
+
+    /// Stops on the first pair overlapping by more than `config.max_overlap_ratio` of the
+    /// smaller radius: far beyond what a resolved elastic contact reaches.
+    pub fn check_overlaps(&self) -> Result<(), Instability> {
+        let limit = self.config.max_overlap_ratio;
+        if limit.is_nan() || limit <= 0.0 {
+            return Ok(());
+        }
+        let p = &self.particles;
+        let bad = self
+            .neighbours
+            .pairs
+            .par_iter()
+            .with_min_len(4096)
+            .find_first(|&&[i, j]| {
+                let (i, j) = (i as usize, j as usize);
+                let overlap = p.radius[i] + p.radius[j] - (p.position[j] - p.position[i]).length();
+                overlap > limit * p.radius[i].min(p.radius[j])
+            });
+        if let Some(&[i, j]) = bad {
+            let (i, j) = (i as usize, j as usize);
+            let overlap = p.radius[i] + p.radius[j] - (p.position[j] - p.position[i]).length();
+            return Err(Instability {
+                step: self.step_count,
+                particle: p.id[i],
+                reason: format!(
+                    "particles {} and {} overlap by {:.3e} m, {:.0} % of the smaller radius (limit {:.0} %); the time step ({:.3e} s) is likely too large or the contact too soft for the impact speed",
+                    p.id[i],
+                    p.id[j],
+                    overlap,
+                    100.0 * overlap / p.radius[i].min(p.radius[j]),
+                    100.0 * limit,
+                    self.config.dt
+                ),
+            });
         }
         Ok(())
     }
@@ -379,26 +404,7 @@ impl World {
     }
 
     fn compute_pair_loads(&mut self) {
-        {
-            let p = &self.particles;
-            self.kinematics.resize(p.len(), Kinematics::default());
-            self.kinematics
-                .par_iter_mut()
-                .enumerate()
-                .with_min_len(4096)
-                .for_each(|(k, kin)| {
-                    *kin = Kinematics {
-                        position: p.position[k],
-                        velocity: p.velocity[k],
-                        omega: p.omega[k],
-                        radius: p.radius[k],
-                        mass: p.mass[k],
-                        inertia: p.inertia[k],
-                        material: p.material[k],
-                    }
-                });
-        }
-        let kin = &self.kinematics;
+        let p = &self.particles;
         let table = &self.materials;
         let gaps = &self.gap_table;
         let nmat = table.materials().len();
@@ -406,8 +412,8 @@ impl World {
         self.pair_loads
             .resize(self.neighbours.pairs.len(), PairLoad::default());
         self.pair_active.resize(self.neighbours.pairs.len(), false);
-        // Pairs out of range only clear their flag: their load slot is neither written here
-        // nor read by the gather, which saves memory traffic for about half the list.
+        // Every slot is written (zero for pairs out of range), so the gather reads loads
+        // without a test; the flags tell instruments which pairs were in contact.
         self.neighbours
             .pairs
             .par_iter()
@@ -417,19 +423,21 @@ impl World {
             .with_min_len(4096)
             .for_each(|(((&[i, j], history), load), active)| {
                 *active = false;
-                let (a, b) = (&kin[i as usize], &kin[j as usize]);
-                let (mi, mj) = (a.material, b.material);
-                let d = b.position - a.position;
+                let (i, j) = (i as usize, j as usize);
+                let (mi, mj) = (p.material[i], p.material[j]);
+                let d = p.position[j] - p.position[i];
                 let dist2 = d.length_squared();
-                let (ri, rj) = (a.radius, b.radius);
+                let (ri, rj) = (p.radius[i], p.radius[j]);
                 let reach = ri + rj + gaps[mi as usize * nmat + mj as usize];
                 if dist2 >= reach * reach {
                     if !history.is_empty() {
                         *history = Default::default();
                     }
+                    *load = PairLoad::default();
                     return;
                 }
                 let Some(ix) = table.interaction(mi, mj) else {
+                    *load = PairLoad::default();
                     return;
                 };
                 let dist = dist2.sqrt();
@@ -437,8 +445,8 @@ impl World {
                 let overlap = ri + rj - dist;
                 let lever_i = ri - 0.5 * overlap;
                 let lever_j = rj - 0.5 * overlap;
-                let (wi, wj) = (a.omega, b.omega);
-                let (mass_i, mass_j) = (a.mass, b.mass);
+                let (wi, wj) = (p.omega[i], p.omega[j]);
+                let (mass_i, mass_j) = (p.mass[i], p.mass[j]);
                 // R* and m* with one division.
                 let (rs, ms) = (ri + rj, mass_i + mass_j);
                 let inv = 1.0 / (rs * ms);
@@ -449,18 +457,19 @@ impl World {
                     effective_mass: mass_i * mass_j * rs * inv,
                     lever_i,
                     lever_j,
-                    relative_velocity: a.velocity - b.velocity
+                    relative_velocity: p.velocity[i] - p.velocity[j]
                         + (wi * lever_i + wj * lever_j).cross(n),
                     omega_i: wi,
                     omega_j: wj,
                     mass_i,
                     mass_j,
-                    inertia_i: a.inertia,
-                    inertia_j: b.inertia,
+                    inertia_i: p.inertia[i],
+                    inertia_j: p.inertia[j],
                     dt,
                 };
                 let cf: ContactForce = ix.contact.force(&g, history);
                 if !cf.active {
+                    *load = PairLoad::default();
                     return;
                 }
                 *active = true;
@@ -557,7 +566,6 @@ impl World {
     fn gather(&mut self, half_dt: f64) {
         let gravity = self.config.gravity;
         let loads = &self.pair_loads;
-        let active = &self.pair_active;
         let nl = &self.neighbours;
         let wc = &self.wall_contacts;
         let bonds = &self.bonds;
@@ -574,9 +582,6 @@ impl World {
                 let mut force = gravity * mass[k];
                 let mut torque = Vec3::ZERO;
                 for &e in &nl.incidence[nl.offsets[k] as usize..nl.offsets[k + 1] as usize] {
-                    if !active[(e >> 1) as usize] {
-                        continue;
-                    }
                     let load = &loads[(e >> 1) as usize];
                     if e & 1 == 0 {
                         force += load.force_on_i;

@@ -19,6 +19,21 @@ pub struct WallReport {
     pub torque_nm: [f64; 3],
 }
 
+impl WallReport {
+    /// The final loads on every wall of `world`.
+    pub fn all(world: &crate::dem::world::World) -> Vec<WallReport> {
+        world
+            .walls
+            .iter()
+            .map(|w| WallReport {
+                name: w.name.clone(),
+                force_n: w.force.to_array(),
+                torque_nm: w.torque.to_array(),
+            })
+            .collect()
+    }
+}
+
 /// What every run writes to summary.json.
 #[derive(Clone, Debug, Serialize)]
 pub struct Summary {

@@ -147,15 +147,7 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         neighbour_builds: world.neighbours.builds,
         time_step: ts,
         observables: obs,
-        walls: world
-            .walls
-            .iter()
-            .map(|w| WallReport {
-                name: w.name.clone(),
-                force_n: w.force.to_array(),
-                torque_nm: w.torque.to_array(),
-            })
-            .collect(),
+        walls: WallReport::all(&world),
     })
 }
 

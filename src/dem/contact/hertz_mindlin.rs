@@ -229,33 +229,42 @@ impl ContactLaw for HertzMindlin {
     }
 }
 
+impl HertzMindlin {
+    /// The law from a model-file table: `restitution`, `static_friction` and the optional
+    /// `normal_force`, `restitution_mapping`, `friction_cap`, `tangential_spring`. Laws built
+    /// on Hertz–Mindlin (JKR) read the same keys through this.
+    pub fn from_params(ctx: &LawContext, p: &mut ParamReader) -> Result<Self, String> {
+        let e = p.number_in("restitution", 0.0, true, 1.0)?;
+        let mu = p.number_in("static_friction", 0.0, false, f64::INFINITY)?;
+        let normal = p.choice_or("normal_force", "free", &["free", "clamped"])?;
+        let mapping = p.choice_or("restitution_mapping", "honour", &["honour", "commercial"])?;
+        let cap = p.choice_or("friction_cap", "strict", &["strict", "spring"])?;
+        let spring = p.choice_or(
+            "tangential_spring",
+            "incremental",
+            &["incremental", "displacement"],
+        )?;
+        let mut law = HertzMindlin::new(
+            ctx.elastic.effective_youngs,
+            ctx.elastic.effective_shear,
+            e,
+            mu,
+        );
+        if normal == "clamped" {
+            law = law.with_clamped_normal(mapping == "honour");
+        }
+        if cap == "spring" {
+            law = law.with_friction_cap(FrictionCap::SpringOnly);
+        }
+        if spring == "displacement" {
+            law = law.with_tangential_spring(TangentialSpring::Displacement);
+        }
+        Ok(law)
+    }
+}
+
 fn build(ctx: &LawContext, p: &mut ParamReader) -> Result<Box<dyn ContactLaw>, String> {
-    let e = p.number_in("restitution", 0.0, true, 1.0)?;
-    let mu = p.number_in("static_friction", 0.0, false, f64::INFINITY)?;
-    let normal = p.choice_or("normal_force", "free", &["free", "clamped"])?;
-    let mapping = p.choice_or("restitution_mapping", "honour", &["honour", "commercial"])?;
-    let cap = p.choice_or("friction_cap", "strict", &["strict", "spring"])?;
-    let spring = p.choice_or(
-        "tangential_spring",
-        "incremental",
-        &["incremental", "displacement"],
-    )?;
-    let mut law = HertzMindlin::new(
-        ctx.elastic.effective_youngs,
-        ctx.elastic.effective_shear,
-        e,
-        mu,
-    );
-    if normal == "clamped" {
-        law = law.with_clamped_normal(mapping == "honour");
-    }
-    if cap == "spring" {
-        law = law.with_friction_cap(FrictionCap::SpringOnly);
-    }
-    if spring == "displacement" {
-        law = law.with_tangential_spring(TangentialSpring::Displacement);
-    }
-    Ok(Box::new(law))
+    Ok(Box::new(HertzMindlin::from_params(ctx, p)?))
 }
 
 inventory::submit! {

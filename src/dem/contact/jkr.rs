@@ -70,7 +70,7 @@
 //! assert_eq!(history, ContactHistory::default());
 //! ```
 
-use super::hertz_mindlin::{FrictionCap, HertzMindlin, TangentialSpring};
+use super::hertz_mindlin::HertzMindlin;
 use super::{
     ContactForce, ContactGeometry, ContactHistory, ContactLaw, ContactLawFactory, LawContext,
     ParamReader,
@@ -216,28 +216,9 @@ impl ContactLaw for HertzMindlinJkr {
 }
 
 fn build(ctx: &LawContext, p: &mut ParamReader) -> Result<Box<dyn ContactLaw>, String> {
-    let e = p.number_in("restitution", 0.0, true, 1.0)?;
-    let mu = p.number_in("static_friction", 0.0, false, f64::INFINITY)?;
-    let normal = p.choice_or("normal_force", "free", &["free", "clamped"])?;
-    let mapping = p.choice_or("restitution_mapping", "honour", &["honour", "commercial"])?;
-    let cap = p.choice_or("friction_cap", "strict", &["strict", "spring"])?;
-    let spring = p.choice_or(
-        "tangential_spring",
-        "incremental",
-        &["incremental", "displacement"],
-    )?;
+    let hertz = HertzMindlin::from_params(ctx, p)?;
     let gamma = p.number_in("surface_energy", 0.0, false, f64::INFINITY)?;
     let e_star = ctx.elastic.effective_youngs;
-    let mut hertz = HertzMindlin::new(e_star, ctx.elastic.effective_shear, e, mu);
-    if normal == "clamped" {
-        hertz = hertz.with_clamped_normal(mapping == "honour");
-    }
-    if cap == "spring" {
-        hertz = hertz.with_friction_cap(FrictionCap::SpringOnly);
-    }
-    if spring == "displacement" {
-        hertz = hertz.with_tangential_spring(TangentialSpring::Displacement);
-    }
     Ok(Box::new(HertzMindlinJkr::new(hertz, e_star, gamma)))
 }
 

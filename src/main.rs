@@ -153,6 +153,16 @@ fn dispatch(cli: Cli) -> Result<(), String> {
         }
         Command::Check { scenario } => {
             let s = Scenario::load(&scenario)?;
+            if s.spec.kind == dibble::scenario::Kind::Drop {
+                // Loading validated the scenario, the model and the [drop] table; the soil bed
+                // and the pot are built (or read from the cache) when the drop runs.
+                println!(
+                    "{}: valid; a drop from {} m (soil bed and pot are built or read from the cache at run time)",
+                    scenario.display(),
+                    s.spec.drop.as_ref().map_or(0.0, |d| d.height)
+                );
+                return Ok(());
+            }
             let (world, ts) = s.build_world()?;
             println!(
                 "{}: valid; {} particles, {} walls, dt {:.3e} s ({:.0} % of Rayleigh), {:.1} steps per contact at {:.2} m/s",

@@ -28,6 +28,7 @@
 //! - [`build`] — builders of soil beds and plug-seedling pots (pour, settle, trim), with
 //!   snapshots cached by a hash of their recipe.
 //! - [`bench`] — the LIGGGHTS side-by-side box benchmark.
+//! - [`rng`] — the one seeded generator (SplitMix64) every reproducible choice draws from.
 //! - [`io`] — outputs: summary JSON, CSV time series, ParaView frames (VTU + PVD), SVG plots,
 //!   all written atomically.
 //!
@@ -46,4 +47,5 @@ pub mod experiments;
 pub mod instruments;
 pub mod io;
 pub mod model;
+pub mod rng;
 pub mod scenario;

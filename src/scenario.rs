@@ -35,6 +35,7 @@ use crate::dem::walls::Wall;
 use crate::dem::world::{World, WorldConfig};
 use crate::dem::{vec3, Vec3};
 use crate::model::ModelSpec;
+pub use crate::rng::SplitMix64;
 use parry3d_f64::math::{Pose, Rotation};
 use parry3d_f64::shape::{ConvexPolyhedron, Cuboid, Cylinder, TriMesh, TriMeshFlags};
 use serde::{Deserialize, Serialize};
@@ -340,34 +341,6 @@ pub struct TimeStepReport {
     pub steps_per_contact: f64,
     /// Warnings (under-resolved contacts).
     pub warnings: Vec<String>,
-}
-
-/// A small seeded generator (SplitMix64) so that builders are reproducible without a
-/// dependency.
-#[derive(Clone, Debug)]
-pub struct SplitMix64(u64);
-
-impl SplitMix64 {
-    /// A generator from a seed.
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e3779b97f4a7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Uniform in [a, b).
-    pub fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.uniform()
-    }
 }
 
 impl Scenario {

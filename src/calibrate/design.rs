@@ -12,7 +12,7 @@ use std::fmt;
 use std::io::Write;
 use std::path::Path;
 
-use super::rng::SplitMix64;
+use crate::rng::SplitMix64;
 
 /// One experimental factor with its physical range.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -9,5 +9,4 @@ pub mod cli;
 pub mod data;
 pub mod design;
 pub mod desirability;
-pub mod rng;
 pub mod rsm;

@@ -299,11 +299,7 @@ impl FilmConfig {
 
 /// A uniform number in [0, 1) fixed by `seed`: the first output of SplitMix64.
 fn unit_from_seed(seed: u64) -> f64 {
-    let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    (z >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    crate::rng::SplitMix64::new(seed).next_f64()
 }
 
 /// What one frame records.

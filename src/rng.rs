@@ -1,7 +1,8 @@
 //! A small deterministic pseudo-random generator (SplitMix64).
 //!
-//! Designs and optimiser start points must be reproducible from a seed on every
-//! platform, and the statistics code needs nothing stronger than this.
+//! Builders (lattice jitter, radii), designs of experiments, optimiser start points and the
+//! film's frame phase must be reproducible from a seed on every platform; nothing here needs
+//! anything stronger than this.
 
 /// SplitMix64 generator: 64-bit state, passes BigCrush, trivially seedable.
 #[derive(Debug, Clone)]
@@ -27,6 +28,11 @@ impl SplitMix64 {
     /// Uniform number in [0, 1) with 53 random bits.
     pub fn next_f64(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// Uniform number in [a, b).
+    pub fn range(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.next_f64()
     }
 
     /// Uniform integer in `0..bound` (`bound` > 0), without modulo bias.

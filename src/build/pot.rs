@@ -187,18 +187,11 @@ pub fn build(
         },
     )?;
     let (settle_time, rested) = super::soil::settle(&mut world, 1.0, 1e-6)?;
-    let p = &world.particles;
-    let kept: Vec<(Vec3, f64)> = (0..p.len())
-        .filter(|&k| p.position[k].z + p.radius[k] <= spec.height)
-        .map(|k| (p.position[k], p.radius[k]))
-        .collect();
+    let kept = super::soil::lying_below(&world, spec.height);
     if kept.is_empty() {
         return Err("pot: nothing settled inside the cell".into());
     }
-    let solid: f64 = kept
-        .iter()
-        .map(|(_, r)| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
-        .sum();
+    let solid = super::soil::solid_volume(&kept);
     let anchor_particles = kept
         .iter()
         .filter(|(c, _)| spec.is_anchor(*c, Vec3::ZERO))

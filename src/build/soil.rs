@@ -149,18 +149,11 @@ pub fn build(
     )?;
     let (settle_time_s, came_to_rest) = settle(&mut world, spec.max_settle_time, spec.rest_ratio)?;
     // Trim flat: keep particles lying wholly below the bed depth.
-    let p = &world.particles;
-    let kept: Vec<(Vec3, f64)> = (0..p.len())
-        .filter(|&k| p.position[k].z + p.radius[k] <= spec.depth)
-        .map(|k| (p.position[k], p.radius[k]))
-        .collect();
+    let kept = lying_below(&world, spec.depth);
     if kept.is_empty() {
         return Err("soil bed: nothing settled below the bed depth".into());
     }
-    let volume: f64 = kept
-        .iter()
-        .map(|(_, r)| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
-        .sum();
+    let volume = solid_volume(&kept);
     let packing_fraction = volume / (spec.length * spec.width * spec.depth);
     let how = format!(
         "poured {poured} spheres (a {nx} × {ny} × {nz} lattice), settled {settle_time_s:.2} s{}, kept the {} lying below {:.1} mm: solid fraction {packing_fraction:.3}",
@@ -179,6 +172,23 @@ pub fn build(
             how,
         },
     ))
+}
+
+/// The particles (centre, radius) lying wholly below `height`: the trim of a poured body.
+pub fn lying_below(world: &World, height: f64) -> Vec<(Vec3, f64)> {
+    let p = &world.particles;
+    (0..p.len())
+        .filter(|&k| p.position[k].z + p.radius[k] <= height)
+        .map(|k| (p.position[k], p.radius[k]))
+        .collect()
+}
+
+/// Total volume of the spheres, m³.
+pub fn solid_volume(particles: &[(Vec3, f64)]) -> f64 {
+    particles
+        .iter()
+        .map(|(_, r)| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+        .sum()
 }
 
 /// The five walls of an open-topped bin (and a lid high above, to keep strays in).

@@ -11,15 +11,16 @@
 //!   Hertz–Mindlin, Hertz–Mindlin with JKR cohesion, constant-torque, epsd2 and epsd rolling
 //!   resistance), [`dem::bonds`] (parallel bonds keyed by stable ids, breaking in tension or
 //!   shear), [`dem::walls`] (planes and parry shapes with poses and velocities),
-//!   [`dem::timestep`] (Rayleigh and Hertz times), [`dem::world`] (the step, its guards and
-//!   timings). It knows nothing of planters, pots or calibration.
+//!   [`dem::timestep`] (Rayleigh and Hertz times), [`dem::world`] (the step, its guards,
+//!   sleeping particles and timings). It knows nothing of planters, pots or calibration.
 //! - [`model`] — reads a model file (materials, interactions, bonds) into a material table
 //!   and bond parameters, naming the laws through the registry.
 //! - [`scenario`] — the scenario schema (TOML), its validation, and the particle and wall
 //!   builders it describes.
-//! - [`experiments`] — runs a scenario: settle (pour a bed and let it come to rest) and drop
-//!   (a bonded pot dropped on a bonded soil bed, read by the pressure film, the balance and
-//!   the bounce tracker).
+//! - [`experiments`] — runs a scenario: settle (pour a bed and let it come to rest); drop (a
+//!   bonded pot dropped on a bonded soil bed, read by the pressure film, the balance and the
+//!   bounce tracker); bounce (the same, stopped at the rebound's apex); incline (the bed
+//!   tilted until the pot slides); drop series (several heights beside measured forces).
 //! - [`calibrate`] — designs of experiments (Box–Behnken, central composite, factorial, Latin
 //!   hypercube), response surfaces with the ANOVA of standard DOE software, desirability
 //!   optimisation and the feasible set of an underdetermined calibration. It sees runs only
@@ -35,7 +36,8 @@
 //! ## Path of the data in one run
 //! scenario TOML → [`scenario::Scenario::load`] (with the model file it names, resolved and
 //! validated) → particles and walls ([`scenario::Scenario::build_world`], or the cached
-//! [`build`] snapshots for a drop) → [`experiments::run`] steps the [`dem::world::World`]
+//! [`build`] snapshots for the pot-on-soil kinds, bonded and relaxed by
+//! `experiments::drop::assemble`) → [`experiments::run`] steps the [`dem::world::World`]
 //! and feeds the [`instruments`] → observables → [`io`] writes summary.json, series.csv,
 //! frames/*.vtu, plots and the pressure map.
 

@@ -153,12 +153,13 @@ fn dispatch(cli: Cli) -> Result<(), String> {
         }
         Command::Check { scenario } => {
             let s = Scenario::load(&scenario)?;
-            if s.spec.kind == dibble::scenario::Kind::Drop {
+            if s.spec.kind.is_pot_on_soil() {
                 // Loading validated the scenario, the model and the [drop] table; the soil bed
                 // and the pot are built (or read from the cache) when the drop runs.
                 println!(
-                    "{}: valid; a drop from {} m (soil bed and pot are built or read from the cache at run time)",
+                    "{}: valid; kind \"{}\", pot released {} m above the bed (soil bed and pot are built or read from the cache at run time)",
                     scenario.display(),
+                    s.spec.kind.name(),
                     s.spec.drop.as_ref().map_or(0.0, |d| d.height)
                 );
                 return Ok(());

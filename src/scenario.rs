@@ -85,6 +85,27 @@ pub struct SolverSpec {
     pub gravity: Option<[f64; 3]>,
     /// Reorder particles along a space-filling curve every this many list builds (0: never).
     pub reorder_every: Option<u32>,
+    /// Largest overlap allowed before a run stops, as a fraction of the smaller radius of the
+    /// pair (default 0.5).
+    pub max_overlap_ratio: Option<f64>,
+    /// Speed of a neighbour that wakes a sleeping particle, m/s (default 0.05).
+    pub wake_speed: Option<f64>,
+}
+
+impl SolverSpec {
+    /// The world settings these solver settings give, with time step `dt`.
+    pub fn world_config(&self, dt: f64) -> WorldConfig {
+        let defaults = WorldConfig::default();
+        WorldConfig {
+            dt,
+            gravity: self.gravity.map(vec3).unwrap_or(defaults.gravity),
+            skin: self.skin.unwrap_or(0.0),
+            reorder_every: self.reorder_every.unwrap_or(defaults.reorder_every),
+            max_overlap_ratio: self.max_overlap_ratio.unwrap_or(defaults.max_overlap_ratio),
+            wake_speed: self.wake_speed.unwrap_or(defaults.wake_speed),
+            ..defaults
+        }
+    }
 }
 
 /// How a block of particles is placed.
@@ -276,6 +297,33 @@ pub enum Kind {
     Settle,
     /// Drop a bonded pot onto a bonded soil bed (the study's free-drop test).
     Drop,
+    /// Drop the pot and stop at the apex of its first rebound (the restitution test).
+    Bounce,
+    /// Set the pot down on the bed and tilt the bed until the pot slides (the friction test).
+    Incline,
+    /// Drops from several heights, compared with measured impact forces (the study's Table 4).
+    DropSeries,
+}
+
+impl Kind {
+    /// The name as written in a scenario file.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Settle => "settle",
+            Kind::Drop => "drop",
+            Kind::Bounce => "bounce",
+            Kind::Incline => "incline",
+            Kind::DropSeries => "drop_series",
+        }
+    }
+
+    /// Whether the kind sets a bonded pot on a bonded bed (and needs a `[drop]` table).
+    pub fn is_pot_on_soil(self) -> bool {
+        matches!(
+            self,
+            Kind::Drop | Kind::Bounce | Kind::Incline | Kind::DropSeries
+        )
+    }
 }
 
 /// A scenario file as written.
@@ -305,8 +353,12 @@ pub struct ScenarioSpec {
     /// Outputs.
     #[serde(default)]
     pub output: OutputSpec,
-    /// The drop test (kind = "drop").
+    /// The pot, the bed and the release height (kinds "drop", "bounce", "incline").
     pub drop: Option<crate::experiments::drop::DropSpec>,
+    /// The tilt of the bed (kind = "incline").
+    pub incline: Option<crate::experiments::incline::InclineSpec>,
+    /// The heights and measurements of a drop series (kind = "drop_series").
+    pub series: Option<crate::experiments::drop_series::SeriesSpec>,
 }
 
 /// A loaded, validated scenario.
@@ -434,6 +486,22 @@ impl Scenario {
                 return Err(self.err("solver.skin", format!("found {skin}, expected > 0 (m)")));
             }
         }
+        if let Some(r) = self.spec.solver.max_overlap_ratio {
+            if !(r > 0.0 && r < 1.0) {
+                return Err(self.err(
+                    "solver.max_overlap_ratio",
+                    format!("found {r}, expected a fraction in (0, 1)"),
+                ));
+            }
+        }
+        if let Some(v) = self.spec.solver.wake_speed {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(self.err(
+                    "solver.wake_speed",
+                    format!("found {v}, expected ≥ 0 (m/s)"),
+                ));
+            }
+        }
         let o = &self.spec.output;
         if !(o.frame_interval >= 0.0 && o.frame_interval.is_finite()) {
             return Err(self.err(
@@ -449,13 +517,47 @@ impl Scenario {
         }
         let table = self.model.build(&self.model_origin)?;
         self.model.bond_params(&table, &self.model_origin)?;
-        match (self.spec.kind, &self.spec.drop) {
-            (Kind::Drop, Some(d)) => d.validate(&self.origin)?,
-            (Kind::Drop, None) => {
-                return Err(self.err("drop", "missing; kind = \"drop\" needs a [drop] table"))
+        let kind = self.spec.kind;
+        match (kind.is_pot_on_soil(), &self.spec.drop) {
+            (true, Some(d)) => d.validate(&self.origin)?,
+            (true, None) => {
+                return Err(self.err(
+                    "drop",
+                    format!("missing; kind = \"{}\" needs a [drop] table", kind.name()),
+                ))
+            }
+            (false, Some(_)) => {
+                return Err(self.err(
+                    "drop",
+                    "a [drop] table belongs to kinds \"drop\", \"bounce\" and \"incline\" only",
+                ))
+            }
+            _ => {}
+        }
+        match (kind, &self.spec.series) {
+            (Kind::DropSeries, Some(x)) => x.validate(&self.origin)?,
+            (Kind::DropSeries, None) => {
+                return Err(self.err(
+                    "series",
+                    "missing; kind = \"drop_series\" needs a [series] table with 'heights'",
+                ))
             }
             (_, Some(_)) => {
-                return Err(self.err("drop", "a [drop] table belongs to kind = \"drop\" only"))
+                return Err(self.err(
+                    "series",
+                    "a [series] table belongs to kind = \"drop_series\" only",
+                ))
+            }
+            _ => {}
+        }
+        match (kind, &self.spec.incline) {
+            (Kind::Incline, Some(i)) => i.validate(&self.origin)?,
+            (Kind::Incline, None) => {}
+            (_, Some(_)) => {
+                return Err(self.err(
+                    "incline",
+                    "an [incline] table belongs to kind = \"incline\" only",
+                ))
             }
             _ => {}
         }
@@ -737,14 +839,7 @@ impl Scenario {
     pub fn build_world(&self) -> Result<(World, TimeStepReport), String> {
         let (table, particles, walls) = self.build_parts()?;
         let report = self.time_step(&table, &particles)?;
-        let s = &self.spec.solver;
-        let config = WorldConfig {
-            dt: report.dt,
-            gravity: s.gravity.map(vec3).unwrap_or(Vec3::new(0.0, 0.0, -9.81)),
-            skin: s.skin.unwrap_or(0.0),
-            reorder_every: s.reorder_every.unwrap_or(20),
-            ..WorldConfig::default()
-        };
+        let config = self.spec.solver.world_config(report.dt);
         let world = World::new(particles, table, walls, config)
             .map_err(|e| format!("{}: {e}", self.origin))?;
         Ok((world, report))

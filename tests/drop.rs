@@ -24,6 +24,8 @@ width = 0.07
 depth = 0.024
 [drop.film]
 frame_rate_hz = 0.0
+[solver]
+max_overlap_ratio = 0.8
 [output]
 frame_interval = 0.0
 series_interval = 0.002
@@ -44,6 +46,7 @@ fn higher_drop_hits_harder_and_mass_is_conserved() {
     let dir = std::env::temp_dir().join(format!("dibble-drop-{}", std::process::id()));
     let cache = dir.join("cache");
     let mut peaks = Vec::new();
+    let mut losses = Vec::new();
     for h in [0.05, 0.35] {
         let out = dir.join(format!("h{h}"));
         let s = experiments::run(&scenario(h, &cache), &out, &RunOptions::default()).unwrap();
@@ -63,7 +66,12 @@ fn higher_drop_hits_harder_and_mass_is_conserved() {
         assert!((0.0..=100.0).contains(&loss));
         assert!(out.join("film_peak_map.svg").exists() && out.join("summary.json").exists());
         peaks.push(peak);
+        losses.push(loss);
     }
+    assert!(
+        losses[1] >= losses[0],
+        "matrix loss {losses:?} must not shrink with height"
+    );
     assert!(
         peaks[1] > peaks[0],
         "impact force {:?} must grow with height",

@@ -193,6 +193,7 @@ impl BoxBench {
                     integrate_s: world.timings.integrate_s - timings0.integrate_s,
                     lists_s: world.timings.lists_s - timings0.lists_s,
                     pairs_s: world.timings.pairs_s - timings0.pairs_s,
+                    bonds_s: world.timings.bonds_s - timings0.bonds_s,
                     walls_s: world.timings.walls_s - timings0.walls_s,
                     gather_s: world.timings.gather_s - timings0.gather_s,
                 },

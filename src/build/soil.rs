@@ -147,19 +147,43 @@ pub fn build(
             ..WorldConfig::default()
         },
     )?;
-    let (settle_time_s, came_to_rest) = settle(&mut world, spec.max_settle_time, spec.rest_ratio)?;
+    let (poured_time, poured_rest) = settle(&mut world, spec.max_settle_time, spec.rest_ratio)?;
     // Trim flat: keep particles lying wholly below the bed depth.
-    let kept = lying_below(&world, spec.depth);
-    if kept.is_empty() {
+    let trimmed = lying_below(&world, spec.depth);
+    if trimmed.is_empty() {
         return Err("soil bed: nothing settled below the bed depth".into());
     }
+    // Taking the top off unloads the bed, which springs back: let it come to rest again, so
+    // that a bed loaded from the snapshot starts still (down to the same kinetic energy as
+    // the pour's rest).
+    let rest_energy = world.particles.kinetic_energy();
+    let rest_energy = (rest_energy.0 + rest_energy.1).max(1e-300);
+    let mut particles = Particles::new();
+    for (c, radius) in &trimmed {
+        particles.push(*c, *radius, m, mat.density);
+    }
+    let walls = bin_walls(m, spec.length, spec.width, spec.depth * 2.0 + 0.05);
+    let mut world = World::new(
+        particles,
+        table.clone(),
+        walls,
+        WorldConfig {
+            dt,
+            ..WorldConfig::default()
+        },
+    )?;
+    let (resettle_time, resettled) = settle_below(&mut world, spec.max_settle_time, rest_energy)?;
+    let kept = lying_below(&world, f64::INFINITY);
+    let settle_time_s = poured_time + resettle_time;
+    let came_to_rest = poured_rest && resettled;
     let volume = solid_volume(&kept);
     let packing_fraction = volume / (spec.length * spec.width * spec.depth);
     let how = format!(
-        "poured {poured} spheres (a {nx} × {ny} × {nz} lattice), settled {settle_time_s:.2} s{}, kept the {} lying below {:.1} mm: solid fraction {packing_fraction:.3}",
-        if came_to_rest { " to rest" } else { " (time limit reached before rest)" },
+        "poured {poured} spheres (a {nx} × {ny} × {nz} lattice), settled {poured_time:.2} s{}, kept the {} lying below {:.1} mm and let them settle again for {resettle_time:.2} s{}: solid fraction {packing_fraction:.3}",
+        if poured_rest { " to rest" } else { " (time limit reached before rest)" },
         kept.len(),
-        spec.depth * 1e3
+        spec.depth * 1e3,
+        if resettled { " to rest" } else { " (time limit reached before rest)" },
     );
     Ok((
         kept.clone(),
@@ -201,6 +225,26 @@ pub fn bin_walls(material: u16, length: f64, width: f64, height: f64) -> Vec<Wal
         Wall::plane("bin.ymax", material, Vec3::new(0.0, width, 0.0), -Vec3::Y),
         Wall::plane("bin.lid", material, Vec3::new(0.0, 0.0, height), -Vec3::Z),
     ]
+}
+
+/// Steps until the kinetic energy is below `ke_limit` (J, checked every 500 steps) or
+/// `max_time` is reached. Returns (time, rested).
+pub fn settle_below(
+    world: &mut World,
+    max_time: f64,
+    ke_limit: f64,
+) -> Result<(f64, bool), String> {
+    let start = world.time;
+    while world.time - start < max_time {
+        for _ in 0..500 {
+            world.step().map_err(|e| e.to_string())?;
+        }
+        let (kt, kr) = world.particles.kinetic_energy();
+        if kt + kr < ke_limit {
+            return Ok((world.time - start, true));
+        }
+    }
+    Ok((world.time - start, false))
 }
 
 /// Steps until the kinetic energy falls below `rest_ratio` × its peak (checked every 500

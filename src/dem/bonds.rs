@@ -503,10 +503,7 @@ impl BondSet {
         if self.bonds.is_empty() {
             return;
         }
-        if self.indexed_at_build != Some(list_builds) || self.offsets.len() != particles.len() + 1 {
-            self.reindex(particles);
-            self.indexed_at_build = Some(list_builds);
-        }
+        self.ensure_indexed(particles, list_builds);
         self.loads.resize(self.bonds.len(), BondLoad::default());
         let p = particles;
         self.bonds
@@ -520,9 +517,32 @@ impl BondSet {
                     return;
                 }
                 let (a, b) = (a as usize, b as usize);
+                // Two sleeping ends do not move: the bond's loads stay as they are.
+                if p.asleep[a] && p.asleep[b] {
+                    return;
+                }
                 debug_assert!(p.id[a] == bond.ids[0] && p.id[b] == bond.ids[1]);
                 *load = update_bond(bond, p, a, b, dt, step, time);
             });
+    }
+
+    /// Looks the particle indices up again if the list was rebuilt (particles may have been
+    /// reordered) since they were last looked up.
+    pub(crate) fn ensure_indexed(&mut self, particles: &Particles, list_builds: u64) {
+        if self.indexed_at_build != Some(list_builds) || self.offsets.len() != particles.len() + 1 {
+            self.reindex(particles);
+            self.indexed_at_build = Some(list_builds);
+        }
+    }
+
+    /// Array indices of both ends of every intact bond whose particles exist, in bond order
+    /// (valid after [`BondSet::ensure_indexed`]).
+    pub(crate) fn intact_ends(&self) -> impl Iterator<Item = [u32; 2]> + '_ {
+        self.bonds
+            .iter()
+            .zip(&self.ends)
+            .filter(|(b, e)| b.is_intact() && e[0] != MISSING && e[1] != MISSING)
+            .map(|(_, &e)| e)
     }
 
     /// Adds the bond loads on particle `k` of the last evaluation, in ascending bond order.
@@ -556,13 +576,9 @@ fn rotate_between(v: Vec3, from: Vec3, to: Vec3) -> Vec3 {
     v * cos + axis.cross(v) + axis * (axis.dot(v) / (1.0 + cos))
 }
 
-/// Rotation of `v` by `angle` about unit vector `axis`.
+/// Rotation of `v` about unit vector `axis` by the angle whose sine and cosine are given.
 #[inline]
-fn rotate_about(v: Vec3, axis: Vec3, angle: f64) -> Vec3 {
-    if angle == 0.0 {
-        return v;
-    }
-    let (sin, cos) = angle.sin_cos();
+fn rotate_by(v: Vec3, axis: Vec3, sin: f64, cos: f64) -> Vec3 {
     v * cos + axis.cross(v) * sin + axis * (axis.dot(v) * (1.0 - cos))
 }
 
@@ -587,8 +603,14 @@ fn update_bond(
     // Follow the pair: tilt of the normal, then the mean spin about it.
     let tilt = |v: Vec3| rotate_between(v, bond.normal, n);
     let spin = 0.5 * (wa + wb).dot(n) * dt;
+    // One sine and cosine serve both vectors.
+    let spin_sin_cos = (spin != 0.0).then(|| spin.sin_cos());
     let follow = |v: Vec3| {
-        let r = rotate_about(tilt(v), n, spin);
+        let t = tilt(v);
+        let r = match spin_sin_cos {
+            Some((sin, cos)) => rotate_by(t, n, sin, cos),
+            None => t,
+        };
         r - n * r.dot(n)
     };
     let mut shear_force = follow(bond.shear_force);

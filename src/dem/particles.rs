@@ -31,6 +31,9 @@ pub struct Particles {
     pub force: Vec<Vec3>,
     /// Total torque of the last force evaluation, N m.
     pub torque: Vec<Vec3>,
+    /// Asleep: at rest and left out of the step until a moving neighbour wakes it (see
+    /// [`crate::dem::world::World::put_to_sleep`]).
+    pub asleep: Vec<bool>,
 }
 
 impl Particles {
@@ -66,6 +69,7 @@ impl Particles {
         self.omega.push(Vec3::ZERO);
         self.force.push(Vec3::ZERO);
         self.torque.push(Vec3::ZERO);
+        self.asleep.push(false);
         id
     }
 
@@ -95,6 +99,7 @@ impl Particles {
         apply(&mut self.omega, order);
         apply(&mut self.force, order);
         apply(&mut self.torque, order);
+        apply(&mut self.asleep, order);
     }
 
     /// Array index of every stable id (`None` where the id no longer exists).

@@ -53,6 +53,9 @@ pub struct WorldConfig {
     pub guard_every: u64,
     /// Largest overlap allowed, as a fraction of the smaller radius of the pair.
     pub max_overlap_ratio: f64,
+    /// A sleeping particle wakes when a neighbour within the list reach (or a bonded one)
+    /// moves faster than this, m/s; a moving wall wakes every particle it may touch.
+    pub wake_speed: f64,
 }
 
 impl Default for WorldConfig {
@@ -64,6 +67,7 @@ impl Default for WorldConfig {
             reorder_every: 20,
             guard_every: 50,
             max_overlap_ratio: 0.5,
+            wake_speed: 0.05,
         }
     }
 }
@@ -101,6 +105,8 @@ pub struct StepTimings {
     pub lists_s: f64,
     /// Particle–particle contact forces.
     pub pairs_s: f64,
+    /// Bond loads.
+    pub bonds_s: f64,
     /// Sphere–wall contact forces.
     pub walls_s: f64,
     /// Gathering forces per particle.
@@ -154,6 +160,8 @@ pub struct World {
     pub timings: StepTimings,
     /// Bonds between particles (see [`super::bonds`]).
     pub bonds: BondSet,
+    /// Particles asleep now (see [`World::put_to_sleep`]).
+    pub sleeping: usize,
     pair_loads: Vec<PairLoad>,
     /// Whether each pair carried a load in the last evaluation (its slot is valid).
     pair_active: Vec<bool>,
@@ -225,6 +233,7 @@ impl World {
             step_count: 0,
             timings: StepTimings::default(),
             bonds: BondSet::default(),
+            sleeping: 0,
             pair_loads: Vec::new(),
             pair_active: Vec::new(),
             gap_table,
@@ -283,6 +292,7 @@ impl World {
             let p = &mut self.particles;
             let reference = self.neighbours.reference();
             let have_reference = reference.len() == p.position.len();
+            let asleep = &p.asleep;
             p.position
                 .par_iter_mut()
                 .zip(p.velocity.par_iter_mut())
@@ -290,6 +300,9 @@ impl World {
                 .enumerate()
                 .with_min_len(2048)
                 .map(|(k, ((x, v), w))| {
+                    if asleep[k] {
+                        return 0.0;
+                    }
                     *v += p.force[k] * (half * p.inv_mass[k]);
                     *w += p.torque[k] * (half * p.inv_inertia[k]);
                     *x += *v * dt;
@@ -391,14 +404,19 @@ impl World {
     /// Forces and torques, then a kick of `half_dt` with them (0: none).
     fn evaluate(&mut self, half_dt: f64) {
         let t0 = Instant::now();
+        if self.sleeping > 0 {
+            self.wake_where_disturbed();
+        }
         self.compute_pair_loads();
+        let tb = Instant::now();
         self.compute_bond_loads(half_dt > 0.0);
         let t1 = Instant::now();
         self.compute_wall_loads();
         let t2 = Instant::now();
         self.gather(half_dt);
         let t3 = Instant::now();
-        self.timings.pairs_s += (t1 - t0).as_secs_f64();
+        self.timings.pairs_s += (tb - t0).as_secs_f64();
+        self.timings.bonds_s += (t1 - tb).as_secs_f64();
         self.timings.walls_s += (t2 - t1).as_secs_f64();
         self.timings.gather_s += (t3 - t2).as_secs_f64();
     }
@@ -424,6 +442,11 @@ impl World {
             .for_each(|(((&[i, j], history), load), active)| {
                 *active = false;
                 let (i, j) = (i as usize, j as usize);
+                // Two sleepers stay as they are: no load, history kept for when they wake.
+                if p.asleep[i] && p.asleep[j] {
+                    *load = PairLoad::default();
+                    return;
+                }
                 let (mi, mj) = (p.material[i], p.material[j]);
                 let d = p.position[j] - p.position[i];
                 let dist2 = d.length_squared();
@@ -571,6 +594,7 @@ impl World {
         let bonds = &self.bonds;
         let p = &mut self.particles;
         let (mass, inv_mass, inv_inertia) = (&p.mass, &p.inv_mass, &p.inv_inertia);
+        let asleep = &p.asleep;
         p.force
             .par_iter_mut()
             .zip(p.torque.par_iter_mut())
@@ -579,6 +603,9 @@ impl World {
             .enumerate()
             .with_min_len(2048)
             .for_each(|(k, (((f, t), v), w))| {
+                if asleep[k] {
+                    return;
+                }
                 let mut force = gravity * mass[k];
                 let mut torque = Vec3::ZERO;
                 for &e in &nl.incidence[nl.offsets[k] as usize..nl.offsets[k + 1] as usize] {
@@ -601,6 +628,92 @@ impl World {
                 *v += force * (half_dt * inv_mass[k]);
                 *w += torque * (half_dt * inv_inertia[k]);
             });
+    }
+
+    /// Puts the particles for which `keep_awake` is false to sleep, with their velocities
+    /// zeroed, and returns how many sleep now. Meant for a bed at rest that a moving body
+    /// will disturb only near itself (a drop, a planter pass): sleepers are neither moved nor
+    /// loaded, pairs and bonds between two sleepers are not evaluated (their history is kept),
+    /// and a sleeper wakes, for good, once a neighbour within the list reach or a bonded
+    /// neighbour moves faster than [`WorldConfig::wake_speed`], or a moving wall may touch it.
+    /// Wall loads on sleepers are still computed, so wall reports stay whole.
+    pub fn put_to_sleep(&mut self, keep_awake: impl Fn(&Particles, usize) -> bool) -> usize {
+        let p = &mut self.particles;
+        for k in 0..p.len() {
+            if !keep_awake(p, k) {
+                p.asleep[k] = true;
+                p.velocity[k] = Vec3::ZERO;
+                p.omega[k] = Vec3::ZERO;
+            }
+        }
+        self.sleeping = p.asleep.iter().filter(|&&a| a).count();
+        self.sleeping
+    }
+
+    /// Wakes the sleeping particles for which `wake` is true; returns how many sleep now.
+    pub fn wake_where(&mut self, wake: impl Fn(&Particles, usize) -> bool) -> usize {
+        let p = &mut self.particles;
+        for k in 0..p.len() {
+            if p.asleep[k] && wake(p, k) {
+                p.asleep[k] = false;
+                self.sleeping -= 1;
+            }
+        }
+        self.sleeping
+    }
+
+    /// Largest speed of an awake particle, m/s.
+    pub fn max_awake_speed(&self) -> f64 {
+        let p = &self.particles;
+        (0..p.len())
+            .filter(|&k| !p.asleep[k])
+            .map(|k| p.velocity[k].length_squared())
+            .fold(0.0, f64::max)
+            .sqrt()
+    }
+
+    /// Wakes the sleepers a moving neighbour or wall disturbs (see [`World::put_to_sleep`]).
+    /// The set woken depends only on the state, not on how the work is split.
+    fn wake_where_disturbed(&mut self) {
+        if !self.bonds.is_empty() {
+            self.bonds
+                .ensure_indexed(&self.particles, self.neighbours.builds);
+        }
+        let p = &self.particles;
+        let limit2 = self.config.wake_speed * self.config.wake_speed;
+        let moving = |k: usize| !p.asleep[k] && p.velocity[k].length_squared() > limit2;
+        let disturbed = |i: usize, j: usize| match (p.asleep[i], p.asleep[j]) {
+            (true, false) if moving(j) => Some(i as u32),
+            (false, true) if moving(i) => Some(j as u32),
+            _ => None,
+        };
+        let mut woken: Vec<u32> = self
+            .neighbours
+            .pairs
+            .par_iter()
+            .with_min_len(4096)
+            .filter_map(|&[i, j]| disturbed(i as usize, j as usize))
+            .collect();
+        woken.extend(
+            self.bonds
+                .intact_ends()
+                .filter_map(|[a, b]| disturbed(a as usize, b as usize)),
+        );
+        for &(k, w) in &self.wall_contacts.entries {
+            let wall = &self.walls[w as usize];
+            if p.asleep[k as usize]
+                && (wall.linear_velocity != Vec3::ZERO || wall.angular_velocity != Vec3::ZERO)
+            {
+                woken.push(k);
+            }
+        }
+        let p = &mut self.particles;
+        for k in woken {
+            if p.asleep[k as usize] {
+                p.asleep[k as usize] = false;
+                self.sleeping -= 1;
+            }
+        }
     }
 
     /// Number of particle–particle pairs in contact (overlap > 0) now.

@@ -47,6 +47,19 @@ pub struct DropSpec {
     /// the impact, m/s.
     #[serde(default = "default_rest_speed")]
     pub rest_speed: f64,
+    /// Let the bed sleep until the pot disturbs it (see `World::put_to_sleep`), so that the
+    /// far bed costs nothing. An approximation, off by default: the bonded bed moves as a
+    /// whole after the impact (about 1 cm/s for the study's bin), which a sleeping far bed
+    /// does not, and on the full bin it moved the peak force by about 5 %.
+    #[serde(default)]
+    pub soil_sleeps: bool,
+    /// Longest time the loaded, freshly bonded bed is given to come to rest before the pot
+    /// is released, s.
+    #[serde(default = "default_relax_time")]
+    pub soil_relax_time: f64,
+    /// The bed counts as at rest when no particle moves faster than this, m/s.
+    #[serde(default = "default_relax_speed")]
+    pub soil_relax_speed: f64,
     /// Where built soil beds and pots are cached, relative to the scenario (default
     /// `cache/` beside it).
     pub cache_dir: Option<String>,
@@ -54,6 +67,12 @@ pub struct DropSpec {
 
 fn default_bond_factor() -> f64 {
     1.05
+}
+fn default_relax_speed() -> f64 {
+    1e-3
+}
+fn default_relax_time() -> f64 {
+    0.2
 }
 fn default_rest_speed() -> f64 {
     0.01
@@ -183,12 +202,30 @@ fn cached<R: Serialize + for<'de> Deserialize<'de>>(
 }
 
 /// Runs a drop scenario.
-pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summary, String> {
-    let spec = scenario
-        .spec
-        .drop
-        .as_ref()
-        .ok_or_else(|| format!("{}: kind = \"drop\" needs a [drop] table", scenario.origin))?;
+/// A bonded pot held just above a bonded, resting soil bed, released at the speed of a fall
+/// from the drop height: the common start of the drop, bounce and incline experiments.
+pub(crate) struct PotOnSoil {
+    pub world: World,
+    /// Particles with ids below this are soil, the rest pot.
+    pub n_soil: u32,
+    /// Stable ids of the anchor (stem and root ball).
+    pub anchor: Vec<u32>,
+    pub pot_mass: f64,
+    /// Centre of the pot's footprint on the bed surface.
+    pub origin: Vec3,
+    pub impact_speed: f64,
+    pub soil_m: u16,
+    pub pot_m: u16,
+    pub ts: crate::scenario::TimeStepReport,
+    /// World time at the release (after the bed's relaxation).
+    pub released_at: f64,
+    /// Facts for summary.json: the bed, the pot, bonds formed, the relaxation.
+    pub facts: serde_json::Map<String, serde_json::Value>,
+}
+
+/// Builds (or reads from the cache) the bed and the pot, bonds them, lets the bed come to
+/// rest and releases the pot.
+pub(crate) fn assemble(scenario: &Scenario, spec: &DropSpec) -> Result<PotOnSoil, String> {
     let table = scenario.model.build(&scenario.model_origin)?;
     let bond_params = scenario.model.bond_params(&table, &scenario.model_origin)?;
     let cache = scenario
@@ -216,7 +253,7 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         });
         format!("{mat:?} {ix:?}")
     };
-    let soil_recipe = format!("soil-v1 {:?} {}", spec.soil, material_recipe(soil_m));
+    let soil_recipe = format!("soil-v2 {:?} {}", spec.soil, material_recipe(soil_m));
     let (soil_particles, soil_report) = cached(&cache, "soil", &soil_recipe, || {
         soil::build(&spec.soil, &table)
     })?;
@@ -267,14 +304,7 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
     for w in &ts.warnings {
         eprintln!("warning: {}: {w}", scenario.origin);
     }
-    let s = &scenario.spec.solver;
-    let config = crate::dem::world::WorldConfig {
-        dt: ts.dt,
-        gravity,
-        skin: s.skin.unwrap_or(0.0),
-        reorder_every: s.reorder_every.unwrap_or(20),
-        ..Default::default()
-    };
+    let config = scenario.spec.solver.world_config(ts.dt);
     let mut world = World::new(particles, table.clone(), walls, config)
         .map_err(|e| format!("{}: {e}", scenario.origin))?;
     let lookup = |a: u16, b: u16| {
@@ -289,6 +319,125 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
     let pot_bonds = world.form_bonds_where(lookup, spec.bond_radius_factor, |a, b| {
         a >= n_soil && b >= n_soil
     });
+    // The bed as loaded has lost its contact history (tangential and rolling springs) and
+    // has just been bonded: let it find rest again, with the pot held still in the air (so
+    // the bed's own, longer time step is stable), before the pot is released.
+    let relax_started = Instant::now();
+    let pot_dt = world.config.dt;
+    let soil_mat = table.material(soil_m);
+    let soil_rmin = soil_particles
+        .iter()
+        .map(|(_, r)| *r)
+        .fold(f64::INFINITY, f64::min);
+    let soil_rayleigh = crate::dem::timestep::rayleigh_time(
+        soil_rmin,
+        soil_mat.density,
+        soil_mat.shear_modulus(),
+        soil_mat.poisson_ratio,
+    );
+    world.config.dt = (pot_dt * soil_rayleigh / ts.rayleigh_time).max(pot_dt);
+    let held_still = world.put_to_sleep(|p, k| p.id[k] < n_soil);
+    debug_assert_eq!(held_still, pot_particles.len());
+    let mut relax_steps = 0u64;
+    let wake_speed = world.config.wake_speed;
+    let calm = spec.soil_relax_speed;
+    // Nothing the settling bed does may wake the pot.
+    world.config.wake_speed = f64::INFINITY;
+    while world.time < spec.soil_relax_time {
+        for _ in 0..50 {
+            world
+                .step()
+                .map_err(|e| format!("{}: soil bed: {e}", scenario.origin))?;
+        }
+        relax_steps += 50;
+        if world.max_awake_speed() < calm {
+            break;
+        }
+    }
+    let relax_time = world.time;
+    let relax_speed = world.max_awake_speed();
+    world.config.dt = pot_dt;
+    world.config.wake_speed = wake_speed;
+    if spec.soil_sleeps {
+        world.put_to_sleep(|p, k| p.id[k] >= n_soil);
+    }
+    world.wake_where(|p, k| p.id[k] >= n_soil);
+    for k in 0..world.particles.len() {
+        if world.particles.id[k] >= n_soil {
+            world.particles.velocity[k] = Vec3::new(0.0, 0.0, -impact_speed);
+        }
+    }
+    let relax_seconds = relax_started.elapsed().as_secs_f64();
+    let released_at = world.time;
+    let mut facts = serde_json::Map::new();
+    facts.insert("pot_particles".into(), json!(pot_report.particles));
+    facts.insert("soil_particles".into(), json!(soil_report.particles));
+    facts.insert("soil_bed".into(), json!(soil_report));
+    facts.insert("pot".into(), json!(pot_report));
+    facts.insert(
+        "bonds_formed".into(),
+        json!({"soil": soil_bonds, "pot": pot_bonds}),
+    );
+    facts.insert(
+        "soil_relaxation".into(),
+        json!({
+            "simulated_time_s": relax_time,
+            "steps": relax_steps,
+            "wall_seconds": relax_seconds,
+            "max_speed_after_m_s": relax_speed,
+        }),
+    );
+    Ok(PotOnSoil {
+        world,
+        n_soil,
+        anchor,
+        pot_mass,
+        origin,
+        impact_speed,
+        soil_m,
+        pot_m,
+        ts,
+        released_at,
+        facts,
+    })
+}
+
+/// What a pot-drop run is after.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// The study's drop test: film, balance and bounce, until the pot rests.
+    Drop,
+    /// The restitution test: stops at the apex of the first rebound.
+    Bounce,
+}
+
+/// Runs a drop (or bounce) scenario.
+pub fn run(
+    scenario: &Scenario,
+    out: &Path,
+    options: &RunOptions,
+    mode: Mode,
+) -> Result<Summary, String> {
+    let spec = scenario.spec.drop.as_ref().ok_or_else(|| {
+        format!(
+            "{}: kind = \"{}\" needs a [drop] table",
+            scenario.origin,
+            scenario.spec.kind.name()
+        )
+    })?;
+    let PotOnSoil {
+        mut world,
+        n_soil,
+        anchor,
+        pot_mass,
+        origin,
+        impact_speed,
+        soil_m,
+        pot_m,
+        ts,
+        released_at,
+        facts,
+    } = assemble(scenario, spec)?;
 
     let mut film_config = FilmConfig::tekscan_5250()
         .centred_at(origin.x, origin.y)
@@ -329,6 +478,8 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         "pot_centre_z_m",
         "pot_centre_vz_m_s",
         "pot_soil_force_n",
+        "pot_soil_force_signed_n",
+        "soil_kinetic_energy_j",
         "bonds_broken",
     ]
     .iter()
@@ -342,6 +493,7 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
     let mut rising = false;
     let mut rest_since: Option<f64> = None;
     let mut force_curve = Vec::new();
+    let mut force_history: Vec<f64> = Vec::new();
     let mut loads: Vec<PointLoad> = Vec::new();
     let mut taken = 0;
     for step in 1..=steps {
@@ -357,6 +509,7 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         loads.clear();
         let p = &world.particles;
         net.iter_mut().for_each(|c| *c = (0.0, 0.0, 0.0, 0.0));
+        let mut signed_total = 0.0;
         for c in world
             .contact_loads_where(|a, b| (a == pot_m && b == soil_m) || (a == soil_m && b == pot_m))
         {
@@ -367,6 +520,7 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
                 c.force_on_i
             };
             let down = -on_soil.z;
+            signed_total += down;
             match grid.sensel_at(c.point.x, c.point.y) {
                 Some(k) => {
                     let cell = &mut net[k];
@@ -386,18 +540,21 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
             }
         }
         let total: f64 = loads.iter().map(|l| l.normal_force_n).sum();
-        film.record_step(world.time, &loads)?;
+        force_history.push(total);
+        film.record_step(world.time - released_at, &loads)?;
         // The pot's centre of mass.
-        let (mut mz, mut mvz) = (0.0, 0.0);
+        let (mut mz, mut mvz, mut soil_ke) = (0.0, 0.0, 0.0);
         for k in 0..p.len() {
             if p.id[k] >= n_soil {
                 mz += p.mass[k] * p.position[k].z;
                 mvz += p.mass[k] * p.velocity[k].z;
+            } else if !p.asleep[k] {
+                soil_ke += 0.5 * p.mass[k] * p.velocity[k].length_squared();
             }
         }
         let (cz, cvz) = (mz / pot_mass, mvz / pot_mass);
         if impact_time.is_none() && total > 0.0 {
-            impact_time = Some(world.time);
+            impact_time = Some(world.time - released_at);
             impact_z = cz;
         }
         if impact_time.is_some() {
@@ -409,31 +566,37 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
             }
             let speed_ok = cvz.abs() < spec.rest_speed;
             rest_since = if speed_ok {
-                rest_since.or(Some(world.time))
+                rest_since.or(Some(world.time - released_at))
             } else {
                 None
             };
         }
         if step % series_every == 0 {
             series.row(&[
-                world.time,
+                world.time - released_at,
                 cz,
                 cvz,
                 total,
+                signed_total,
+                soil_ke,
                 world.bonds.broken_count() as f64,
             ])?;
-            force_curve.push((world.time, total));
+            force_curve.push((world.time - released_at, total));
         }
         if frame_every > 0 && step % frame_every == 0 {
             let name = format!("frame_{:06}.vtu", frames.len());
             write_vtu(&frames_dir.join(&name), &world.particles)?;
-            frames.push((world.time, format!("frames/{name}")));
+            frames.push((world.time - released_at, format!("frames/{name}")));
             write_pvd(&out.join("particles.pvd"), &frames)?;
         }
         if step % 200 == 0 {
             bar.set_position(step);
         }
-        if rest_since.is_some_and(|t| world.time - t > 0.02) {
+        if rest_since.is_some_and(|t| world.time - released_at - t > 0.02) {
+            break;
+        }
+        // The restitution test ends once the rebound has passed its apex.
+        if mode == Mode::Bounce && rising && cvz < 0.0 {
             break;
         }
     }
@@ -487,19 +650,28 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         "sensor_peak_stress_pa".into(),
         json!(film_summary.recorded_peak_stress_pa),
     );
+    if spec.film.frame_rate_hz > 0.0 && spec.film.sampling == "scan" {
+        let (mean, lo, hi) =
+            scan_reading_over_phases(&force_history, ts.dt, spec.film.frame_rate_hz);
+        obs.insert("impact_force_sensor_phase_mean_n".into(), json!(mean));
+        obs.insert("impact_force_sensor_phase_range_n".into(), json!([lo, hi]));
+    }
     obs.insert("matrix_loss_pct".into(), json!(matrix_loss));
     obs.insert("bounce_height_mm".into(), json!(h2 * 1e3));
     obs.insert("restitution".into(), json!((h2 / spec.height).sqrt()));
     obs.insert("pot_mass_kg".into(), json!(pot_mass));
-    obs.insert("pot_particles".into(), json!(pot_report.particles));
-    obs.insert("soil_particles".into(), json!(soil_report.particles));
-    obs.insert("soil_bed".into(), json!(soil_report));
-    obs.insert("pot".into(), json!(pot_report));
-    obs.insert(
-        "bonds_formed".into(),
-        json!({"soil": soil_bonds, "pot": pot_bonds}),
-    );
     obs.insert("bonds_broken".into(), json!(world.bonds.broken_count()));
+    obs.insert(
+        "soil_particles_woken".into(),
+        json!(if spec.soil_sleeps {
+            n_soil as usize - world.sleeping
+        } else {
+            n_soil as usize
+        }),
+    );
+    obs.insert("step_timings_s".into(), json!(world.timings));
+    obs.extend(facts);
+
     obs.insert("film".into(), json!(film_summary));
     let n = world.particles.len();
     Ok(Summary {
@@ -509,7 +681,7 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         particles: n,
         steps: taken,
         dt: ts.dt,
-        simulated_time_s: world.time,
+        simulated_time_s: world.time - released_at,
         wall_seconds,
         particle_steps_per_second: n as f64 * taken as f64 / wall_seconds.max(1e-9),
         threads: rayon::current_num_threads(),
@@ -518,4 +690,34 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         observables: obs,
         walls: WallReport::all(&world),
     })
+}
+
+/// What a scanning film at `rate_hz` reads as the peak of the total force `history` (one
+/// value per step of `dt`), over 100 evenly spaced frame phases: (mean, least, largest). The
+/// recorded peak of one run depends on where its frames fall; repeats of the real test fall
+/// anywhere, so the mean is what their average compares with. Saturation and loads off the
+/// film are left out here (the film itself applies them to the seeded phase it records).
+pub fn scan_reading_over_phases(history: &[f64], dt: f64, rate_hz: f64) -> (f64, f64, f64) {
+    if history.is_empty() {
+        return (0.0, 0.0, 0.0);
+    }
+    let period = 1.0 / rate_hz;
+    let phases = 100;
+    let duration = history.len() as f64 * dt;
+    let readings: Vec<f64> = (0..phases)
+        .map(|i| {
+            let mut t = period * i as f64 / phases as f64;
+            let mut best: f64 = 0.0;
+            while t < duration {
+                let k = ((t / dt) as usize).min(history.len() - 1);
+                best = best.max(history[k]);
+                t += period;
+            }
+            best
+        })
+        .collect();
+    let mean = readings.iter().sum::<f64>() / phases as f64;
+    let lo = readings.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = readings.iter().copied().fold(0.0, f64::max);
+    (mean, lo, hi)
 }

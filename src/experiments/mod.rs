@@ -2,6 +2,8 @@
 //! and reports observables. [`run`] dispatches on the kind and writes the outputs.
 
 pub mod drop;
+pub mod drop_series;
+pub mod incline;
 pub mod settle;
 
 use crate::scenario::{Kind, Scenario, TimeStepReport};
@@ -80,7 +82,10 @@ pub fn run(scenario: &Scenario, out_dir: &Path, options: &RunOptions) -> Result<
         .map_err(|e| format!("{}: cannot create output directory: {e}", out_dir.display()))?;
     let summary = match scenario.spec.kind {
         Kind::Settle => settle::run(scenario, out_dir, options)?,
-        Kind::Drop => drop::run(scenario, out_dir, options)?,
+        Kind::Drop => drop::run(scenario, out_dir, options, drop::Mode::Drop)?,
+        Kind::Bounce => drop::run(scenario, out_dir, options, drop::Mode::Bounce)?,
+        Kind::Incline => incline::run(scenario, out_dir, options)?,
+        Kind::DropSeries => drop_series::run(scenario, out_dir, options)?,
     };
     let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
     crate::io::write_atomic(&out_dir.join("summary.json"), json.as_bytes())?;

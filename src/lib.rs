@@ -42,6 +42,7 @@
 pub mod bench;
 pub mod build;
 pub mod calibrate;
+pub mod checkpoint;
 pub mod dem;
 pub mod experiments;
 pub mod instruments;

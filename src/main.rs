@@ -2,11 +2,20 @@
 
 use clap::{Parser, Subcommand};
 use dibble::bench::BoxBench;
-use dibble::experiments::{self, RunOptions};
+use dibble::checkpoint::CheckpointEvery;
+use dibble::experiments::{self, RunControl, RunError, RunOptions, Summary};
 use dibble::scenario::Scenario;
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+/// Exit code of a run stopped by the solver's guards.
+const EXIT_UNSTABLE: u8 = 3;
+/// Exit code of a run stopped by SIGINT or SIGTERM (after writing a checkpoint), as a shell
+/// reports a process ended by SIGINT.
+const EXIT_INTERRUPTED: u8 = 130;
 
 #[derive(Parser)]
 #[command(
@@ -31,6 +40,24 @@ enum Command {
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Write a checkpoint (OUT/checkpoint/) every N steps (5000) or wall-clock interval
+        /// (30s, 5m, 2h); one is also written on SIGINT/SIGTERM.
+        #[arg(long, value_name = "N|INTERVAL")]
+        checkpoint_every: Option<CheckpointEvery>,
+    },
+    /// Continue an interrupted run from its newest checkpoint, to the same outputs.
+    Resume {
+        /// The run's output directory.
+        out_dir: PathBuf,
+        /// The scenario file, if it moved since the run started (it must be unchanged).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Checkpoint cadence (default: the one the run started with).
+        #[arg(long, value_name = "N|INTERVAL")]
+        checkpoint_every: Option<CheckpointEvery>,
     },
     /// Validate a scenario and its model without running it.
     Check {
@@ -101,17 +128,56 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            ExitCode::FAILURE
+            ExitCode::from(match e {
+                RunError::Failed(_) => 1,
+                RunError::Unstable(_) => EXIT_UNSTABLE,
+                RunError::Interrupted { .. } => EXIT_INTERRUPTED,
+            })
         }
     }
 }
 
-fn dispatch(cli: Cli) -> Result<(), String> {
+/// A flag set by the first SIGINT or SIGTERM; a second one ends the process at once.
+fn interrupt_flag() -> Result<Arc<AtomicBool>, String> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let flag = Arc::new(AtomicBool::new(false));
+    for signal in [SIGINT, SIGTERM] {
+        // The shutdown must be registered first: it acts only once the flag is already set.
+        signal_hook::flag::register_conditional_shutdown(
+            signal,
+            EXIT_INTERRUPTED as i32,
+            Arc::clone(&flag),
+        )
+        .and_then(|_| signal_hook::flag::register(signal, Arc::clone(&flag)))
+        .map_err(|e| format!("cannot handle signal {signal}: {e}"))?;
+    }
+    Ok(flag)
+}
+
+fn report(summary: &Summary, out: &Path) {
+    println!(
+        "{}: {} particles, {} steps of {:.3e} s in {:.1} s ({:.2} M particle-steps/s, {} threads)",
+        summary.scenario,
+        summary.particles,
+        summary.steps,
+        summary.dt,
+        summary.wall_seconds,
+        summary.particle_steps_per_second / 1e6,
+        summary.threads
+    );
+    for (k, v) in &summary.observables {
+        println!("  {k} = {v}");
+    }
+    println!("outputs in {}", out.display());
+}
+
+fn dispatch(cli: Cli) -> Result<(), RunError> {
     match cli.command {
         Command::Run {
             scenario,
             out,
             threads,
+            checkpoint_every,
         } => {
             set_threads(threads)?;
             let s = match &scenario {
@@ -122,21 +188,32 @@ fn dispatch(cli: Cli) -> Result<(), String> {
             let options = RunOptions {
                 progress: std::io::stderr().is_terminal(),
             };
-            let summary = experiments::run(&s, &out, &options)?;
-            println!(
-                "{}: {} particles, {} steps of {:.3e} s in {:.1} s ({:.2} M particle-steps/s, {} threads)",
-                summary.scenario,
-                summary.particles,
-                summary.steps,
-                summary.dt,
-                summary.wall_seconds,
-                summary.particle_steps_per_second / 1e6,
-                summary.threads
-            );
-            for (k, v) in &summary.observables {
-                println!("  {k} = {v}");
-            }
-            println!("outputs in {}", out.display());
+            let control = RunControl {
+                checkpoint_every,
+                interrupt: Some(interrupt_flag()?),
+                ..RunControl::default()
+            };
+            let summary = experiments::run_controlled(&s, &out, &options, &control)?;
+            report(&summary, &out);
+            Ok(())
+        }
+        Command::Resume {
+            out_dir,
+            scenario,
+            threads,
+            checkpoint_every,
+        } => {
+            set_threads(threads)?;
+            let options = RunOptions {
+                progress: std::io::stderr().is_terminal(),
+            };
+            let control = RunControl {
+                checkpoint_every,
+                interrupt: Some(interrupt_flag()?),
+                ..RunControl::default()
+            };
+            let summary = experiments::resume(&out_dir, scenario.as_deref(), &options, &control)?;
+            report(&summary, &out_dir);
             Ok(())
         }
         Command::Rsm(args) => {
@@ -195,9 +272,9 @@ fn dispatch(cli: Cli) -> Result<(), String> {
                     "epsd2" => true,
                     "off" => false,
                     other => {
-                        return Err(format!(
-                            "--rolling: found \"{other}\", expected epsd2 or off"
-                        ))
+                        return Err(
+                            format!("--rolling: found \"{other}\", expected epsd2 or off").into(),
+                        )
                     }
                 };
                 let displacement_spring = match tangential.as_str() {
@@ -206,7 +283,8 @@ fn dispatch(cli: Cli) -> Result<(), String> {
                     other => {
                         return Err(format!(
                             "--tangential: found \"{other}\", expected displacement or incremental"
-                        ))
+                        )
+                        .into())
                     }
                 };
                 let bench = BoxBench {

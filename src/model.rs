@@ -28,7 +28,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 /// One `[[material]]` entry.
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialSpec {
     /// Name the rest of the files use.
@@ -44,7 +44,7 @@ pub struct MaterialSpec {
 }
 
 /// The raw model: materials typed, interactions kept as tables for their laws to read.
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelSpec {
     /// Materials.

@@ -42,6 +42,9 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+mod guards;
+pub use guards::GuardSpec;
+
 /// The scenario built into the binary: `dibble run` with no file runs it.
 pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/settle-soil-bed.toml");
 /// The model the default scenario names.
@@ -307,6 +310,9 @@ pub struct ScenarioSpec {
     pub output: OutputSpec,
     /// The drop test (kind = "drop").
     pub drop: Option<crate::experiments::drop::DropSpec>,
+    /// Guards against a run going wrong.
+    #[serde(default)]
+    pub guards: GuardSpec,
 }
 
 /// A loaded, validated scenario.
@@ -350,6 +356,12 @@ impl Scenario {
             .map_err(|e| format!("{}: cannot read scenario file: {e}", path.display()))?;
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Self::from_str(&text, &path.display().to_string(), &base, None)
+    }
+
+    /// The scenario and its model as resolved (defaults filled in), as JSON: what a
+    /// checkpoint records so that a resumed run can be refused when either changed.
+    pub fn resolved_json(&self) -> String {
+        serde_json::json!({ "scenario": &self.spec, "model": &self.model }).to_string()
     }
 
     /// The built-in default scenario.
@@ -447,6 +459,7 @@ impl Scenario {
                 format!("found {}, expected > 0 (s)", o.series_interval),
             ));
         }
+        self.spec.guards.validate(&self.origin)?;
         let table = self.model.build(&self.model_origin)?;
         self.model.bond_params(&table, &self.model_origin)?;
         match (self.spec.kind, &self.spec.drop) {
@@ -745,6 +758,19 @@ impl Scenario {
             reorder_every: s.reorder_every.unwrap_or(20),
             ..WorldConfig::default()
         };
+        let containers: Vec<(Vec3, Vec3)> = self
+            .spec
+            .walls
+            .iter()
+            .filter_map(|w| match w {
+                WallSpec::BoxContainer { min, max, .. } => Some((vec3(*min), vec3(*max))),
+                _ => None,
+            })
+            .collect();
+        let config = self
+            .spec
+            .guards
+            .apply(config, &table, &particles, &walls, &containers);
         let world = World::new(particles, table, walls, config)
             .map_err(|e| format!("{}: {e}", self.origin))?;
         Ok((world, report))

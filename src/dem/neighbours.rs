@@ -314,3 +314,12 @@ impl NeighbourList {
         self.reference.clear();
     }
 }
+
+crate::persist_fields!(NeighbourList {
+    pairs,
+    history,
+    offsets,
+    incidence,
+    reference,
+    builds,
+});

@@ -30,6 +30,7 @@
 
 use super::bonds::BondSet;
 use super::contact::{ContactForce, ContactGeometry};
+use super::guards::{EnergyLedger, GuardConfig};
 use super::material::MaterialTable;
 use super::neighbours::{bounding_box, HistoryCarry, NeighbourList};
 use super::particles::Particles;
@@ -37,6 +38,8 @@ use super::walls::{update_plane_extents, Wall, WallContactLoad, WallContacts};
 use super::Vec3;
 use rayon::prelude::*;
 use std::time::Instant;
+
+mod state;
 
 /// Settings of a world that are not particles, materials or walls.
 #[derive(Clone, Debug)]
@@ -53,6 +56,8 @@ pub struct WorldConfig {
     pub guard_every: u64,
     /// Largest overlap allowed, as a fraction of the smaller radius of the pair.
     pub max_overlap_ratio: f64,
+    /// Domain and energy-balance guards, checked with the others (see [`super::guards`]).
+    pub guards: GuardConfig,
 }
 
 impl Default for WorldConfig {
@@ -64,6 +69,7 @@ impl Default for WorldConfig {
             reorder_every: 20,
             guard_every: 50,
             max_overlap_ratio: 0.5,
+            guards: GuardConfig::default(),
         }
     }
 }
@@ -162,6 +168,8 @@ pub struct World {
     reach: f64,
     ready: bool,
     builds_at_last_reorder: u64,
+    /// The energy account of the energy-balance guard.
+    pub(crate) energy: EnergyLedger,
 }
 
 impl World {
@@ -231,6 +239,7 @@ impl World {
             reach,
             ready: false,
             builds_at_last_reorder: 0,
+            energy: EnergyLedger::default(),
         })
     }
 
@@ -273,6 +282,7 @@ impl World {
             self.refresh_lists();
             self.compute_forces();
             self.ready = true;
+            self.start_energy_ledger();
         }
         let dt = self.config.dt;
         let half = 0.5 * dt;
@@ -316,9 +326,12 @@ impl World {
         self.evaluate(half);
         self.time += dt;
         self.step_count += 1;
+        self.track_energy(dt);
         if self.config.guard_every > 0 && self.step_count.is_multiple_of(self.config.guard_every) {
             self.check_finite()?;
             self.check_overlaps()?;
+            self.check_domain()?;
+            self.check_energy()?;
         }
         Ok(())
     }

@@ -8,6 +8,8 @@
 //! starts 0.2 mm above the surface with the speed √(2 g (h − 0.2 mm)). Soil bed and pot come
 //! from their builders and are cached by recipe, so repeated drops do not re-form soil.
 
+use super::control::{RunControl, RunError, Supervisor};
+use super::drop_progress::DropProgress;
 use super::{RunOptions, Summary, WallReport};
 use crate::build::pot::{self, PotSpec};
 use crate::build::snapshot;
@@ -17,13 +19,11 @@ use crate::dem::world::World;
 use crate::dem::Vec3;
 use crate::instruments::{FilmConfig, FrameSampling, PointLoad, PressureFilm};
 use crate::io::plot::{line_plot, Curve};
-use crate::io::series::SeriesWriter;
 use crate::io::vtk::{write_pvd, write_vtu};
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::path::Path;
-use std::time::Instant;
 
 /// The `[drop]` table of a drop scenario.
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -183,7 +183,12 @@ fn cached<R: Serialize + for<'de> Deserialize<'de>>(
 }
 
 /// Runs a drop scenario.
-pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summary, String> {
+pub fn run(
+    scenario: &Scenario,
+    out: &Path,
+    options: &RunOptions,
+    control: &RunControl,
+) -> Result<Summary, RunError> {
     let spec = scenario
         .spec
         .drop
@@ -275,6 +280,10 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         reorder_every: s.reorder_every.unwrap_or(20),
         ..Default::default()
     };
+    let config = scenario
+        .spec
+        .guards
+        .apply(config, &table, &particles, &walls, &[]);
     let mut world = World::new(particles, table.clone(), walls, config)
         .map_err(|e| format!("{}: {e}", scenario.origin))?;
     let lookup = |a: u16, b: u16| {
@@ -334,21 +343,36 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
     .iter()
     .map(|s| s.to_string())
     .collect();
-    let mut series = SeriesWriter::create(&out.join("series.csv"), &columns)?;
+    let mut supervisor = Supervisor::new(scenario, out, control);
+    let mut series = supervisor.open_series(&out.join("series.csv"), &columns)?;
     let mut frames = Vec::new();
     let bar = super::settle::progress_bar(options.progress, steps);
-    let started = Instant::now();
     let (mut impact_time, mut impact_z, mut apex_z) = (None::<f64>, 0.0, f64::NEG_INFINITY);
     let mut rising = false;
     let mut rest_since: Option<f64> = None;
     let mut force_curve = Vec::new();
     let mut loads: Vec<PointLoad> = Vec::new();
     let mut taken = 0;
-    for step in 1..=steps {
-        world.step().map_err(|e| {
-            let _ = write_vtu(&out.join("unstable.vtu"), &world.particles);
-            format!("{}: {e}", scenario.origin)
-        })?;
+    macro_rules! progress {
+        () => {
+            DropProgress {
+                film: &mut film,
+                impact_time: &mut impact_time,
+                impact_z: &mut impact_z,
+                apex_z: &mut apex_z,
+                rising: &mut rising,
+                rest_since: &mut rest_since,
+                force_curve: &mut force_curve,
+                frames: &mut frames,
+                taken: &mut taken,
+            }
+        };
+    }
+    let first = supervisor
+        .restore(&mut world, &mut progress!())?
+        .map_or(1, |done| done + 1);
+    for step in first..=steps {
+        supervisor.step(&mut world)?;
         taken = step;
         // Pot–soil contacts as the film sees them. Under the soil layer the film feels the
         // net vertical push of each sensel's patch: with cohesion some contacts pull while
@@ -436,9 +460,12 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         if rest_since.is_some_and(|t| world.time - t > 0.02) {
             break;
         }
+        if step < steps {
+            supervisor.end_of_step(step, &world, &progress!(), &series)?;
+        }
     }
     bar.finish_and_clear();
-    let wall_seconds = started.elapsed().as_secs_f64();
+    let wall_seconds = supervisor.wall_seconds();
 
     // The balance: what still holds to the root ball through intact bonds.
     let held = world.bonded_components(&anchor);

@@ -1,8 +1,14 @@
 //! Experiments: each scenario kind composes the solver, builders and instruments into one run
-//! and reports observables. [`run`] dispatches on the kind and writes the outputs.
+//! and reports observables. [`run`] dispatches on the kind and writes the outputs;
+//! [`run_controlled`] does so with checkpoints and interrupts, and [`resume`] continues a run
+//! from its newest checkpoint (see [`control`]).
 
+pub mod control;
 pub mod drop;
+mod drop_progress;
 pub mod settle;
+
+pub use control::{RunControl, RunError};
 
 use crate::scenario::{Kind, Scenario, TimeStepReport};
 use serde::Serialize;
@@ -76,11 +82,39 @@ pub struct RunOptions {
 
 /// Runs `scenario`, writing outputs into `out_dir`.
 pub fn run(scenario: &Scenario, out_dir: &Path, options: &RunOptions) -> Result<Summary, String> {
+    run_controlled(scenario, out_dir, options, &RunControl::default()).map_err(String::from)
+}
+
+/// Continues the run in `out_dir` from its newest checkpoint, with the scenario it started
+/// from (or `scenario_file`, when the file moved), to the same outputs as an uninterrupted
+/// run. `control.resume` is filled in here.
+pub fn resume(
+    out_dir: &Path,
+    scenario_file: Option<&Path>,
+    options: &RunOptions,
+    control: &RunControl,
+) -> Result<Summary, RunError> {
+    let (scenario, checkpoint) = control::load_for_resume(out_dir, scenario_file)?;
+    let mut control = control.clone();
+    if control.checkpoint_every.is_none() {
+        control.checkpoint_every = checkpoint.every.as_deref().and_then(|e| e.parse().ok());
+    }
+    control.resume = Some(std::sync::Arc::new(checkpoint));
+    run_controlled(&scenario, out_dir, options, &control)
+}
+
+/// Runs `scenario` into `out_dir` as `control` says (checkpoints, interrupts, resuming).
+pub fn run_controlled(
+    scenario: &Scenario,
+    out_dir: &Path,
+    options: &RunOptions,
+    control: &RunControl,
+) -> Result<Summary, RunError> {
     std::fs::create_dir_all(out_dir)
         .map_err(|e| format!("{}: cannot create output directory: {e}", out_dir.display()))?;
     let summary = match scenario.spec.kind {
-        Kind::Settle => settle::run(scenario, out_dir, options)?,
-        Kind::Drop => drop::run(scenario, out_dir, options)?,
+        Kind::Settle => settle::run(scenario, out_dir, options, control)?,
+        Kind::Drop => drop::run(scenario, out_dir, options, control)?,
     };
     let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
     crate::io::write_atomic(&out_dir.join("summary.json"), json.as_bytes())?;

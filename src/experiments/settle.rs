@@ -3,18 +3,48 @@
 //! coordination number, packing fraction in a box container, and how much of the bed's
 //! weight the floor carries.
 
+use super::control::{ExperimentState, RunControl, RunError, Supervisor};
 use super::{RunOptions, Summary, WallReport};
 use crate::dem::world::World;
+use crate::io::binary::{Decoder, Encoder, Persist};
 use crate::io::plot::{line_plot, Curve};
 use crate::io::series::SeriesWriter;
 use crate::io::vtk::{write_pvd, write_vtu};
 use crate::scenario::{Scenario, WallSpec};
 use serde_json::json;
 use std::path::Path;
-use std::time::Instant;
+
+/// What the settle loop keeps besides the world: saved in checkpoints.
+#[derive(Default)]
+struct SettleProgress {
+    ke_peak: f64,
+    ke_curve: Vec<(f64, f64)>,
+    frames: Vec<(f64, String)>,
+}
+
+crate::persist_fields!(SettleProgress {
+    ke_peak,
+    ke_curve,
+    frames
+});
+
+impl ExperimentState for SettleProgress {
+    fn save(&self, out: &mut Encoder) {
+        Persist::save(self, out);
+    }
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), String> {
+        *self = Persist::load(input)?;
+        Ok(())
+    }
+}
 
 /// Runs a settle scenario.
-pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summary, String> {
+pub fn run(
+    scenario: &Scenario,
+    out: &Path,
+    options: &RunOptions,
+    control: &RunControl,
+) -> Result<Summary, RunError> {
     let (mut world, ts) = scenario.build_world()?;
     for w in &ts.warnings {
         eprintln!("warning: {}: {w}", scenario.origin);
@@ -42,18 +72,19 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
             columns.push(format!("{}_force_{a}_n", w.name));
         }
     }
-    let mut series = SeriesWriter::create(&out.join("series.csv"), &columns)?;
+    let mut supervisor = Supervisor::new(scenario, out, control);
+    let mut series = supervisor.open_series(&out.join("series.csv"), &columns)?;
     let frames_dir = out.join("frames");
     if frame_every > 0 {
         std::fs::create_dir_all(&frames_dir)
             .map_err(|e| format!("{}: {e}", frames_dir.display()))?;
     }
-    let mut frames = Vec::new();
-    let mut ke_curve = Vec::new();
-    let mut ke_peak: f64 = 0.0;
+    let mut progress = SettleProgress::default();
+    let first = supervisor
+        .restore(&mut world, &mut progress)?
+        .map_or(0, |done| done + 1);
     let bar = progress_bar(options.progress, steps);
-    let started = Instant::now();
-    let mut sample = |world: &World, series: &mut SeriesWriter| -> Result<f64, String> {
+    let sample = |world: &World, series: &mut SeriesWriter| -> Result<f64, String> {
         let (kt, kr) = world.particles.kinetic_energy();
         let mut row = vec![
             world.time,
@@ -66,35 +97,35 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
             row.extend([w.force.x, w.force.y, w.force.z]);
         }
         series.row(&row)?;
-        ke_curve.push((world.time, kt + kr));
         Ok(kt + kr)
     };
-    for step in 0..=steps {
+    for step in first..=steps {
         if step > 0 {
-            if let Err(e) = world.step() {
-                let _ = write_vtu(&out.join("unstable.vtu"), &world.particles);
-                return Err(format!(
-                    "{}: {e} (diagnostic frame: {})",
-                    scenario.origin,
-                    out.join("unstable.vtu").display()
-                ));
-            }
+            supervisor.step(&mut world)?;
         }
         if step % series_every == 0 || step == steps {
-            ke_peak = ke_peak.max(sample(&world, &mut series)?);
+            let ke = sample(&world, &mut series)?;
+            progress.ke_curve.push((world.time, ke));
+            progress.ke_peak = progress.ke_peak.max(ke);
         }
         if frame_every > 0 && (step % frame_every == 0 || step == steps) {
-            let name = format!("frame_{:06}.vtu", frames.len());
+            let name = format!("frame_{:06}.vtu", progress.frames.len());
             write_vtu(&frames_dir.join(&name), &world.particles)?;
-            frames.push((world.time, format!("frames/{name}")));
-            write_pvd(&out.join("particles.pvd"), &frames)?;
+            progress.frames.push((world.time, format!("frames/{name}")));
+            write_pvd(&out.join("particles.pvd"), &progress.frames)?;
         }
         if step % 200 == 0 {
             bar.set_position(step);
         }
+        if step < steps {
+            supervisor.end_of_step(step, &world, &progress, &series)?;
+        }
     }
     bar.finish_and_clear();
-    let wall_seconds = started.elapsed().as_secs_f64();
+    let wall_seconds = supervisor.wall_seconds();
+    let SettleProgress {
+        ke_peak, ke_curve, ..
+    } = progress;
     let (kt, kr) = world.particles.kinetic_energy();
     let ke_final = kt + kr;
     let weight: f64 = world.particles.mass.iter().sum::<f64>() * world.config.gravity.length();

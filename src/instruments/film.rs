@@ -21,6 +21,8 @@
 use super::sensels::{PatchSpreader, PressureMap, SenselGrid, SparseSensels};
 use serde::Serialize;
 
+mod state;
+
 /// Side of the 5250 sensing area (m).
 pub const TEKSCAN_5250_SIDE_M: f64 = 0.2459;
 /// Sensel density of the 5250 film (sensels per cm²).

@@ -102,9 +102,9 @@ impl PressureMap {
 /// since the last clear, so clearing and iterating cost the loaded sensels only.
 #[derive(Debug, Clone)]
 pub(crate) struct SparseSensels {
-    values: Vec<f64>,
-    touched_flag: Vec<bool>,
-    touched: Vec<usize>,
+    pub(crate) values: Vec<f64>,
+    pub(crate) touched_flag: Vec<bool>,
+    pub(crate) touched: Vec<usize>,
 }
 
 impl SparseSensels {

@@ -3,6 +3,7 @@
 //! that exists is complete; the time series is appended row by row and flushed.
 
 pub mod atomic;
+pub mod binary;
 pub mod plot;
 pub mod series;
 pub mod vtk;

@@ -210,6 +210,16 @@ impl ContactLaw for HertzMindlinJkr {
         -self.critical_overlap(max_radius)
     }
 
+    /// The most attractive force 3πγR* acting over the whole attractive range, from the
+    /// critical overlap δ_c up to the zero-force overlap δ₀ = a₀²/(3R*), with R* the largest
+    /// radius (a wall contact): more than any contact can take from adhesion.
+    fn adhesion_energy_bound(&self, max_radius: f64) -> f64 {
+        let r = max_radius;
+        let a0 = (1.5 * r * self.gap_coefficient).powf(2.0 / 3.0);
+        let zero_force_overlap = a0 * a0 / (3.0 * r);
+        3.0 * PI * self.surface_energy * r * (zero_force_overlap - self.critical_overlap(r))
+    }
+
     fn restitution(&self) -> Option<f64> {
         self.hertz.restitution()
     }

@@ -54,7 +54,9 @@ impl FromStr for CheckpointEvery {
                 Err(expected())
             };
         }
-        let (number, unit) = t.split_at(t.len().saturating_sub(1));
+        // Split before the last character, which may take more than one byte.
+        let cut = t.char_indices().last().map_or(0, |(i, _)| i);
+        let (number, unit) = t.split_at(cut);
         let scale = match unit {
             "s" => 1.0,
             "m" => 60.0,
@@ -298,7 +300,9 @@ mod tests {
             "1.5h".parse(),
             Ok(CheckpointEvery::WallClock(Duration::from_secs(5400)))
         );
-        for bad in ["0", "", "s", "-3s", "10x", "nan s", "1e99h"] {
+        for bad in [
+            "0", "", "s", "-3s", "10x", "nan s", "1e99h", "5é", "\u{fffd}",
+        ] {
             let e = bad.parse::<CheckpointEvery>().unwrap_err();
             assert!(e.contains("expected a number of steps"), "{bad}: {e}");
         }

@@ -11,15 +11,19 @@
 //!   Hertz–Mindlin, Hertz–Mindlin with JKR cohesion, constant-torque, epsd2 and epsd rolling
 //!   resistance), [`dem::bonds`] (parallel bonds keyed by stable ids, breaking in tension or
 //!   shear), [`dem::walls`] (planes and parry shapes with poses and velocities),
-//!   [`dem::timestep`] (Rayleigh and Hertz times), [`dem::world`] (the step, its guards and
-//!   timings). It knows nothing of planters, pots or calibration.
+//!   [`dem::timestep`] (Rayleigh and Hertz times), [`dem::world`] (the step, its guards,
+//!   timings and checkpointable state), [`dem::guards`] (domain and energy-balance guards).
+//!   It knows nothing of planters, pots or calibration.
 //! - [`model`] — reads a model file (materials, interactions, bonds) into a material table
 //!   and bond parameters, naming the laws through the registry.
-//! - [`scenario`] — the scenario schema (TOML), its validation, and the particle and wall
-//!   builders it describes.
+//! - [`scenario`] — the scenario schema (TOML, with its `[guards]` table), its validation,
+//!   and the particle and wall builders it describes.
 //! - [`experiments`] — runs a scenario: settle (pour a bed and let it come to rest) and drop
 //!   (a bonded pot dropped on a bonded soil bed, read by the pressure film, the balance and
-//!   the bounce tracker).
+//!   the bounce tracker); [`experiments::control`] steers a run from outside: checkpoints,
+//!   interrupts, resume.
+//! - [`checkpoint`] — the checkpoint file: the complete state of a run after one step, from
+//!   which a resumed run ends bit for bit as an uninterrupted one.
 //! - [`calibrate`] — designs of experiments (Box–Behnken, central composite, factorial, Latin
 //!   hypercube), response surfaces with the ANOVA of standard DOE software, desirability
 //!   optimisation and the feasible set of an underdetermined calibration. It sees runs only
@@ -27,17 +31,19 @@
 //! - [`instruments`] — virtual measuring devices fed with simulated loads: the pressure film.
 //! - [`build`] — builders of soil beds and plug-seedling pots (pour, settle, trim), with
 //!   snapshots cached by a hash of their recipe.
-//! - [`bench`] — the LIGGGHTS side-by-side box benchmark.
+//! - [`bench`] — the LIGGGHTS side-by-side box benchmark, and the memory soak run.
 //! - [`rng`] — the one seeded generator (SplitMix64) every reproducible choice draws from.
 //! - [`io`] — outputs: summary JSON, CSV time series, ParaView frames (VTU + PVD), SVG plots,
-//!   all written atomically.
+//!   all written atomically; the binary codec of checkpoints; file locks for results shared
+//!   by concurrent runs.
 //!
 //! ## Path of the data in one run
 //! scenario TOML → [`scenario::Scenario::load`] (with the model file it names, resolved and
 //! validated) → particles and walls ([`scenario::Scenario::build_world`], or the cached
 //! [`build`] snapshots for a drop) → [`experiments::run`] steps the [`dem::world::World`]
 //! and feeds the [`instruments`] → observables → [`io`] writes summary.json, series.csv,
-//! frames/*.vtu, plots and the pressure map.
+//! frames/*.vtu, plots and the pressure map; on a cadence or an interrupt it writes
+//! checkpoint/step-*.ckpt, from which [`experiments::resume`] goes on.
 
 pub mod bench;
 pub mod build;

@@ -79,6 +79,25 @@ enum Command {
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// A long run of the benchmark box (default 2 450 spheres × 50 000 steps, 1.2e8
+    /// particle-steps) sampling resident memory, to show that it stays flat.
+    Soak {
+        /// Lattice layers of 35 × 35 spheres.
+        #[arg(long, default_value_t = 2)]
+        layers: usize,
+        /// Steps.
+        #[arg(long, default_value_t = 50_000)]
+        steps: u64,
+        /// Memory samples over the run.
+        #[arg(long, default_value_t = 20)]
+        samples: u64,
+        /// Worker threads.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// The report as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// The LIGGGHTS box benchmark (peers/liggghts/in.bench_box).
     Box {
         /// Packing written by gen_spheres.py (x y z r per line).
@@ -257,6 +276,36 @@ fn dispatch(cli: Cli) -> Result<(), RunError> {
             Ok(())
         }
         Command::Bench { which } => match which {
+            BenchCommand::Soak {
+                layers,
+                steps,
+                samples,
+                threads,
+                json,
+            } => {
+                set_threads(threads)?;
+                let soak = dibble::bench::soak::Soak {
+                    layers,
+                    steps,
+                    samples,
+                    ..Default::default()
+                };
+                let report = soak.run(|s| {
+                    if !json {
+                        println!("step {:>9}: RSS {:.1} MiB", s.step, s.rss_mib);
+                    }
+                })?;
+                if json {
+                    println!("{}", serde_json::to_string(&report).unwrap_or_default());
+                } else {
+                    let [a, b, c] = report.rss_at_10_50_100_pct_mib;
+                    println!(
+                        "soak: {} particles × {} steps = {:.2e} particle-steps in {:.1} s on {} threads; RSS at 10 % {a:.1} MiB, 50 % {b:.1} MiB, 100 % {c:.1} MiB; peak (VmHWM) {:.1} MiB",
+                        report.particles, report.steps, report.particle_steps, report.wall_s, report.threads, report.peak_rss_mib
+                    );
+                }
+                Ok(())
+            }
             BenchCommand::Box {
                 xyz,
                 rolling,

@@ -758,19 +758,7 @@ impl Scenario {
             reorder_every: s.reorder_every.unwrap_or(20),
             ..WorldConfig::default()
         };
-        let containers: Vec<(Vec3, Vec3)> = self
-            .spec
-            .walls
-            .iter()
-            .filter_map(|w| match w {
-                WallSpec::BoxContainer { min, max, .. } => Some((vec3(*min), vec3(*max))),
-                _ => None,
-            })
-            .collect();
-        let config = self
-            .spec
-            .guards
-            .apply(config, &table, &particles, &walls, &containers);
+        let config = self.spec.guards.apply(config, &table, &particles, &walls);
         let world = World::new(particles, table, walls, config)
             .map_err(|e| format!("{}: {e}", self.origin))?;
         Ok((world, report))

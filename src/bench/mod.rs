@@ -5,7 +5,9 @@
 //! force left free, displacement-form spring capped alone, damping only while sticking), epsd2
 //! rolling (history accumulated without turning, as LIGGGHTS) or none,
 //! six plane walls, dt 7.6e-5 s, skin 1.2 mm, phase 1 (fall + settle) then phase 2 (settled
-//! bed), each timed on its own.
+//! bed), each timed on its own. [`soak`] runs the same box for long and watches memory.
+
+pub mod soak;
 
 use crate::dem::contact::epsd2::Epsd2;
 use crate::dem::contact::hertz_mindlin::{FrictionCap, HertzMindlin, TangentialSpring};

@@ -70,10 +70,12 @@ impl CellGrid {
         let mut cell = cell;
         // A particle that flew far away must not make the grid explode.
         loop {
+            // Saturating: a particle flung to a huge distance must widen the cells, not wrap
+            // the count around to zero.
             let dims = [
-                ((hi.x - lo.x) / cell) as usize + 1,
-                ((hi.y - lo.y) / cell) as usize + 1,
-                ((hi.z - lo.z) / cell) as usize + 1,
+                (((hi.x - lo.x) / cell) as usize).saturating_add(1),
+                (((hi.y - lo.y) / cell) as usize).saturating_add(1),
+                (((hi.z - lo.z) / cell) as usize).saturating_add(1),
             ];
             if dims[0].saturating_mul(dims[1]).saturating_mul(dims[2]) <= 8 * n + 4096 {
                 return Self {

@@ -320,6 +320,10 @@ impl World {
         let max_moved = max_moved2.sqrt();
         let skin = self.config.skin;
         if 2.0 * max_moved > skin || max_moved + wall_moved > skin {
+            if !max_moved.is_finite() {
+                // Something flew off to infinity: stop here rather than bin it into cells.
+                self.check_finite()?;
+            }
             self.refresh_lists();
         }
         // Forces, then the second half kick fused into the gather.

@@ -283,7 +283,7 @@ pub fn run(
     let config = scenario
         .spec
         .guards
-        .apply(config, &table, &particles, &walls, &[]);
+        .apply(config, &table, &particles, &walls);
     let mut world = World::new(particles, table.clone(), walls, config)
         .map_err(|e| format!("{}: {e}", scenario.origin))?;
     let lookup = |a: u16, b: u16| {

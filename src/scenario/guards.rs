@@ -144,23 +144,18 @@ impl GuardSpec {
         Ok(())
     }
 
-    /// `config` with these guards for a world of `particles` and `walls` built from `table`;
-    /// `containers` are boxes the default domain must include (box containers, whose planes
-    /// are unbounded).
+    /// `config` with these guards for a world of `particles` and `walls` built from `table`.
     pub fn apply(
         &self,
         mut config: WorldConfig,
         table: &MaterialTable,
         particles: &Particles,
         walls: &[Wall],
-        containers: &[(Vec3, Vec3)],
     ) -> WorldConfig {
         config.guard_every = self.every;
         config.max_overlap_ratio = self.max_overlap_ratio;
         config.guards = GuardConfig {
-            domain: self
-                .domain
-                .then(|| self.domain_box(particles, walls, containers)),
+            domain: self.domain.then(|| self.domain_box(particles, walls)),
             energy: self.energy.then(|| EnergyGuard {
                 tolerance: self.energy_tolerance,
                 allowance_j: self.energy_allowance_j + adhesion_allowance(table, particles),
@@ -169,12 +164,9 @@ impl GuardSpec {
         config
     }
 
-    fn domain_box(
-        &self,
-        particles: &Particles,
-        walls: &[Wall],
-        containers: &[(Vec3, Vec3)],
-    ) -> DomainBox {
+    /// The explicit domain, or the box around the particles, the shaped walls and the planes
+    /// facing along an axis (box containers, bins), widened by the margin.
+    fn domain_box(&self, particles: &Particles, walls: &[Wall]) -> DomainBox {
         if let (Some(lo), Some(hi)) = (self.domain_min, self.domain_max) {
             return DomainBox {
                 min: vec3(lo),
@@ -182,15 +174,25 @@ impl GuardSpec {
             };
         }
         let (mut lo, mut hi) = bounding_box(&particles.position);
-        for &(a, b) in containers {
-            lo = lo.min(a);
-            hi = hi.max(b);
-        }
         for w in walls {
-            if let WallGeometry::Shape { shape, .. } = &w.geometry {
-                let aabb = shape.compute_aabb(&w.pose);
-                lo = lo.min(aabb.mins);
-                hi = hi.max(aabb.maxs);
+            match &w.geometry {
+                WallGeometry::Shape { shape, .. } => {
+                    let aabb = shape.compute_aabb(&w.pose);
+                    lo = lo.min(aabb.mins);
+                    hi = hi.max(aabb.maxs);
+                }
+                WallGeometry::Plane { normal } => {
+                    // A plane facing along an axis bounds the particles on that side: a floor
+                    // at z₀ facing +z extends the box down to z₀, a lid facing −z up to it.
+                    let n = w.pose.rotation * *normal;
+                    let o = w.pose.translation;
+                    for axis in 0..3 {
+                        if (n[axis].abs() - 1.0).abs() < 1e-9 {
+                            lo[axis] = lo[axis].min(o[axis]);
+                            hi[axis] = hi[axis].max(o[axis]);
+                        }
+                    }
+                }
             }
         }
         let side = (hi - lo).max_element().max(20.0 * particles.max_radius());

@@ -42,6 +42,9 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+mod guards;
+pub use guards::GuardSpec;
+
 /// The scenario built into the binary: `dibble run` with no file runs it.
 pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/settle-soil-bed.toml");
 /// The model the default scenario names.
@@ -359,6 +362,9 @@ pub struct ScenarioSpec {
     pub incline: Option<crate::experiments::incline::InclineSpec>,
     /// The heights and measurements of a drop series (kind = "drop_series").
     pub series: Option<crate::experiments::drop_series::SeriesSpec>,
+    /// Guards against a run going wrong.
+    #[serde(default)]
+    pub guards: GuardSpec,
 }
 
 /// A loaded, validated scenario.
@@ -402,6 +408,12 @@ impl Scenario {
             .map_err(|e| format!("{}: cannot read scenario file: {e}", path.display()))?;
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Self::from_str(&text, &path.display().to_string(), &base, None)
+    }
+
+    /// The scenario and its model as resolved (defaults filled in), as JSON: what a
+    /// checkpoint records so that a resumed run can be refused when either changed.
+    pub fn resolved_json(&self) -> String {
+        serde_json::json!({ "scenario": &self.spec, "model": &self.model }).to_string()
     }
 
     /// The built-in default scenario.
@@ -515,6 +527,7 @@ impl Scenario {
                 format!("found {}, expected > 0 (s)", o.series_interval),
             ));
         }
+        self.spec.guards.validate(&self.origin)?;
         let table = self.model.build(&self.model_origin)?;
         self.model.bond_params(&table, &self.model_origin)?;
         let kind = self.spec.kind;
@@ -840,6 +853,7 @@ impl Scenario {
         let (table, particles, walls) = self.build_parts()?;
         let report = self.time_step(&table, &particles)?;
         let config = self.spec.solver.world_config(report.dt);
+        let config = self.spec.guards.apply(config, &table, &particles, &walls);
         let world = World::new(particles, table, walls, config)
             .map_err(|e| format!("{}: {e}", self.origin))?;
         Ok((world, report))

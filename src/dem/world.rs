@@ -30,6 +30,7 @@
 
 use super::bonds::BondSet;
 use super::contact::{ContactForce, ContactGeometry};
+use super::guards::{EnergyLedger, GuardConfig};
 use super::material::MaterialTable;
 use super::neighbours::{bounding_box, HistoryCarry, NeighbourList};
 use super::particles::Particles;
@@ -37,6 +38,8 @@ use super::walls::{update_plane_extents, Wall, WallContactLoad, WallContacts};
 use super::Vec3;
 use rayon::prelude::*;
 use std::time::Instant;
+
+mod state;
 
 /// Settings of a world that are not particles, materials or walls.
 #[derive(Clone, Debug)]
@@ -56,6 +59,8 @@ pub struct WorldConfig {
     /// A sleeping particle wakes when a neighbour within the list reach (or a bonded one)
     /// moves faster than this, m/s; a moving wall wakes every particle it may touch.
     pub wake_speed: f64,
+    /// Domain and energy-balance guards, checked with the others (see [`super::guards`]).
+    pub guards: GuardConfig,
 }
 
 impl Default for WorldConfig {
@@ -68,6 +73,7 @@ impl Default for WorldConfig {
             guard_every: 50,
             max_overlap_ratio: 0.5,
             wake_speed: 0.05,
+            guards: GuardConfig::default(),
         }
     }
 }
@@ -170,6 +176,8 @@ pub struct World {
     reach: f64,
     ready: bool,
     builds_at_last_reorder: u64,
+    /// The energy account of the energy-balance guard.
+    pub(crate) energy: EnergyLedger,
 }
 
 impl World {
@@ -240,6 +248,7 @@ impl World {
             reach,
             ready: false,
             builds_at_last_reorder: 0,
+            energy: EnergyLedger::default(),
         })
     }
 
@@ -282,6 +291,7 @@ impl World {
             self.refresh_lists();
             self.compute_forces();
             self.ready = true;
+            self.start_energy_ledger();
         }
         let dt = self.config.dt;
         let half = 0.5 * dt;
@@ -323,15 +333,22 @@ impl World {
         let max_moved = max_moved2.sqrt();
         let skin = self.config.skin;
         if 2.0 * max_moved > skin || max_moved + wall_moved > skin {
+            if !max_moved.is_finite() {
+                // Something flew off to infinity: stop here rather than bin it into cells.
+                self.check_finite()?;
+            }
             self.refresh_lists();
         }
         // Forces, then the second half kick fused into the gather.
         self.evaluate(half);
         self.time += dt;
         self.step_count += 1;
+        self.track_energy(dt);
         if self.config.guard_every > 0 && self.step_count.is_multiple_of(self.config.guard_every) {
             self.check_finite()?;
             self.check_overlaps()?;
+            self.check_domain()?;
+            self.check_energy()?;
         }
         Ok(())
     }

@@ -8,6 +8,8 @@
 //! starts 0.2 mm above the surface with the speed √(2 g (h − 0.2 mm)). Soil bed and pot come
 //! from their builders and are cached by recipe, so repeated drops do not re-form soil.
 
+use super::control::{RunControl, RunError, Supervisor};
+use super::drop_progress::DropProgress;
 use super::{RunOptions, Summary, WallReport};
 use crate::build::pot::{self, PotSpec};
 use crate::build::snapshot;
@@ -17,7 +19,6 @@ use crate::dem::world::World;
 use crate::dem::Vec3;
 use crate::instruments::{FilmConfig, FrameSampling, PointLoad, PressureFilm};
 use crate::io::plot::{line_plot, Curve};
-use crate::io::series::SeriesWriter;
 use crate::io::vtk::{write_pvd, write_vtu};
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
@@ -201,7 +202,6 @@ fn cached<R: Serialize + for<'de> Deserialize<'de>>(
     Ok((particles, report))
 }
 
-/// Runs a drop scenario.
 /// A bonded pot held just above a bonded, resting soil bed, released at the speed of a fall
 /// from the drop height: the common start of the drop, bounce and incline experiments.
 pub(crate) struct PotOnSoil {
@@ -305,6 +305,10 @@ pub(crate) fn assemble(scenario: &Scenario, spec: &DropSpec) -> Result<PotOnSoil
         eprintln!("warning: {}: {w}", scenario.origin);
     }
     let config = scenario.spec.solver.world_config(ts.dt);
+    let config = scenario
+        .spec
+        .guards
+        .apply(config, &table, &particles, &walls);
     let mut world = World::new(particles, table.clone(), walls, config)
         .map_err(|e| format!("{}: {e}", scenario.origin))?;
     let lookup = |a: u16, b: u16| {
@@ -416,8 +420,9 @@ pub fn run(
     scenario: &Scenario,
     out: &Path,
     options: &RunOptions,
+    control: &RunControl,
     mode: Mode,
-) -> Result<Summary, String> {
+) -> Result<Summary, RunError> {
     let spec = scenario.spec.drop.as_ref().ok_or_else(|| {
         format!(
             "{}: kind = \"{}\" needs a [drop] table",
@@ -485,10 +490,10 @@ pub fn run(
     .iter()
     .map(|s| s.to_string())
     .collect();
-    let mut series = SeriesWriter::create(&out.join("series.csv"), &columns)?;
+    let mut supervisor = Supervisor::new(scenario, out, control);
+    let mut series = supervisor.open_series(&out.join("series.csv"), &columns)?;
     let mut frames = Vec::new();
     let bar = super::settle::progress_bar(options.progress, steps);
-    let started = Instant::now();
     let (mut impact_time, mut impact_z, mut apex_z) = (None::<f64>, 0.0, f64::NEG_INFINITY);
     let mut rising = false;
     let mut rest_since: Option<f64> = None;
@@ -496,11 +501,27 @@ pub fn run(
     let mut force_history: Vec<f64> = Vec::new();
     let mut loads: Vec<PointLoad> = Vec::new();
     let mut taken = 0;
-    for step in 1..=steps {
-        world.step().map_err(|e| {
-            let _ = write_vtu(&out.join("unstable.vtu"), &world.particles);
-            format!("{}: {e}", scenario.origin)
-        })?;
+    macro_rules! progress {
+        () => {
+            DropProgress {
+                film: &mut film,
+                impact_time: &mut impact_time,
+                impact_z: &mut impact_z,
+                apex_z: &mut apex_z,
+                rising: &mut rising,
+                rest_since: &mut rest_since,
+                force_curve: &mut force_curve,
+                force_history: &mut force_history,
+                frames: &mut frames,
+                taken: &mut taken,
+            }
+        };
+    }
+    let first = supervisor
+        .restore(&mut world, &mut progress!())?
+        .map_or(1, |done| done + 1);
+    for step in first..=steps {
+        supervisor.step(&mut world)?;
         taken = step;
         // Pot–soil contacts as the film sees them. Under the soil layer the film feels the
         // net vertical push of each sensel's patch: with cohesion some contacts pull while
@@ -599,9 +620,12 @@ pub fn run(
         if mode == Mode::Bounce && rising && cvz < 0.0 {
             break;
         }
+        if step < steps {
+            supervisor.end_of_step(step, &world, &progress!(), &series)?;
+        }
     }
     bar.finish_and_clear();
-    let wall_seconds = started.elapsed().as_secs_f64();
+    let wall_seconds = supervisor.wall_seconds();
 
     // The balance: what still holds to the root ball through intact bonds.
     let held = world.bonded_components(&anchor);

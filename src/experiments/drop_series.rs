@@ -6,6 +6,7 @@
 //! see `scenarios/measurements/README.md`): the rows with experiment `drop`, a condition
 //! `height_mm=<h>` and the chosen observable.
 
+use super::control::RunControl;
 use super::drop::{self, Mode};
 use super::{RunOptions, Summary, WallReport};
 use crate::io::plot::{line_plot, Curve};
@@ -110,6 +111,7 @@ pub fn read_drop_measurements(path: &Path, observable: &str) -> Result<Vec<Measu
 }
 
 /// Runs every drop of the series and compares.
+/// Each drop runs to its end: checkpoints and resume apply to single drops, not to a series.
 pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summary, String> {
     let series = scenario.spec.series.as_ref().ok_or_else(|| {
         format!(
@@ -137,7 +139,8 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         let mm = (h * 1e3).round();
         let dir = out.join(format!("h{mm:.0}"));
         std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let summary = drop::run(&one, &dir, options, Mode::Drop)?;
+        let summary = drop::run(&one, &dir, options, &RunControl::default(), Mode::Drop)
+            .map_err(|e| e.to_string())?;
         let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
         crate::io::write_atomic(&dir.join("summary.json"), json.as_bytes())?;
         let o = &summary.observables;

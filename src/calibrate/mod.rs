@@ -9,4 +9,5 @@ pub mod cli;
 pub mod data;
 pub mod design;
 pub mod desirability;
+pub mod overrides;
 pub mod rsm;

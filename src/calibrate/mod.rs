@@ -9,5 +9,6 @@ pub mod cli;
 pub mod data;
 pub mod design;
 pub mod desirability;
+pub mod nelder_mead;
 pub mod overrides;
 pub mod rsm;

@@ -43,6 +43,9 @@ enum Command {
     Doe(dibble::calibrate::cli::DoeArgs),
     /// Desirability optimisation toward targets on fitted surfaces, with the feasible set.
     Optimize(dibble::calibrate::cli::OptimizeArgs),
+    /// A whole calibration: design, batch of DEM runs (cached, resumable), response surfaces
+    /// with ANOVA, desirability optimum and feasible set, verification run, report.
+    Calibrate(dibble::calibrate::cli::CalibrateArgs),
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -149,6 +152,14 @@ fn dispatch(cli: Cli) -> Result<(), String> {
         }
         Command::Optimize(args) => {
             print!("{}", dibble::calibrate::cli::run_optimize(&args)?);
+            Ok(())
+        }
+        Command::Calibrate(args) => {
+            let progress = std::io::stderr().is_terminal();
+            print!(
+                "{}",
+                dibble::calibrate::cli::run_calibrate(&args, progress)?
+            );
             Ok(())
         }
         Command::Check { scenario } => {

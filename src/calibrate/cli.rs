@@ -871,3 +871,48 @@ pub fn run_doe(args: &DoeArgs) -> Result<String, String> {
         None => Ok(design.to_csv_string()),
     }
 }
+
+/// Arguments of `calibrate`: the whole calibration from one file.
+#[derive(Debug, Clone, Args)]
+pub struct CalibrateArgs {
+    /// Calibration file (TOML): base scenario, factors, targets, design or direct optimiser.
+    pub calibration: PathBuf,
+    /// Study directory (default out/<calibration name>); runs already in it are not re-run.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// DEM runs at a time (default: cores / threads per run).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Worker threads of each run (default 1).
+    #[arg(long)]
+    pub threads_per_run: Option<usize>,
+    /// Check the file and list the runs (with their cache state) without running any.
+    #[arg(long)]
+    pub plan: bool,
+}
+
+/// Runs `calibrate` with the DEM and returns the summary (or, with `--plan`, the run list).
+pub fn run_calibrate(args: &CalibrateArgs, progress: bool) -> Result<String, String> {
+    for (flag, value) in [
+        ("--jobs", args.jobs),
+        ("--threads-per-run", args.threads_per_run),
+    ] {
+        if value == Some(0) {
+            return Err(format!("{flag}: expected at least 1"));
+        }
+    }
+    if args.plan {
+        return super::flow::plan(&args.calibration, args.out.as_deref());
+    }
+    let outcome = super::flow::run_calibration(
+        &args.calibration,
+        &super::flow::CalibrateOptions {
+            out: args.out.clone(),
+            jobs: args.jobs,
+            threads_per_run: args.threads_per_run,
+            progress,
+        },
+        &super::batch::dem_executor,
+    )?;
+    Ok(outcome.summary)
+}

@@ -1,0 +1,301 @@
+//! SVG plots of the calibration report (plotters' SVG backend): predicted against actual
+//! responses, response-surface contour maps over two factors, and the direct optimiser's
+//! objective per run.
+
+use plotters::prelude::*;
+use std::path::Path;
+
+fn fail(path: &Path) -> impl Fn(String) -> String + '_ {
+    move |e| format!("{}: plot failed: {e}", path.display())
+}
+
+fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if hi - lo <= 1e-12 * lo.abs().max(1.0) {
+        let pad = 0.5 * lo.abs().max(1.0);
+        return (lo - pad, hi + pad);
+    }
+    (lo, hi)
+}
+
+/// Predicted (y) against actual (x) with the line y = x.
+pub fn predicted_vs_actual(
+    path: &Path,
+    title: &str,
+    actual: &[f64],
+    predicted: &[f64],
+) -> Result<(), String> {
+    let f = fail(path);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (620, 560)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| f(e.to_string()))?;
+        let (lo, hi) = range_of(actual.iter().chain(predicted).copied());
+        let pad = 0.06 * (hi - lo);
+        let (lo, hi) = (lo - pad, hi + pad);
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(14)
+            .x_label_area_size(42)
+            .y_label_area_size(64)
+            .build_cartesian_2d(lo..hi, lo..hi)
+            .map_err(|e| f(e.to_string()))?;
+        chart
+            .configure_mesh()
+            .x_desc("actual (DEM)")
+            .y_desc("predicted (response surface)")
+            .draw()
+            .map_err(|e| f(e.to_string()))?;
+        chart
+            .draw_series(LineSeries::new(
+                vec![(lo, lo), (hi, hi)],
+                BLACK.stroke_width(1),
+            ))
+            .map_err(|e| f(e.to_string()))?;
+        chart
+            .draw_series(
+                actual
+                    .iter()
+                    .zip(predicted)
+                    .map(|(&a, &p)| Circle::new((a, p), 4, BLUE.filled())),
+            )
+            .map_err(|e| f(e.to_string()))?;
+        root.present().map_err(|e| f(e.to_string()))?;
+    }
+    crate::io::write_atomic(path, svg.as_bytes())
+}
+
+/// A colour for t ∈ [0, 1] on a blue → green → yellow scale.
+fn colour(t: f64) -> RGBColor {
+    let stops = [
+        (0.0, (68.0, 1.0, 84.0)),
+        (0.25, (59.0, 82.0, 139.0)),
+        (0.5, (33.0, 145.0, 140.0)),
+        (0.75, (94.0, 201.0, 98.0)),
+        (1.0, (253.0, 231.0, 37.0)),
+    ];
+    let t = t.clamp(0.0, 1.0);
+    let i = stops
+        .windows(2)
+        .position(|w| t <= w[1].0)
+        .unwrap_or(stops.len() - 2);
+    let (t0, a) = stops[i];
+    let (t1, b) = stops[i + 1];
+    let s = (t - t0) / (t1 - t0);
+    let mix = |x: f64, y: f64| (x + s * (y - x)).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// Segments of the level-`level` line of `grid` (values at nodes (x_i, y_j)), by marching
+/// squares.
+fn contour_segments(xs: &[f64], ys: &[f64], grid: &[Vec<f64>], level: f64) -> Vec<[(f64, f64); 2]> {
+    let mut out = Vec::new();
+    let cross = |p: (f64, f64, f64), q: (f64, f64, f64)| -> Option<(f64, f64)> {
+        let (a, b) = (p.2 - level, q.2 - level);
+        if (a < 0.0) == (b < 0.0) || a == b {
+            return None;
+        }
+        let t = a / (a - b);
+        Some((p.0 + t * (q.0 - p.0), p.1 + t * (q.1 - p.1)))
+    };
+    for i in 0..xs.len() - 1 {
+        for j in 0..ys.len() - 1 {
+            let c = [
+                (xs[i], ys[j], grid[i][j]),
+                (xs[i + 1], ys[j], grid[i + 1][j]),
+                (xs[i + 1], ys[j + 1], grid[i + 1][j + 1]),
+                (xs[i], ys[j + 1], grid[i][j + 1]),
+            ];
+            let hits: Vec<(f64, f64)> =
+                (0..4).filter_map(|e| cross(c[e], c[(e + 1) % 4])).collect();
+            match hits.len() {
+                2 => out.push([hits[0], hits[1]]),
+                4 => {
+                    out.push([hits[0], hits[1]]);
+                    out.push([hits[2], hits[3]]);
+                }
+                _ => {}
+            }
+        }
+    }
+    out
+}
+
+/// What a contour map shows.
+pub struct ContourPlot<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// Axis labels.
+    pub x_label: &'a str,
+    /// Axis labels.
+    pub y_label: &'a str,
+    /// Axis ranges (actual units).
+    pub x_range: (f64, f64),
+    /// Axis ranges (actual units).
+    pub y_range: (f64, f64),
+    /// The level drawn thick (the target), if any.
+    pub target: Option<f64>,
+    /// Design points (actual units).
+    pub points: Vec<(f64, f64)>,
+    /// The optimum (actual units), if any.
+    pub optimum: Option<(f64, f64)>,
+}
+
+/// A filled contour map of `value(x, y)` with ten level lines, the target line, the design
+/// points and the optimum.
+pub fn contour(
+    path: &Path,
+    plot: &ContourPlot<'_>,
+    value: &dyn Fn(f64, f64) -> f64,
+) -> Result<(), String> {
+    let f = fail(path);
+    let n = 41;
+    let (x0, x1) = plot.x_range;
+    let (y0, y1) = plot.y_range;
+    let xs: Vec<f64> = (0..n)
+        .map(|i| x0 + (x1 - x0) * i as f64 / (n - 1) as f64)
+        .collect();
+    let ys: Vec<f64> = (0..n)
+        .map(|j| y0 + (y1 - y0) * j as f64 / (n - 1) as f64)
+        .collect();
+    let grid: Vec<Vec<f64>> = xs
+        .iter()
+        .map(|&x| ys.iter().map(|&y| value(x, y)).collect())
+        .collect();
+    let (lo, hi) = range_of(grid.iter().flatten().copied());
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (760, 600)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| f(e.to_string()))?;
+        let (main, bar) = root.split_horizontally(660);
+        let mut chart = ChartBuilder::on(&main)
+            .caption(plot.title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(42)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| f(e.to_string()))?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(plot.x_label)
+            .y_desc(plot.y_label)
+            .draw()
+            .map_err(|e| f(e.to_string()))?;
+        let (dx, dy) = ((x1 - x0) / (n - 1) as f64, (y1 - y0) / (n - 1) as f64);
+        let mut cells = Vec::new();
+        for (i, &x) in xs.iter().enumerate() {
+            for (j, &y) in ys.iter().enumerate() {
+                let t = (grid[i][j] - lo) / (hi - lo);
+                let (cx0, cx1) = ((x - 0.5 * dx).max(x0), (x + 0.5 * dx).min(x1));
+                let (cy0, cy1) = ((y - 0.5 * dy).max(y0), (y + 0.5 * dy).min(y1));
+                cells.push(Rectangle::new([(cx0, cy0), (cx1, cy1)], colour(t).filled()));
+            }
+        }
+        chart.draw_series(cells).map_err(|e| f(e.to_string()))?;
+        for k in 1..10 {
+            let level = lo + (hi - lo) * k as f64 / 10.0;
+            let lines = contour_segments(&xs, &ys, &grid, level);
+            chart
+                .draw_series(
+                    lines
+                        .into_iter()
+                        .map(|s| PathElement::new(s.to_vec(), WHITE.mix(0.7).stroke_width(1))),
+                )
+                .map_err(|e| f(e.to_string()))?;
+        }
+        if let Some(target) = plot.target {
+            let lines = contour_segments(&xs, &ys, &grid, target);
+            chart
+                .draw_series(
+                    lines
+                        .into_iter()
+                        .map(|s| PathElement::new(s.to_vec(), RED.stroke_width(3))),
+                )
+                .map_err(|e| f(e.to_string()))?;
+        }
+        chart
+            .draw_series(
+                plot.points
+                    .iter()
+                    .map(|&p| Circle::new(p, 4, BLACK.filled())),
+            )
+            .map_err(|e| f(e.to_string()))?;
+        if let Some(p) = plot.optimum {
+            chart
+                .draw_series(std::iter::once(Cross::new(p, 9, RED.stroke_width(3))))
+                .map_err(|e| f(e.to_string()))?;
+        }
+        // Colour bar.
+        let mut scale = ChartBuilder::on(&bar)
+            .margin_top(40)
+            .margin_bottom(54)
+            .margin_right(8)
+            .y_label_area_size(58)
+            .build_cartesian_2d(0.0..1.0, lo..hi)
+            .map_err(|e| f(e.to_string()))?;
+        scale
+            .configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_labels(6)
+            .draw()
+            .map_err(|e| f(e.to_string()))?;
+        let steps = 60;
+        scale
+            .draw_series((0..steps).map(|s| {
+                let a = lo + (hi - lo) * s as f64 / steps as f64;
+                let b = lo + (hi - lo) * (s + 1) as f64 / steps as f64;
+                Rectangle::new(
+                    [(0.0, a), (1.0, b)],
+                    colour((s as f64 + 0.5) / steps as f64).filled(),
+                )
+            }))
+            .map_err(|e| f(e.to_string()))?;
+        if let Some(target) = plot.target.filter(|t| *t >= lo && *t <= hi) {
+            scale
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(0.0, target), (1.0, target)],
+                    RED.stroke_width(3),
+                )))
+                .map_err(|e| f(e.to_string()))?;
+        }
+        root.present().map_err(|e| f(e.to_string()))?;
+    }
+    crate::io::write_atomic(path, svg.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn contour_of_a_plane_is_a_straight_line() {
+        let xs: Vec<f64> = (0..5).map(|i| i as f64).collect();
+        let ys = xs.clone();
+        let grid: Vec<Vec<f64>> = xs
+            .iter()
+            .map(|&x| ys.iter().map(|&y| x + y).collect())
+            .collect();
+        let segments = contour_segments(&xs, &ys, &grid, 3.5);
+        assert!(!segments.is_empty());
+        for s in segments {
+            for (x, y) in s {
+                assert!((x + y - 3.5).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn colour_scale_ends() {
+        assert_eq!(colour(0.0), RGBColor(68, 1, 84));
+        assert_eq!(colour(1.0), RGBColor(253, 231, 37));
+    }
+}

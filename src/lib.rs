@@ -22,8 +22,12 @@
 //!   the bounce tracker).
 //! - [`calibrate`] — designs of experiments (Box–Behnken, central composite, factorial, Latin
 //!   hypercube), response surfaces with the ANOVA of standard DOE software, desirability
-//!   optimisation and the feasible set of an underdetermined calibration. It sees runs only
-//!   as tables of factors and responses.
+//!   optimisation and the feasible set of an underdetermined calibration; and the simulation
+//!   side of a calibration: parameter overrides by path on the resolved scenario and model
+//!   ([`calibrate::overrides`]), the parallel, resumable batch runner whose result files are
+//!   keyed by the hash of the resolved scenario ([`calibrate::batch`]), Nelder–Mead on the DEM
+//!   itself ([`calibrate::nelder_mead`]) and the `dibble calibrate` flow from a calibration
+//!   file to report ([`calibrate::study`], [`calibrate::flow`]).
 //! - [`instruments`] — virtual measuring devices fed with simulated loads: the pressure film.
 //! - [`build`] — builders of soil beds and plug-seedling pots (pour, settle, trim), with
 //!   snapshots cached by a hash of their recipe.
@@ -37,7 +41,10 @@
 //! validated) → particles and walls ([`scenario::Scenario::build_world`], or the cached
 //! [`build`] snapshots for a drop) → [`experiments::run`] steps the [`dem::world::World`]
 //! and feeds the [`instruments`] → observables → [`io`] writes summary.json, series.csv,
-//! frames/*.vtu, plots and the pressure map.
+//! frames/*.vtu, plots and the pressure map. A calibration wraps this path: calibration TOML
+//! → [`calibrate::study::Study`] (factors as overrides of the resolved scenario) → one
+//! resolved scenario per design point → [`calibrate::batch::run_batch`] → run files →
+//! response surfaces, desirability and a verification run → report.
 
 pub mod bench;
 pub mod build;

@@ -222,7 +222,12 @@ fn rsm_flow(
         cache_hits: 0,
     };
     counters.add(&report);
-    let records = report.records()?;
+    let records = report.records().map_err(|e| {
+        format!(
+            "{e}\nThe finished runs are kept in {}; run the calibration again to resume.",
+            dir.runs().display()
+        )
+    })?;
 
     let x: Vec<Vec<f64>> = planned.iter().map(|p| p.coded.clone()).collect();
     let analysis = &study.spec.analysis;

@@ -246,6 +246,7 @@ pub fn contour(
             .disable_mesh()
             .disable_x_axis()
             .y_labels(6)
+            .y_label_style(("sans-serif", 13))
             .draw()
             .map_err(|e| f(e.to_string()))?;
         let steps = 60;

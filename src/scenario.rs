@@ -45,10 +45,12 @@ use std::sync::Arc;
 mod guards;
 pub use guards::GuardSpec;
 
-/// The scenario built into the binary: `dibble run` with no file runs it.
-pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/settle-soil-bed.toml");
+/// The scenario built into the binary: `dibble run` with no file runs it (the study's 350 mm
+/// free drop; its soil bed and pot are cached in `scenarios/cache/` under the working
+/// directory).
+pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/drop-350mm.toml");
 /// The model the default scenario names.
-pub const DEFAULT_MODEL: &str = include_str!("../models/soil-sandy-loam.toml");
+pub const DEFAULT_MODEL: &str = include_str!("../models/pot-72cell.toml");
 
 /// Where the model comes from.
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -88,9 +90,6 @@ pub struct SolverSpec {
     pub gravity: Option<[f64; 3]>,
     /// Reorder particles along a space-filling curve every this many list builds (0: never).
     pub reorder_every: Option<u32>,
-    /// Largest overlap allowed before a run stops, as a fraction of the smaller radius of the
-    /// pair (default 0.5).
-    pub max_overlap_ratio: Option<f64>,
     /// Speed of a neighbour that wakes a sleeping particle, m/s (default 0.05).
     pub wake_speed: Option<f64>,
 }
@@ -104,7 +103,6 @@ impl SolverSpec {
             gravity: self.gravity.map(vec3).unwrap_or(defaults.gravity),
             skin: self.skin.unwrap_or(0.0),
             reorder_every: self.reorder_every.unwrap_or(defaults.reorder_every),
-            max_overlap_ratio: self.max_overlap_ratio.unwrap_or(defaults.max_overlap_ratio),
             wake_speed: self.wake_speed.unwrap_or(defaults.wake_speed),
             ..defaults
         }
@@ -420,7 +418,7 @@ impl Scenario {
     pub fn builtin_default() -> Self {
         Self::from_str(
             DEFAULT_SCENARIO,
-            "<built-in scenarios/settle-soil-bed.toml>",
+            "<built-in scenarios/drop-350mm.toml>",
             Path::new("scenarios"),
             Some(DEFAULT_MODEL),
         )
@@ -496,14 +494,6 @@ impl Scenario {
         if let Some(skin) = self.spec.solver.skin {
             if !(skin > 0.0 && skin.is_finite()) {
                 return Err(self.err("solver.skin", format!("found {skin}, expected > 0 (m)")));
-            }
-        }
-        if let Some(r) = self.spec.solver.max_overlap_ratio {
-            if !(r > 0.0 && r < 1.0) {
-                return Err(self.err(
-                    "solver.max_overlap_ratio",
-                    format!("found {r}, expected a fraction in (0, 1)"),
-                ));
             }
         }
         if let Some(v) = self.spec.solver.wake_speed {

@@ -24,7 +24,7 @@ width = 0.07
 depth = 0.024
 [drop.film]
 frame_rate_hz = 0.0
-[solver]
+[guards]
 max_overlap_ratio = 0.8
 [output]
 frame_interval = 0.0

@@ -51,7 +51,7 @@ cache_dir = "{}"
 {extra}
 [drop.film]
 frame_rate_hz = 0.0
-[solver]
+[guards]
 max_overlap_ratio = 0.8
 [output]
 frame_interval = 0.0

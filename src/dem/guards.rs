@@ -198,6 +198,12 @@ impl World {
         };
     }
 
+    /// Restarts the energy account from the present state at the next step: for a run that
+    /// changes its particles' state by hand (releases a held body at a set speed).
+    pub fn restart_energy_account(&mut self) {
+        self.energy.started = false;
+    }
+
     /// Books this step's wall work in the energy ledger. Does nothing while the energy guard
     /// is off.
     pub(crate) fn track_energy(&mut self, dt: f64) {

@@ -221,6 +221,8 @@ pub(crate) struct PotOnSoil {
     pub released_at: f64,
     /// Facts for summary.json: the bed, the pot, bonds formed, the relaxation.
     pub facts: serde_json::Map<String, serde_json::Value>,
+    /// Wall-clock seconds of the bed's relaxation.
+    pub relax_seconds: f64,
 }
 
 /// Builds (or reads from the cache) the bed and the pot, bonds them, lets the bed come to
@@ -371,6 +373,8 @@ pub(crate) fn assemble(scenario: &Scenario, spec: &DropSpec) -> Result<PotOnSoil
             world.particles.velocity[k] = Vec3::new(0.0, 0.0, -impact_speed);
         }
     }
+    // The release sets the pot moving by hand: the energy account starts from here.
+    world.restart_energy_account();
     let relax_seconds = relax_started.elapsed().as_secs_f64();
     let released_at = world.time;
     let mut facts = serde_json::Map::new();
@@ -387,7 +391,6 @@ pub(crate) fn assemble(scenario: &Scenario, spec: &DropSpec) -> Result<PotOnSoil
         json!({
             "simulated_time_s": relax_time,
             "steps": relax_steps,
-            "wall_seconds": relax_seconds,
             "max_speed_after_m_s": relax_speed,
         }),
     );
@@ -403,6 +406,7 @@ pub(crate) fn assemble(scenario: &Scenario, spec: &DropSpec) -> Result<PotOnSoil
         ts,
         released_at,
         facts,
+        relax_seconds,
     })
 }
 
@@ -442,6 +446,7 @@ pub fn run(
         ts,
         released_at,
         facts,
+        relax_seconds,
     } = assemble(scenario, spec)?;
 
     let mut film_config = FilmConfig::tekscan_5250()
@@ -693,7 +698,6 @@ pub fn run(
             n_soil as usize
         }),
     );
-    obs.insert("step_timings_s".into(), json!(world.timings));
     obs.extend(facts);
 
     obs.insert("film".into(), json!(film_summary));
@@ -713,6 +717,8 @@ pub fn run(
         time_step: ts,
         observables: obs,
         walls: WallReport::all(&world),
+        setup_wall_seconds: relax_seconds,
+        step_timings: Some(world.timings),
     })
 }
 

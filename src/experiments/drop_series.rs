@@ -229,5 +229,7 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         time_step: last.time_step.clone(),
         observables: obs,
         walls: Vec::<WallReport>::new(),
+        setup_wall_seconds: 0.0,
+        step_timings: None,
     })
 }

@@ -139,6 +139,7 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         ts,
         released_at,
         facts,
+        relax_seconds,
         ..
     } = assemble(scenario, spec)?;
     let g = world.config.gravity.length();
@@ -165,6 +166,8 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
     // The bed becomes a rigid rough surface: every soil particle sleeps for good.
     world.put_to_sleep(|p, k| is_pot(p.id[k]));
     world.config.wake_speed = f64::INFINITY;
+    // Turning gravity is not work the energy balance can book: the guard stays off.
+    world.config.guards.energy = None;
     // Base and top layers of the pot as it rests.
     let p = &world.particles;
     let pot_z: Vec<(usize, f64)> = (0..p.len())
@@ -320,5 +323,7 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         time_step: ts,
         observables: obs,
         walls: WallReport::all(&world),
+        setup_wall_seconds: relax_seconds,
+        step_timings: Some(world.timings),
     })
 }

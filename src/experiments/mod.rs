@@ -73,6 +73,12 @@ pub struct Summary {
     pub observables: serde_json::Map<String, serde_json::Value>,
     /// Final wall loads.
     pub walls: Vec<WallReport>,
+    /// Wall-clock seconds spent preparing the run before its first counted step (e.g. the
+    /// bonded bed's relaxation), not in `wall_seconds`.
+    pub setup_wall_seconds: f64,
+    /// Where the stepping time went (wall clock; not an observable: it varies run to run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step_timings: Option<crate::dem::world::StepTimings>,
 }
 
 /// Options of one run.

@@ -179,6 +179,8 @@ pub fn run(
         time_step: ts,
         observables: obs,
         walls: WallReport::all(&world),
+        setup_wall_seconds: 0.0,
+        step_timings: Some(world.timings),
     })
 }
 

@@ -7,8 +7,8 @@
 //! particles sleep and nothing wakes them), so only the pot responds. The onset is the first
 //! moment the pot's base has travelled `slide_distance` down the slope since the tilt began
 //! (a distance, so that the settling pot's tremor is not taken for sliding); if the pot's top
-//! travels that far while its base has gone less than half of it, the pot is reported as
-//! tipping over instead (a tall pot
+//! travels a quarter of the pot's height while its base has gone less than half the slide
+//! distance, the pot is reported as tipping over instead (a tall pot
 //! on a narrow base tips before it slides: use a low block cut from the substrate, as
 //! `scenarios/incline.toml` does).
 
@@ -223,6 +223,9 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
             (0.0, 0.0)
         }
     };
+    // The soft block leans elastically before anything gives way: only a top that has gone
+    // a quarter of the block's height further than the base counts as tipping.
+    let tip_distance = (0.25 * (highest - lowest)).max(3.0 * tilt.slide_distance);
     let (base_start, _) = mean_along(&world, &base_ids);
     let (top_start, _) = mean_along(&world, &top_ids);
     let mut onset = Onset::None;
@@ -250,10 +253,7 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
             }
             if check && base_moved > tilt.slide_distance {
                 onset = Onset::Slide;
-            } else if check
-                && top_moved > tilt.slide_distance
-                && base_moved < 0.5 * tilt.slide_distance
-            {
+            } else if check && top_moved > tip_distance && base_moved < 0.5 * tilt.slide_distance {
                 onset = Onset::Tip;
             }
             if onset != Onset::None {

@@ -78,3 +78,28 @@ fn higher_drop_hits_harder_and_mass_is_conserved() {
         peaks
     );
 }
+
+#[test]
+fn a_bonded_drop_is_bitwise_identical_on_one_and_two_threads() {
+    let dir = std::env::temp_dir().join(format!("dibble-drop-threads-{}", std::process::id()));
+    let cache = dir.join("cache");
+    let run = |threads: usize| {
+        let out = dir.join(format!("t{threads}"));
+        let s = scenario(0.2, &cache);
+        let summary = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| experiments::run(&s, &out, &RunOptions::default()).unwrap());
+        (
+            serde_json::to_string(&summary.observables).unwrap(),
+            std::fs::read_to_string(out.join("series.csv")).unwrap(),
+        )
+    };
+    // The first run builds and caches the bed and the pot, the second reads them back: the
+    // snapshot has to be exact as well.
+    let one = run(1);
+    let two = run(2);
+    assert_eq!(one.0, two.0, "observables differ between 1 and 2 threads");
+    assert_eq!(one.1, two.1, "series differ between 1 and 2 threads");
+}

@@ -10,7 +10,7 @@
 
 use super::control::{RunControl, RunError, Supervisor};
 use super::drop_progress::DropProgress;
-use super::{RunOptions, Summary, WallReport};
+use super::{RunOptions, Summary};
 use crate::build::pot::{self, PotSpec};
 use crate::build::snapshot;
 use crate::build::soil::{self, SoilBedSpec};
@@ -701,25 +701,18 @@ pub fn run(
     obs.extend(facts);
 
     obs.insert("film".into(), json!(film_summary));
-    let n = world.particles.len();
-    Ok(Summary {
-        scenario: scenario.spec.name.clone(),
-        kind: scenario.spec.kind,
-        seed: scenario.spec.seed,
-        particles: n,
-        steps: taken,
-        dt: ts.dt,
-        simulated_time_s: world.time - released_at,
-        wall_seconds,
-        particle_steps_per_second: n as f64 * taken as f64 / wall_seconds.max(1e-9),
-        threads: rayon::current_num_threads(),
-        neighbour_builds: world.neighbours.builds,
-        time_step: ts,
-        observables: obs,
-        walls: WallReport::all(&world),
-        setup_wall_seconds: relax_seconds,
-        step_timings: Some(world.timings),
-    })
+    Ok(Summary::of_world(
+        scenario,
+        &world,
+        ts,
+        super::RunFacts {
+            steps: taken,
+            simulated_time_s: world.time - released_at,
+            wall_seconds,
+            setup_wall_seconds: relax_seconds,
+        },
+        obs,
+    ))
 }
 
 /// What a scanning film at `rate_hz` reads as the peak of the total force `history` (one

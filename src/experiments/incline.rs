@@ -13,7 +13,7 @@
 //! `scenarios/incline.toml` does).
 
 use super::drop::{assemble, PotOnSoil};
-use super::{RunOptions, Summary, WallReport};
+use super::{RunOptions, Summary};
 use crate::dem::Vec3;
 use crate::io::plot::{line_plot, Curve};
 use crate::io::series::SeriesWriter;
@@ -307,23 +307,16 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
     obs.insert("pot_mass_kg".into(), json!(pot_mass));
     obs.insert("tilt".into(), json!(tilt));
     obs.extend(facts);
-    let n = world.particles.len();
-    Ok(Summary {
-        scenario: scenario.spec.name.clone(),
-        kind: scenario.spec.kind,
-        seed: scenario.spec.seed,
-        particles: n,
-        steps: taken,
-        dt: ts.dt,
-        simulated_time_s: world.time - released_at,
-        wall_seconds,
-        particle_steps_per_second: n as f64 * taken as f64 / wall_seconds.max(1e-9),
-        threads: rayon::current_num_threads(),
-        neighbour_builds: world.neighbours.builds,
-        time_step: ts,
-        observables: obs,
-        walls: WallReport::all(&world),
-        setup_wall_seconds: relax_seconds,
-        step_timings: Some(world.timings),
-    })
+    Ok(Summary::of_world(
+        scenario,
+        &world,
+        ts,
+        super::RunFacts {
+            steps: taken,
+            simulated_time_s: world.time - released_at,
+            wall_seconds,
+            setup_wall_seconds: relax_seconds,
+        },
+        obs,
+    ))
 }

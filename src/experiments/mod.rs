@@ -81,6 +81,46 @@ pub struct Summary {
     pub step_timings: Option<crate::dem::world::StepTimings>,
 }
 
+/// How a run went, for [`Summary::of_world`]: the steps counted, the simulated time they
+/// covered and the wall-clock seconds spent.
+pub(crate) struct RunFacts {
+    pub steps: u64,
+    pub simulated_time_s: f64,
+    pub wall_seconds: f64,
+    pub setup_wall_seconds: f64,
+}
+
+impl Summary {
+    /// The summary of a run of `scenario` that ended in `world`.
+    pub(crate) fn of_world(
+        scenario: &Scenario,
+        world: &crate::dem::world::World,
+        time_step: TimeStepReport,
+        facts: RunFacts,
+        observables: serde_json::Map<String, serde_json::Value>,
+    ) -> Self {
+        let n = world.particles.len();
+        Summary {
+            scenario: scenario.spec.name.clone(),
+            kind: scenario.spec.kind,
+            seed: scenario.spec.seed,
+            particles: n,
+            steps: facts.steps,
+            dt: time_step.dt,
+            simulated_time_s: facts.simulated_time_s,
+            wall_seconds: facts.wall_seconds,
+            particle_steps_per_second: n as f64 * facts.steps as f64 / facts.wall_seconds.max(1e-9),
+            threads: rayon::current_num_threads(),
+            neighbour_builds: world.neighbours.builds,
+            time_step,
+            observables,
+            walls: WallReport::all(world),
+            setup_wall_seconds: facts.setup_wall_seconds,
+            step_timings: Some(world.timings),
+        }
+    }
+}
+
 /// Options of one run.
 #[derive(Clone, Debug, Default)]
 pub struct RunOptions {

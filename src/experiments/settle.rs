@@ -4,7 +4,7 @@
 //! weight the floor carries.
 
 use super::control::{ExperimentState, RunControl, RunError, Supervisor};
-use super::{RunOptions, Summary, WallReport};
+use super::{RunOptions, Summary};
 use crate::dem::world::World;
 use crate::io::binary::{Decoder, Encoder, Persist};
 use crate::io::plot::{line_plot, Curve};
@@ -163,25 +163,18 @@ pub fn run(
         }],
         true,
     )?;
-    let n = world.particles.len();
-    Ok(Summary {
-        scenario: spec.name.clone(),
-        kind: spec.kind,
-        seed: spec.seed,
-        particles: n,
-        steps,
-        dt: ts.dt,
-        simulated_time_s: world.time,
-        wall_seconds,
-        particle_steps_per_second: n as f64 * steps as f64 / wall_seconds.max(1e-9),
-        threads: rayon::current_num_threads(),
-        neighbour_builds: world.neighbours.builds,
-        time_step: ts,
-        observables: obs,
-        walls: WallReport::all(&world),
-        setup_wall_seconds: 0.0,
-        step_timings: Some(world.timings),
-    })
+    Ok(Summary::of_world(
+        scenario,
+        &world,
+        ts,
+        super::RunFacts {
+            steps,
+            simulated_time_s: world.time,
+            wall_seconds,
+            setup_wall_seconds: 0.0,
+        },
+        obs,
+    ))
 }
 
 /// Solid fraction of the bed inside the first box container: particle volume over the

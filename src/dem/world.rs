@@ -692,7 +692,10 @@ impl World {
     /// Wakes the sleepers a moving neighbour or wall disturbs (see [`World::put_to_sleep`]).
     /// The set woken depends only on the state, not on how the work is split.
     fn wake_where_disturbed(&mut self) {
-        if !self.bonds.is_empty() {
+        // No neighbour can be fast enough: only moving walls can wake anyone, so the pass
+        // over every pair and bond is skipped (a held pot, a bed frozen for the incline).
+        let speed_wakes = self.config.wake_speed.is_finite();
+        if speed_wakes && !self.bonds.is_empty() {
             self.bonds
                 .ensure_indexed(&self.particles, self.neighbours.builds);
         }
@@ -704,18 +707,21 @@ impl World {
             (false, true) if moving(i) => Some(j as u32),
             _ => None,
         };
-        let mut woken: Vec<u32> = self
-            .neighbours
-            .pairs
-            .par_iter()
-            .with_min_len(4096)
-            .filter_map(|&[i, j]| disturbed(i as usize, j as usize))
-            .collect();
-        woken.extend(
-            self.bonds
-                .intact_ends()
-                .filter_map(|[a, b]| disturbed(a as usize, b as usize)),
-        );
+        let mut woken: Vec<u32> = Vec::new();
+        if speed_wakes {
+            woken = self
+                .neighbours
+                .pairs
+                .par_iter()
+                .with_min_len(4096)
+                .filter_map(|&[i, j]| disturbed(i as usize, j as usize))
+                .collect();
+            woken.extend(
+                self.bonds
+                    .intact_ends()
+                    .filter_map(|[a, b]| disturbed(a as usize, b as usize)),
+            );
+        }
         for &(k, w) in &self.wall_contacts.entries {
             let wall = &self.walls[w as usize];
             if p.asleep[k as usize]

@@ -569,12 +569,14 @@ pub fn run(
         force_history.push(total);
         film.record_step(world.time - released_at, &loads)?;
         // The pot's centre of mass.
+        // The soil's kinetic energy is only written with a series row.
+        let write_row = step % series_every == 0;
         let (mut mz, mut mvz, mut soil_ke) = (0.0, 0.0, 0.0);
         for k in 0..p.len() {
             if p.id[k] >= n_soil {
                 mz += p.mass[k] * p.position[k].z;
                 mvz += p.mass[k] * p.velocity[k].z;
-            } else if !p.asleep[k] {
+            } else if write_row && !p.asleep[k] {
                 soil_ke += 0.5 * p.mass[k] * p.velocity[k].length_squared();
             }
         }
@@ -597,7 +599,7 @@ pub fn run(
                 None
             };
         }
-        if step % series_every == 0 {
+        if write_row {
             series.row(&[
                 world.time - released_at,
                 cz,

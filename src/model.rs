@@ -76,6 +76,9 @@ pub struct BondSpec {
     pub radius: Option<f64>,
     /// Bond disk radius as a multiple of the smaller particle radius.
     pub radius_ratio: Option<f64>,
+    /// Fraction of critical damping of each bond spring (default 0: purely elastic).
+    #[serde(default)]
+    pub damping_ratio: f64,
 }
 
 impl ModelSpec {
@@ -115,7 +118,8 @@ impl ModelSpec {
                         "{at}: give exactly one of 'radius' (m) and 'radius_ratio'"
                     ))
                 }
-            };
+            }
+            .with_damping(b.damping_ratio);
             params.validate().map_err(|e| format!("{at}: {e}"))?;
             out.push((a, c, params));
             out.push((c, a, params));

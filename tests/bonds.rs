@@ -615,3 +615,55 @@ fn loads_turn_with_a_pair_rotating_as_a_rigid_body() {
         (spun.twist_moment - turned.twist_moment).length() <= 1e-9 * turned.twist_moment.length()
     );
 }
+
+/// Successive maxima of a sampled signal.
+fn maxima(signal: &[f64]) -> Vec<f64> {
+    signal
+        .windows(3)
+        .filter(|w| w[1] > w[0] && w[1] >= w[2])
+        .map(|w| w[1])
+        .collect()
+}
+
+#[test]
+fn bond_damping_decays_a_free_axial_oscillation_at_the_set_ratio() {
+    // Two free spheres joined by a soft, damped bond and pulled apart: a damped oscillator of
+    // stiffness S_n A and reduced mass m/2. Successive stretch maxima must fall by
+    // exp(−2πζ/√(1−ζ²)), and the undamped bond must not decay at all.
+    for zeta in [0.0, 0.05, 0.2] {
+        let t = table("restitution = 0.5\nstatic_friction = 0.0");
+        let density = t.material(0).density;
+        let mut p = Particles::new();
+        p.push(Vec3::ZERO, RADIUS, 0, density);
+        p.push(Vec3::new(0.0, 0.0, 2.0 * RADIUS + GAP), RADIUS, 0, density);
+        let params =
+            BondParams::new(1e8, 7e7, f64::INFINITY, f64::INFINITY, 0.001).with_damping(zeta);
+        let mut w = world(t, p, vec![], DT, Vec3::ZERO);
+        assert_eq!(w.form_bonds(|_, _| Some(params), 1.01), 1);
+        drive(
+            &mut w,
+            [Vec3::new(0.0, 0.0, -1e-3), Vec3::new(0.0, 0.0, 1e-3)],
+            [Vec3::ZERO; 2],
+        );
+        let mut stretch = Vec::new();
+        for _ in 0..2000 {
+            w.step().unwrap();
+            let (a, b) = (index(&w, 0), index(&w, 1));
+            let d = (w.particles.position[b] - w.particles.position[a]).length();
+            stretch.push(d - (2.0 * RADIUS + GAP));
+        }
+        let peaks = maxima(&stretch);
+        assert!(peaks.len() >= 3, "ζ {zeta}: {} maxima", peaks.len());
+        let measured = peaks[2] / peaks[1];
+        let expected = (-2.0 * std::f64::consts::PI * zeta / (1.0 - zeta * zeta).sqrt()).exp();
+        eprintln!("bond damping ζ {zeta}: peak ratio {measured:.5} vs {expected:.5}");
+        assert!(
+            (measured - expected).abs() < 0.01 * expected,
+            "ζ {zeta}: peak ratio {measured} vs {expected}"
+        );
+    }
+    assert!(BondParams::new(1.0, 1.0, 1.0, 1.0, 1.0)
+        .with_damping(-0.1)
+        .validate()
+        .is_err());
+}

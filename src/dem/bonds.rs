@@ -20,8 +20,22 @@
 //! ΔM_n = −ω_n S_t J Δt        ΔM_t = −ω_t S_n (J/2) Δt
 //! ```
 //!
-//! with S_n, S_t the normal and shear stiffness per unit area (N/m³). No damping is added:
-//! the bond is purely elastic, and energy leaves the system only through the contact laws.
+//! with S_n, S_t the normal and shear stiffness per unit area (N/m³).
+//!
+//! # Damping (optional, off unless asked)
+//! By default the bond is purely elastic and energy leaves only through the contact laws. A
+//! bond material with `damping_ratio` ζ > 0 adds a dashpot to each of the four springs, at the
+//! fraction ζ of the critical damping of the pair acting on that spring alone:
+//!
+//! ```text
+//! F_n^d = −2ζ √(S_n A m*) v_n         F_t^d = −2ζ √(S_t A m*) v_t
+//! M_n^d = −2ζ √(S_t J I*) ω_n         M_t^d = −2ζ √(S_n J/2 I*) ω_t
+//! ```
+//!
+//! with m* and I* the pair's reduced mass and moment of inertia. It stands for the viscous
+//! and plastic losses inside a wet, fibrous matrix (a peat plug) that an elastic beam lacks.
+//! The dashpot loads act on the particles but are not stored and do not count toward
+//! breakage, which is tested on the elastic loads alone.
 //!
 //! # Sign conventions
 //! - n is the unit vector from i to j.
@@ -133,6 +147,8 @@ pub struct BondParams {
     pub shear_strength: f64,
     /// Radius of the bond disk.
     pub radius: BondRadius,
+    /// Fraction ζ of critical damping of each bond spring (0: purely elastic).
+    pub damping_ratio: f64,
 }
 
 impl BondParams {
@@ -150,6 +166,15 @@ impl BondParams {
             tensile_strength,
             shear_strength,
             radius: BondRadius::Fixed(radius),
+            damping_ratio: 0.0,
+        }
+    }
+
+    /// The same parameters with dashpots at the fraction `ratio` of critical damping.
+    pub fn with_damping(self, ratio: f64) -> Self {
+        Self {
+            damping_ratio: ratio,
+            ..self
         }
     }
 
@@ -189,6 +214,12 @@ impl BondParams {
                 return Err(format!("bond {name} must be > 0 and finite, found {value}"));
             }
         }
+        if !(self.damping_ratio >= 0.0 && self.damping_ratio.is_finite()) {
+            return Err(format!(
+                "bond damping_ratio must be >= 0 and finite, found {}",
+                self.damping_ratio
+            ));
+        }
         for (name, value) in [
             ("tensile_strength", self.tensile_strength),
             ("shear_strength", self.shear_strength),
@@ -211,6 +242,7 @@ impl BondParams {
                 BondRadius::Fixed(r) => r,
                 BondRadius::RatioOfSmaller(ratio) => ratio * ri.min(rj),
             },
+            damping_ratio: self.damping_ratio,
         }
     }
 }
@@ -228,6 +260,8 @@ pub struct BondProperties {
     pub shear_strength: f64,
     /// R_B, m.
     pub radius: f64,
+    /// ζ, the fraction of critical damping of each spring (0: none).
+    pub damping_ratio: f64,
 }
 
 impl BondProperties {
@@ -657,8 +691,20 @@ fn update_bond(
         });
         return BondLoad::default();
     }
-    let force_on_b = n * normal_force + shear_force;
-    let moment_on_b = bond.twist_moment + bending_moment;
+    let mut force_on_b = n * normal_force + shear_force;
+    let mut moment_on_b = bond.twist_moment + bending_moment;
+    if props.damping_ratio > 0.0 {
+        let inv_mass = p.inv_mass[a] + p.inv_mass[b];
+        let inv_inertia = p.inv_inertia[a] + p.inv_inertia[b];
+        if inv_mass > 0.0 && inv_inertia > 0.0 {
+            let (m, i) = (1.0 / inv_mass, 1.0 / inv_inertia);
+            let c = 2.0 * props.damping_ratio;
+            force_on_b -= n * (c * (props.normal_stiffness * area * m).sqrt() * v_n)
+                + v_t * (c * (props.shear_stiffness * area * m).sqrt());
+            moment_on_b -= n * (c * (props.shear_stiffness * polar * i).sqrt() * w_n)
+                + w_t * (c * (props.normal_stiffness * 0.5 * polar * i).sqrt());
+        }
+    }
     let shear_arm = n.cross(shear_force);
     BondLoad {
         force_on_first: -force_on_b,

@@ -63,6 +63,7 @@ persist_fields!(BondProperties {
     tensile_strength,
     shear_strength,
     radius,
+    damping_ratio,
 });
 persist_fields!(Breakage {
     step,

@@ -188,6 +188,37 @@ impl HertzMindlin {
     }
 }
 
+impl HertzMindlin {
+    /// The whole contact force for an elastic normal force `elastic` (repulsive positive) at
+    /// contact radius `contact_radius` (√(R*δ) for Hertz): the normal damper scaled by
+    /// √(2E*a m*), the optional clamp, and the tangential spring with its cap. Laws that
+    /// change only the elastic normal curve (elasto-plastic) build on this.
+    #[inline]
+    pub fn damped(
+        &self,
+        g: &ContactGeometry,
+        elastic: f64,
+        contact_radius: f64,
+        history: &mut ContactHistory,
+    ) -> ContactForce {
+        let n = g.normal;
+        let q = (contact_radius * g.effective_mass).sqrt();
+        let approach = g.relative_velocity.dot(n);
+        let mut fnorm = elastic + self.damping_factor * self.sqrt_2e * q * approach;
+        if self.clamp_tensile && fnorm < 0.0 {
+            fnorm = 0.0;
+        }
+        let (ft, st) = self.tangential(g, contact_radius, q, fnorm, history);
+        history.flags |= ContactHistory::TOUCHED;
+        ContactForce {
+            force: ft - n * fnorm,
+            normal_force: fnorm,
+            tangential_stiffness: st,
+            active: true,
+        }
+    }
+}
+
 fn damping_factor(beta: f64) -> f64 {
     -2.0 * (5.0f64 / 6.0).sqrt() * beta
 }
@@ -204,24 +235,9 @@ impl ContactLaw for HertzMindlin {
             *history = ContactHistory::default();
             return ContactForce::default();
         }
-        let n = g.normal;
         let sqrt_rd = (g.effective_radius * overlap).sqrt();
         let sn = 2.0 * self.effective_youngs * sqrt_rd;
-        let q = (sqrt_rd * g.effective_mass).sqrt();
-        let approach = g.relative_velocity.dot(n);
-        let mut fnorm =
-            2.0 / 3.0 * sn * overlap + self.damping_factor * self.sqrt_2e * q * approach;
-        if self.clamp_tensile && fnorm < 0.0 {
-            fnorm = 0.0;
-        }
-        let (ft, st) = self.tangential(g, sqrt_rd, q, fnorm, history);
-        history.flags |= ContactHistory::TOUCHED;
-        ContactForce {
-            force: ft - n * fnorm,
-            normal_force: fnorm,
-            tangential_stiffness: st,
-            active: true,
-        }
+        self.damped(g, 2.0 / 3.0 * sn * overlap, sqrt_rd, history)
     }
 
     fn restitution(&self) -> Option<f64> {

@@ -12,6 +12,7 @@
 //! pair is approaching.
 
 pub mod constant_torque;
+pub mod elasto_plastic;
 pub mod epsd;
 pub mod epsd2;
 pub mod hertz_mindlin;
@@ -66,6 +67,8 @@ pub struct ContactHistory {
     pub rolling: Vec3,
     /// Law-specific flags (bit 0: the surfaces have touched since the contact began).
     pub flags: u32,
+    /// Largest overlap the contact has reached, m (elasto-plastic laws; 0 otherwise).
+    pub max_overlap: f64,
 }
 
 impl ContactHistory {
@@ -75,7 +78,10 @@ impl ContactHistory {
     /// True when the history holds nothing worth keeping across a rebuild.
     #[inline]
     pub fn is_empty(&self) -> bool {
-        self.flags == 0 && self.tangential == Vec3::ZERO && self.rolling == Vec3::ZERO
+        self.flags == 0
+            && self.tangential == Vec3::ZERO
+            && self.rolling == Vec3::ZERO
+            && self.max_overlap == 0.0
     }
 }
 

@@ -44,7 +44,8 @@ persist_fields!(Particles {
 persist_fields!(ContactHistory {
     tangential,
     rolling,
-    flags
+    flags,
+    max_overlap
 });
 persist_fields!(WallContactLoad {
     force,

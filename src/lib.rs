@@ -8,9 +8,9 @@
 //!   [`dem::material`] (materials and the per-pair interaction table),
 //!   [`dem::neighbours`] (cell list + Verlet skin, Morton reordering, contact history handed
 //!   over by id), [`dem::contact`] (contact laws behind traits, registered by name:
-//!   Hertz–Mindlin, Hertz–Mindlin with JKR cohesion, constant-torque, epsd2 and epsd rolling
-//!   resistance), [`dem::bonds`] (parallel bonds keyed by stable ids, breaking in tension or
-//!   shear), [`dem::walls`] (planes and parry shapes with poses and velocities),
+//!   Hertz–Mindlin, Hertz–Mindlin with JKR cohesion, elasto-plastic Hertz–Mindlin (Thornton),
+//!   constant-torque, epsd2 and epsd rolling resistance), [`dem::bonds`] (parallel bonds keyed
+//!   by stable ids, breaking in tension or shear, with optional dashpots), [`dem::walls`] (planes and parry shapes with poses and velocities),
 //!   [`dem::timestep`] (Rayleigh and Hertz times), [`dem::world`] (the step, its guards,
 //!   sleeping particles, timings and checkpointable state), [`dem::guards`] (domain and
 //!   energy-balance guards). It knows nothing of planters, pots or calibration.

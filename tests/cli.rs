@@ -280,3 +280,49 @@ fn coordinate_file_errors_name_the_line() {
     let err = dibble::scenario::parse_coordinates("0 0 0 -1\n", "pot.xyz").unwrap_err();
     assert!(err.contains("radius"), "{err}");
 }
+
+#[test]
+fn a_second_run_into_a_busy_directory_is_refused() {
+    let dir = temp_dir("busy");
+    let case = write_case(
+        &dir,
+        &scenario(
+            "duration = 0.01\nrayleigh_fraction = 0.2",
+            "radius = 0.003",
+            "",
+        ),
+        MODEL,
+    );
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    let held = dibble::io::lock::FileLock::try_acquire(&out.join(".run"))
+        .unwrap()
+        .expect("free at first");
+    let refused = dibble()
+        .arg("run")
+        .arg(&case)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success());
+    assert!(
+        stderr.contains("another dibble run is writing into this directory"),
+        "{stderr}"
+    );
+    assert!(!out.join("summary.json").exists());
+    drop(held);
+    let done = dibble()
+        .arg("run")
+        .arg(&case)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+}

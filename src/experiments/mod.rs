@@ -160,6 +160,13 @@ pub fn run_controlled(
 ) -> Result<Summary, RunError> {
     std::fs::create_dir_all(out_dir)
         .map_err(|e| format!("{}: cannot create output directory: {e}", out_dir.display()))?;
+    // Two runs writing into one directory would interleave their files.
+    let _writer = crate::io::lock::FileLock::try_acquire(&out_dir.join(".run"))?.ok_or_else(|| {
+        format!(
+            "{}: another dibble run is writing into this directory; wait for it or choose another --out",
+            out_dir.display()
+        )
+    })?;
     let controlled = control.checkpoint_every.is_some() || control.resume.is_some();
     if controlled && matches!(scenario.spec.kind, Kind::Incline | Kind::DropSeries) {
         return Err(format!(

@@ -50,6 +50,27 @@ impl FileLock {
         })
     }
 
+    /// Takes the lock of `path` if nobody holds it: `Ok(None)` when another holder has it.
+    pub fn try_acquire(path: &Path) -> Result<Option<Self>, String> {
+        let lock_path = lock_path_of(path);
+        let file = OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&lock_path)
+            .map_err(|e| format!("{}: cannot open lock file: {e}", lock_path.display()))?;
+        match file.try_lock() {
+            Ok(()) => Ok(Some(Self {
+                file,
+                path: lock_path,
+            })),
+            Err(std::fs::TryLockError::WouldBlock) => Ok(None),
+            Err(std::fs::TryLockError::Error(e)) => {
+                Err(format!("{}: cannot lock: {e}", lock_path.display()))
+            }
+        }
+    }
+
     /// The lock file.
     pub fn lock_path(&self) -> &Path {
         &self.path

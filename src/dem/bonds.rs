@@ -598,16 +598,54 @@ impl BondSet {
     }
 }
 
-/// The rotation by the smallest angle taking unit vector `from` onto unit vector `to`, applied
-/// to `v` (Rodrigues' formula with axis from × to; identity when they are opposite).
-#[inline]
-fn rotate_between(v: Vec3, from: Vec3, to: Vec3) -> Vec3 {
-    let axis = from.cross(to);
-    let cos = from.dot(to);
-    if cos <= -1.0 + 1e-12 {
-        return v;
+/// The rotation by the smallest angle taking unit vector `from` onto unit vector `to`
+/// (Rodrigues' formula with axis from × to; identity when they are opposite), set up once and
+/// applied to several vectors.
+struct Tilt {
+    axis: Vec3,
+    cos: f64,
+    /// 1 / (1 + cos); 0 marks the identity.
+    inv_one_plus_cos: f64,
+}
+
+impl Tilt {
+    #[inline]
+    fn between(from: Vec3, to: Vec3) -> Self {
+        let cos = from.dot(to);
+        if cos <= -1.0 + 1e-12 {
+            return Self {
+                axis: Vec3::ZERO,
+                cos: 1.0,
+                inv_one_plus_cos: 0.0,
+            };
+        }
+        Self {
+            axis: from.cross(to),
+            cos,
+            inv_one_plus_cos: 1.0 / (1.0 + cos),
+        }
     }
-    v * cos + axis.cross(v) + axis * (axis.dot(v) / (1.0 + cos))
+
+    #[inline]
+    fn apply(&self, v: Vec3) -> Vec3 {
+        let axis = self.axis;
+        v * self.cos + axis.cross(v) + axis * (axis.dot(v) * self.inv_one_plus_cos)
+    }
+}
+
+/// sin and cos of an angle that is almost always tiny (a pair's spin in one step): by their
+/// Taylor series to the term below double precision when |x| < 1e-3, else by `sin_cos`.
+#[inline]
+fn small_sin_cos(x: f64) -> (f64, f64) {
+    if x.abs() < 1e-3 {
+        let x2 = x * x;
+        // Next terms: x⁷/5040 and x⁸/40320, below 2e-25 of the value here.
+        let sin = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0));
+        let cos = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0));
+        (sin, cos)
+    } else {
+        x.sin_cos()
+    }
 }
 
 /// Rotation of `v` about unit vector `axis` by the angle whose sine and cosine are given.
@@ -634,13 +672,13 @@ fn update_bond(
     }
     let n = d / dist;
     let (wa, wb) = (p.omega[a], p.omega[b]);
-    // Follow the pair: tilt of the normal, then the mean spin about it.
-    let tilt = |v: Vec3| rotate_between(v, bond.normal, n);
+    // Follow the pair: tilt of the normal, then the mean spin about it. One tilt factor and
+    // one sine and cosine serve both vectors.
+    let tilt = Tilt::between(bond.normal, n);
     let spin = 0.5 * (wa + wb).dot(n) * dt;
-    // One sine and cosine serve both vectors.
-    let spin_sin_cos = (spin != 0.0).then(|| spin.sin_cos());
+    let spin_sin_cos = (spin != 0.0).then(|| small_sin_cos(spin));
     let follow = |v: Vec3| {
-        let t = tilt(v);
+        let t = tilt.apply(v);
         let r = match spin_sin_cos {
             Some((sin, cos)) => rotate_by(t, n, sin, cos),
             None => t,
@@ -673,8 +711,9 @@ fn update_bond(
     bond.shear_force = shear_force;
     bond.twist_moment = n * twist;
     bond.bending_moment = bending_moment;
-    let sigma = bond.tensile_stress();
-    let tau = bond.shear_stress();
+    // As `Bond::tensile_stress` and `Bond::shear_stress`, with A, J and |M_n| at hand.
+    let sigma = -normal_force / area + 2.0 * bending_moment.length() * props.radius / polar;
+    let tau = shear_force.length() / area + twist.abs() * props.radius / polar;
     let tension_ratio = sigma / props.tensile_strength;
     let shear_ratio = tau / props.shear_strength;
     if tension_ratio > 1.0 || shear_ratio > 1.0 {
@@ -807,5 +846,20 @@ impl World {
     /// included), ascending: the part of a bonded body that is still held together with them.
     pub fn bonded_components(&self, seed_ids: &[u32]) -> Vec<u32> {
         self.bonds.bonded_components(seed_ids)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::small_sin_cos;
+
+    #[test]
+    fn small_angle_series_matches_sin_cos() {
+        for x in [0.0, 1e-12, -3e-7, 2.5e-5, -4e-4, 9.99e-4, 1e-3, 0.3, -2.0] {
+            let (s, c) = small_sin_cos(x);
+            let (s0, c0) = f64::sin_cos(x);
+            assert!((s - s0).abs() <= 2.0 * f64::EPSILON * s0.abs(), "sin {x}");
+            assert!((c - c0).abs() <= 2.0 * f64::EPSILON, "cos {x}");
+        }
     }
 }

@@ -153,7 +153,7 @@ fn main() -> ExitCode {
             ExitCode::from(match e {
                 RunError::Failed(_) => 1,
                 RunError::Unstable(_) => EXIT_UNSTABLE,
-                RunError::Interrupted { .. } => EXIT_INTERRUPTED,
+                RunError::Interrupted { .. } | RunError::StoppedInSetup(_) => EXIT_INTERRUPTED,
             })
         }
     }

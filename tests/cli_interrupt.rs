@@ -164,3 +164,72 @@ fn interrupted_runs_resume_to_the_same_outputs() {
     assert!(String::from_utf8_lossy(&output.stderr).contains("no usable checkpoint"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn an_interrupt_while_the_bed_is_built_stops_soon_and_caches_nothing() {
+    let dir = temp_dir("build");
+    let cache = dir.join("cache");
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/pot-72cell.toml");
+    let case = dir.join("drop.toml");
+    std::fs::write(
+        &case,
+        format!(
+            r#"
+name = "drop-build"
+kind = "drop"
+model = "{}"
+[time]
+duration = 0.05
+[drop]
+height = 0.1
+cache_dir = "{}"
+[drop.soil]
+length = 0.1
+width = 0.1
+depth = 0.06
+[guards]
+max_overlap_ratio = 0.8
+"#,
+            model.display(),
+            cache.display()
+        ),
+    )
+    .unwrap();
+    let child = dibble()
+        .args([
+            "run",
+            &case.display().to_string(),
+            "--threads",
+            "1",
+            "--out",
+        ])
+        .arg(dir.join("out"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Building this bed takes far longer than this.
+    std::thread::sleep(Duration::from_millis(1500));
+    let sent_at = Instant::now();
+    assert!(Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("interrupted before the first step"),
+        "{stderr}"
+    );
+    assert!(
+        sent_at.elapsed() < Duration::from_secs(30),
+        "took {:?} to stop",
+        sent_at.elapsed()
+    );
+    let cached = std::fs::read_dir(&cache)
+        .map(|d| d.flatten().count())
+        .unwrap_or(0);
+    assert_eq!(cached, 0, "nothing half-built may be cached");
+}

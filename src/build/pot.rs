@@ -147,6 +147,7 @@ pub fn cell_walls(spec: &PotSpec, material: u16) -> Vec<Wall> {
 pub fn build(
     spec: &PotSpec,
     table: &MaterialTable,
+    stop: &dyn Fn() -> bool,
 ) -> Result<(Vec<(Vec3, f64)>, PotReport), String> {
     let m = table
         .index_of(&spec.material)
@@ -186,7 +187,7 @@ pub fn build(
             ..WorldConfig::default()
         },
     )?;
-    let (settle_time, rested) = super::soil::settle(&mut world, 1.0, 1e-6)?;
+    let (settle_time, rested) = super::soil::settle(&mut world, 1.0, 1e-6, stop)?;
     let kept = super::soil::lying_below(&world, spec.height);
     if kept.is_empty() {
         return Err("pot: nothing settled inside the cell".into());

@@ -106,6 +106,7 @@ const LATTICE_GAP: f64 = 2.1;
 pub fn build(
     spec: &SoilBedSpec,
     table: &MaterialTable,
+    stop: &dyn Fn() -> bool,
 ) -> Result<(Vec<(Vec3, f64)>, SoilBedReport), String> {
     let m = table
         .index_of(&spec.material)
@@ -147,7 +148,8 @@ pub fn build(
             ..WorldConfig::default()
         },
     )?;
-    let (poured_time, poured_rest) = settle(&mut world, spec.max_settle_time, spec.rest_ratio)?;
+    let (poured_time, poured_rest) =
+        settle(&mut world, spec.max_settle_time, spec.rest_ratio, stop)?;
     // Trim flat: keep particles lying wholly below the bed depth.
     let trimmed = lying_below(&world, spec.depth);
     if trimmed.is_empty() {
@@ -172,7 +174,8 @@ pub fn build(
             ..WorldConfig::default()
         },
     )?;
-    let (resettle_time, resettled) = settle_below(&mut world, spec.max_settle_time, rest_energy)?;
+    let (resettle_time, resettled) =
+        settle_below(&mut world, spec.max_settle_time, rest_energy, stop)?;
     let kept = lying_below(&world, f64::INFINITY);
     let settle_time_s = poured_time + resettle_time;
     let came_to_rest = poured_rest && resettled;
@@ -227,17 +230,25 @@ pub fn bin_walls(material: u16, length: f64, width: f64, height: f64) -> Vec<Wal
     ]
 }
 
+/// The error of a build that `stop` ended.
+pub const STOPPED: &str = "stopped while building (nothing was cached)";
+
 /// Steps until the kinetic energy is below `ke_limit` (J, checked every 500 steps) or
-/// `max_time` is reached. Returns (time, rested).
+/// `max_time` is reached. Returns (time, rested). Ends with [`STOPPED`] as soon as `stop`
+/// says so (checked every 500 steps).
 pub fn settle_below(
     world: &mut World,
     max_time: f64,
     ke_limit: f64,
+    stop: &dyn Fn() -> bool,
 ) -> Result<(f64, bool), String> {
     let start = world.time;
     while world.time - start < max_time {
         for _ in 0..500 {
             world.step().map_err(|e| e.to_string())?;
+        }
+        if stop() {
+            return Err(STOPPED.into());
         }
         let (kt, kr) = world.particles.kinetic_energy();
         if kt + kr < ke_limit {
@@ -248,13 +259,22 @@ pub fn settle_below(
 }
 
 /// Steps until the kinetic energy falls below `rest_ratio` × its peak (checked every 500
-/// steps, after the peak has passed) or `max_time` is reached. Returns (time, rested).
-pub fn settle(world: &mut World, max_time: f64, rest_ratio: f64) -> Result<(f64, bool), String> {
+/// steps, after the peak has passed) or `max_time` is reached. Returns (time, rested). Ends
+/// with [`STOPPED`] as soon as `stop` says so (checked every 500 steps).
+pub fn settle(
+    world: &mut World,
+    max_time: f64,
+    rest_ratio: f64,
+    stop: &dyn Fn() -> bool,
+) -> Result<(f64, bool), String> {
     let start = world.time;
     let mut peak: f64 = 0.0;
     while world.time - start < max_time {
         for _ in 0..500 {
             world.step().map_err(|e| e.to_string())?;
+        }
+        if stop() {
+            return Err(STOPPED.into());
         }
         let (kt, kr) = world.particles.kinetic_energy();
         let ke = kt + kr;

@@ -42,6 +42,9 @@ pub enum RunError {
     Failed(String),
     /// The solver's guards stopped the run (the message says where and why).
     Unstable(String),
+    /// An interrupt ended the run while it was still building or settling its particles,
+    /// before the first step: there is nothing to resume, and nothing half-built was cached.
+    StoppedInSetup(String),
     /// An interrupt (or a requested stop) ended the run after writing a checkpoint.
     Interrupted {
         /// The step after which it stopped.
@@ -57,6 +60,10 @@ impl std::fmt::Display for RunError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             RunError::Failed(m) | RunError::Unstable(m) => f.write_str(m),
+            RunError::StoppedInSetup(m) => write!(
+                f,
+                "interrupted before the first step ({m}); run it again to start afresh"
+            ),
             RunError::Interrupted {
                 step,
                 checkpoint,

@@ -226,8 +226,13 @@ pub(crate) struct PotOnSoil {
 }
 
 /// Builds (or reads from the cache) the bed and the pot, bonds them, lets the bed come to
-/// rest and releases the pot.
-pub(crate) fn assemble(scenario: &Scenario, spec: &DropSpec) -> Result<PotOnSoil, String> {
+/// rest and releases the pot. `stop` (an interrupt) ends the builds and the relaxation early
+/// with an error, before anything is cached.
+pub(crate) fn assemble(
+    scenario: &Scenario,
+    spec: &DropSpec,
+    stop: &dyn Fn() -> bool,
+) -> Result<PotOnSoil, String> {
     let table = scenario.model.build(&scenario.model_origin)?;
     let bond_params = scenario.model.bond_params(&table, &scenario.model_origin)?;
     let cache = scenario
@@ -257,11 +262,12 @@ pub(crate) fn assemble(scenario: &Scenario, spec: &DropSpec) -> Result<PotOnSoil
     };
     let soil_recipe = format!("soil-v2 {:?} {}", spec.soil, material_recipe(soil_m));
     let (soil_particles, soil_report) = cached(&cache, "soil", &soil_recipe, || {
-        soil::build(&spec.soil, &table)
+        soil::build(&spec.soil, &table, stop)
     })?;
     let pot_recipe = format!("pot-v1 {:?} {}", spec.pot, material_recipe(pot_m));
-    let (pot_particles, pot_report) =
-        cached(&cache, "pot", &pot_recipe, || pot::build(&spec.pot, &table))?;
+    let (pot_particles, pot_report) = cached(&cache, "pot", &pot_recipe, || {
+        pot::build(&spec.pot, &table, stop)
+    })?;
 
     // Assemble: bed as built, pot centred over the bin just above the surface, falling at the
     // speed of a free fall from the drop height.
@@ -359,6 +365,9 @@ pub(crate) fn assemble(scenario: &Scenario, spec: &DropSpec) -> Result<PotOnSoil
         if world.max_awake_speed() < calm {
             break;
         }
+        if stop() {
+            return Err(soil::STOPPED.into());
+        }
     }
     let relax_time = world.time;
     let relax_speed = world.max_awake_speed();
@@ -434,6 +443,12 @@ pub fn run(
             scenario.spec.kind.name()
         )
     })?;
+    let interrupted = || {
+        control
+            .interrupt
+            .as_ref()
+            .is_some_and(|flag| flag.load(std::sync::atomic::Ordering::SeqCst))
+    };
     let PotOnSoil {
         mut world,
         n_soil,
@@ -447,7 +462,13 @@ pub fn run(
         released_at,
         facts,
         relax_seconds,
-    } = assemble(scenario, spec)?;
+    } = assemble(scenario, spec, &interrupted).map_err(|e| {
+        if interrupted() {
+            RunError::StoppedInSetup(e)
+        } else {
+            RunError::Failed(e)
+        }
+    })?;
 
     let mut film_config = FilmConfig::tekscan_5250()
         .centred_at(origin.x, origin.y)

@@ -141,7 +141,7 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         facts,
         relax_seconds,
         ..
-    } = assemble(scenario, spec)?;
+    } = assemble(scenario, spec, &|| false)?;
     let g = world.config.gravity.length();
     let started = Instant::now();
     let is_pot = |id: u32| id >= n_soil;

@@ -80,6 +80,27 @@ fn expected_restitution(speed: f64, mass: f64) -> f64 {
     (0.4 * fmax * (dmax - dp) / energy).sqrt()
 }
 
+/// A contact along z at `overlap` between spheres of effective radius `r`, approaching at
+/// `velocity`.
+fn geometry(overlap: f64, r: f64, velocity: Vec3) -> ContactGeometry {
+    ContactGeometry {
+        normal: Vec3::Z,
+        overlap,
+        effective_radius: r,
+        effective_mass: 1e-4,
+        lever_i: 1e-3,
+        lever_j: 1e-3,
+        relative_velocity: velocity,
+        omega_i: Vec3::ZERO,
+        omega_j: Vec3::ZERO,
+        mass_i: 2e-4,
+        mass_j: 2e-4,
+        inertia_i: 1e-10,
+        inertia_j: 1e-10,
+        dt: 1e-6,
+    }
+}
+
 #[test]
 fn plastic_impact_returns_the_energy_under_the_unloading_curve() {
     let mut restitutions = Vec::new();
@@ -116,22 +137,11 @@ fn infinite_yield_pressure_is_hertz_mindlin_bit_for_bit() {
     let (mut h1, mut h2) = (ContactHistory::default(), ContactHistory::default());
     for k in 0..200 {
         let s = (k as f64 * 0.05).sin();
-        let g = ContactGeometry {
-            normal: Vec3::Z,
-            overlap: 1e-5 * (1.0 + s),
-            effective_radius: 1e-3,
-            effective_mass: 1e-4,
-            lever_i: 1e-3,
-            lever_j: 1e-3,
-            relative_velocity: Vec3::new(0.01 * s, -0.02, 0.1 * s.cos()),
-            omega_i: Vec3::ZERO,
-            omega_j: Vec3::ZERO,
-            mass_i: 2e-4,
-            mass_j: 2e-4,
-            inertia_i: 1e-10,
-            inertia_j: 1e-10,
-            dt: 1e-6,
-        };
+        let g = geometry(
+            1e-5 * (1.0 + s),
+            1e-3,
+            Vec3::new(0.01 * s, -0.02, 0.1 * s.cos()),
+        );
         let (a, b) = (hertz.force(&g, &mut h1), plastic.force(&g, &mut h2));
         assert_eq!(a.force, b.force);
         assert_eq!(a.normal_force.to_bits(), b.normal_force.to_bits());
@@ -145,22 +155,7 @@ fn unloaded_contact_remembers_its_indentation() {
     let law = ElastoPlastic::new(HertzMindlin::new(e, 4e5, 1.0, 0.5), e, 1.0e5);
     let r = 1e-3;
     let dy = law.yield_overlap(r);
-    let geometry = |overlap: f64| ContactGeometry {
-        normal: Vec3::Z,
-        overlap,
-        effective_radius: r,
-        effective_mass: 1e-4,
-        lever_i: 1e-3,
-        lever_j: 1e-3,
-        relative_velocity: Vec3::ZERO,
-        omega_i: Vec3::ZERO,
-        omega_j: Vec3::ZERO,
-        mass_i: 2e-4,
-        mass_j: 2e-4,
-        inertia_i: 1e-10,
-        inertia_j: 1e-10,
-        dt: 1e-6,
-    };
+    let geometry = |overlap: f64| geometry(overlap, r, Vec3::ZERO);
     let mut h = ContactHistory::default();
     let loaded = law.force(&geometry(5.0 * dy), &mut h).normal_force;
     assert_eq!(h.max_overlap, 5.0 * dy);

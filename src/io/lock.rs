@@ -35,13 +35,7 @@ pub struct FileLock {
 impl FileLock {
     /// Waits for the lock of `path` (the file `path` itself need not exist).
     pub fn acquire(path: &Path) -> Result<Self, String> {
-        let lock_path = lock_path_of(path);
-        let file = OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&lock_path)
-            .map_err(|e| format!("{}: cannot open lock file: {e}", lock_path.display()))?;
+        let (file, lock_path) = open_lock_file(path)?;
         file.lock()
             .map_err(|e| format!("{}: cannot lock: {e}", lock_path.display()))?;
         Ok(Self {
@@ -52,13 +46,7 @@ impl FileLock {
 
     /// Takes the lock of `path` if nobody holds it: `Ok(None)` when another holder has it.
     pub fn try_acquire(path: &Path) -> Result<Option<Self>, String> {
-        let lock_path = lock_path_of(path);
-        let file = OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&lock_path)
-            .map_err(|e| format!("{}: cannot open lock file: {e}", lock_path.display()))?;
+        let (file, lock_path) = open_lock_file(path)?;
         match file.try_lock() {
             Ok(()) => Ok(Some(Self {
                 file,
@@ -82,6 +70,18 @@ impl Drop for FileLock {
         // Closing the file releases the lock as well; unlocking first says so explicitly.
         let _ = self.file.unlock();
     }
+}
+
+/// Opens (creating it if need be) the lock file guarding `path`.
+fn open_lock_file(path: &Path) -> Result<(File, PathBuf), String> {
+    let lock_path = lock_path_of(path);
+    let file = OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lock_path)
+        .map_err(|e| format!("{}: cannot open lock file: {e}", lock_path.display()))?;
+    Ok((file, lock_path))
 }
 
 /// The lock file guarding `path`: `<name>.lock` beside it.

@@ -310,7 +310,10 @@ fn shipped_calibrations_are_valid() {
         .collect();
     assert_eq!(
         targets,
-        vec![("impact_force_sensor_n", 7.87), ("matrix_loss_pct", 5.02)]
+        vec![
+            ("impact_force_sensor_phase_mean_n", 7.87),
+            ("matrix_loss_pct", 5.02)
+        ]
     );
 
     let small = Study::load(&scenarios().join("calibration-small.toml")).unwrap();

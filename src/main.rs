@@ -30,7 +30,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a scenario (the built-in settling soil bed when no file is given).
+    /// Run a scenario (the built-in 350 mm free drop, scenarios/drop-350mm.toml, when no file
+    /// is given).
     Run {
         /// Scenario file (TOML).
         scenario: Option<PathBuf>,

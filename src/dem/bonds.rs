@@ -351,17 +351,29 @@ impl Bond {
 
     /// Tensile stress −F_n/A + 2|M_t|R_B/J, Pa (negative under pure compression).
     pub fn tensile_stress(&self) -> f64 {
-        let p = &self.properties;
-        -self.normal_force / p.area()
-            + 2.0 * self.bending_moment.length() * p.radius / p.polar_moment()
+        tensile_stress(&self.properties, self.normal_force, self.bending_moment)
     }
 
     /// Shear stress |F_t|/A + |M_n|R_B/J, Pa.
     pub fn shear_stress(&self) -> f64 {
-        let p = &self.properties;
-        self.shear_force.length() / p.area()
-            + self.twist_moment.length() * p.radius / p.polar_moment()
+        shear_stress(
+            &self.properties,
+            self.shear_force,
+            self.twist_moment.length(),
+        )
     }
+}
+
+/// −F_n/A + 2|M_t|R_B/J for a bond of properties `p`.
+#[inline]
+fn tensile_stress(p: &BondProperties, normal_force: f64, bending_moment: Vec3) -> f64 {
+    -normal_force / p.area() + 2.0 * bending_moment.length() * p.radius / p.polar_moment()
+}
+
+/// |F_t|/A + |M_n|R_B/J for a bond of properties `p`, |M_n| given.
+#[inline]
+fn shear_stress(p: &BondProperties, shear_force: Vec3, twist_magnitude: f64) -> f64 {
+    shear_force.length() / p.area() + twist_magnitude * p.radius / p.polar_moment()
 }
 
 /// Loads of one bond in the last force evaluation.
@@ -711,9 +723,8 @@ fn update_bond(
     bond.shear_force = shear_force;
     bond.twist_moment = n * twist;
     bond.bending_moment = bending_moment;
-    // As `Bond::tensile_stress` and `Bond::shear_stress`, with A, J and |M_n| at hand.
-    let sigma = -normal_force / area + 2.0 * bending_moment.length() * props.radius / polar;
-    let tau = shear_force.length() / area + twist.abs() * props.radius / polar;
+    let sigma = tensile_stress(&props, normal_force, bending_moment);
+    let tau = shear_stress(&props, shear_force, twist.abs());
     let tension_ratio = sigma / props.tensile_strength;
     let shear_ratio = tau / props.shear_strength;
     if tension_ratio > 1.0 || shear_ratio > 1.0 {

@@ -242,20 +242,7 @@ pub fn settle_below(
     ke_limit: f64,
     stop: &dyn Fn() -> bool,
 ) -> Result<(f64, bool), String> {
-    let start = world.time;
-    while world.time - start < max_time {
-        for _ in 0..500 {
-            world.step().map_err(|e| e.to_string())?;
-        }
-        if stop() {
-            return Err(STOPPED.into());
-        }
-        let (kt, kr) = world.particles.kinetic_energy();
-        if kt + kr < ke_limit {
-            return Ok((world.time - start, true));
-        }
-    }
-    Ok((world.time - start, false))
+    settle_until(world, max_time, stop, |ke| ke < ke_limit)
 }
 
 /// Steps until the kinetic energy falls below `rest_ratio` × its peak (checked every 500
@@ -267,8 +254,22 @@ pub fn settle(
     rest_ratio: f64,
     stop: &dyn Fn() -> bool,
 ) -> Result<(f64, bool), String> {
-    let start = world.time;
     let mut peak: f64 = 0.0;
+    settle_until(world, max_time, stop, |ke| {
+        peak = peak.max(ke);
+        peak > 0.0 && ke < rest_ratio * peak
+    })
+}
+
+/// Steps in blocks of 500 until `rested(kinetic energy)` holds, `max_time` has passed or
+/// `stop` says so.
+fn settle_until(
+    world: &mut World,
+    max_time: f64,
+    stop: &dyn Fn() -> bool,
+    mut rested: impl FnMut(f64) -> bool,
+) -> Result<(f64, bool), String> {
+    let start = world.time;
     while world.time - start < max_time {
         for _ in 0..500 {
             world.step().map_err(|e| e.to_string())?;
@@ -277,9 +278,7 @@ pub fn settle(
             return Err(STOPPED.into());
         }
         let (kt, kr) = world.particles.kinetic_energy();
-        let ke = kt + kr;
-        peak = peak.max(ke);
-        if peak > 0.0 && ke < rest_ratio * peak {
+        if rested(kt + kr) {
             return Ok((world.time - start, true));
         }
     }

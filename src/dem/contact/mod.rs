@@ -16,6 +16,7 @@ pub mod elasto_plastic;
 pub mod epsd;
 pub mod epsd2;
 pub mod hertz_mindlin;
+pub mod hysteretic;
 pub mod jkr;
 pub mod params;
 pub mod restitution;

@@ -79,6 +79,14 @@ pub struct BondSpec {
     /// Fraction of critical damping of each bond spring (default 0: purely elastic).
     #[serde(default)]
     pub damping_ratio: f64,
+    /// Restitution of the normal spring in compression (default 1: elastic; below 1 it unloads
+    /// stiffer and keeps a permanent set, like a soil that compacts).
+    #[serde(default = "elastic_bond")]
+    pub compression_restitution: f64,
+}
+
+fn elastic_bond() -> f64 {
+    1.0
 }
 
 impl ModelSpec {
@@ -119,7 +127,8 @@ impl ModelSpec {
                     ))
                 }
             }
-            .with_damping(b.damping_ratio);
+            .with_damping(b.damping_ratio)
+            .with_compression_restitution(b.compression_restitution);
             params.validate().map_err(|e| format!("{at}: {e}"))?;
             out.push((a, c, params));
             out.push((c, a, params));

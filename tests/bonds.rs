@@ -667,3 +667,137 @@ fn bond_damping_decays_a_free_axial_oscillation_at_the_set_ratio() {
         .validate()
         .is_err());
 }
+
+#[test]
+fn hysteretic_bond_rebounds_with_its_compression_restitution_then_stays_elastic() {
+    // Two free spheres joined across a gap by a bond whose normal spring is hysteretic in
+    // compression, thrown together at 2 cm/s (the compression, 5 µm at most, never closes the
+    // 10 µm gap, so no contact force mixes in). When the bond first returns to zero force the
+    // pair separates at e_b times the approach speed; the next compressions retrace the stiff
+    // branch up to the same largest force and lose nothing more. Tolerance 0.5 %: the step
+    // (1 µs) resolves the stiff branch with about 400 steps.
+    for e_b in [1.0, 0.7, 0.4] {
+        let t = table("restitution = 0.5\nstatic_friction = 0.0");
+        let density = t.material(0).density;
+        let mut p = Particles::new();
+        p.push(Vec3::ZERO, RADIUS, 0, density);
+        p.push(Vec3::new(0.0, 0.0, 2.0 * RADIUS + GAP), RADIUS, 0, density);
+        let params = BondParams::new(1e8, 7e7, f64::INFINITY, f64::INFINITY, 0.001)
+            .with_compression_restitution(e_b);
+        let mut w = world(t, p, vec![], 1e-6, Vec3::ZERO);
+        assert_eq!(w.form_bonds(|_, _| Some(params), 1.01), 1);
+        let approach = 0.02;
+        drive(
+            &mut w,
+            [
+                Vec3::new(0.0, 0.0, 0.5 * approach),
+                Vec3::new(0.0, 0.0, -0.5 * approach),
+            ],
+            [Vec3::ZERO; 2],
+        );
+        let relative = |w: &World| {
+            let (a, b) = (index(w, 0), index(w, 1));
+            w.particles.velocity[b].z - w.particles.velocity[a].z
+        };
+        let mut separation = None;
+        let mut compressions = vec![0.0f64];
+        let mut last = 0.0;
+        for _ in 0..20_000 {
+            w.step().unwrap();
+            let f = w.bonds.bonds()[0].normal_force;
+            if f > 0.0 {
+                *compressions.last_mut().unwrap() = compressions.last().unwrap().max(f);
+            }
+            if last > 0.0 && f <= 0.0 {
+                separation.get_or_insert(relative(&w));
+                compressions.push(0.0);
+            }
+            last = f;
+        }
+        let e = separation.expect("the bond unloads") / approach;
+        eprintln!("bond e_b {e_b}: rebound {e:.5}, compressions {compressions:.5?}");
+        assert!((e / e_b - 1.0).abs() < 0.005, "e_b {e_b}: rebound {e}");
+        let first = compressions[0];
+        assert!(compressions.len() >= 4);
+        for later in &compressions[1..compressions.len() - 1] {
+            assert!(
+                (later / first - 1.0).abs() < 0.01,
+                "e_b {e_b}: later compression {later} vs {first}"
+            );
+        }
+        assert_eq!(w.bonds.bonds()[0].max_compression > 0.0, e_b < 1.0);
+    }
+    for bad in [0.0, -0.5, 1.2, f64::NAN] {
+        let params = BondParams::new(1.0, 1.0, 1.0, 1.0, 1.0).with_compression_restitution(bad);
+        let err = params.validate().expect_err("invalid restitution");
+        assert!(err.contains("compression_restitution"), "{err}");
+    }
+}
+
+#[test]
+fn hysteretic_bond_keeps_a_permanent_set_of_one_minus_e_b_squared() {
+    // Quasi-statically (both ends driven): compress by 5 µm, then pull back. The force falls
+    // 1/e_b² times faster than it rose and reaches zero after e_b² of the compression, leaving
+    // the set (1 − e_b²) × 5 µm; beyond it the bond is in elastic tension. Pushing in again
+    // retraces the stiff branch to the largest force, then loads at the bond stiffness.
+    let e_b: f64 = 0.5;
+    let mut w = beam(stiff_params(f64::INFINITY, f64::INFINITY).with_compression_restitution(e_b));
+    let k = {
+        let props = w.bonds.bonds()[0].properties;
+        props.normal_stiffness * props.area()
+    };
+    let v = 5e-4;
+    drive(
+        &mut w,
+        [Vec3::new(0.0, 0.0, v), Vec3::new(0.0, 0.0, -v)],
+        [Vec3::ZERO; 2],
+    );
+    run(&mut w, 500);
+    let f_max = w.bonds.bonds()[0].normal_force;
+    assert!(
+        relative_error(f_max, k * 5e-6) < 1e-9,
+        "{f_max} vs {}",
+        k * 5e-6
+    );
+    drive(
+        &mut w,
+        [Vec3::new(0.0, 0.0, -v), Vec3::new(0.0, 0.0, v)],
+        [Vec3::ZERO; 2],
+    );
+    let zero_at = e_b * e_b * 500.0;
+    let mut steps = 0;
+    while w.bonds.bonds()[0].normal_force > 0.0 {
+        run(&mut w, 1);
+        steps += 1;
+    }
+    assert!(
+        (steps as f64 - zero_at).abs() <= 1.0,
+        "zero after {steps} steps, expected {zero_at}"
+    );
+    let set = 5e-6 - 2.0 * v * DT * steps as f64;
+    assert!(
+        relative_error(set, (1.0 - e_b * e_b) * 5e-6) < 0.01,
+        "set {set}"
+    );
+    // 100 steps more: elastic tension, at the bond stiffness.
+    let before = w.bonds.bonds()[0].normal_force;
+    run(&mut w, 100);
+    let tension = w.bonds.bonds()[0].normal_force - before;
+    assert!(
+        relative_error(tension, -k * 2.0 * v * DT * 100.0) < 1e-6,
+        "{tension}"
+    );
+    // Back in: through zero elastically, then stiff up to f_max, then soft.
+    drive(
+        &mut w,
+        [Vec3::new(0.0, 0.0, v), Vec3::new(0.0, 0.0, -v)],
+        [Vec3::ZERO; 2],
+    );
+    run(&mut w, 100 + steps + 200);
+    let beyond = w.bonds.bonds()[0].normal_force;
+    assert!(
+        relative_error(beyond, f_max + k * 2.0 * v * DT * 200.0) < 0.01,
+        "{beyond}"
+    );
+    assert!(relative_error(w.bonds.bonds()[0].max_compression, beyond) < 1e-12);
+}

@@ -37,6 +37,17 @@
 //! The dashpot loads act on the particles but are not stored and do not count toward
 //! breakage, which is tested on the elastic loads alone.
 //!
+//! # Hysteresis in compression (optional, off unless asked)
+//! A dashpot loses energy in proportion to the rate of deformation: it damps a bond's own fast
+//! vibration but hardly the slow bulk deformation of a bonded bed under an impact, which
+//! therefore springs back. A bond material with `compression_restitution` e_b < 1 makes the
+//! normal spring hysteretic in compression instead (Walton and Braun's bilinear spring, on
+//! the bond's force): it loads at S_n A up to the largest compression it has carried,
+//! F_max (kept with the bond), and unloads and reloads below F_max at S_n A / e_b². A cycle
+//! returns e_b² of its work at any rate, and the bond keeps a permanent set of (1 − e_b²) of
+//! its largest compression, as a soil that compacts does. Tension is elastic, and cycles below
+//! F_max lose nothing. The stiffer branch shortens the bond's period by e_b.
+//!
 //! # Sign conventions
 //! - n is the unit vector from i to j.
 //! - The relative motion is that of j with respect to i: v = u_j − u_i at the bond point
@@ -149,6 +160,9 @@ pub struct BondParams {
     pub radius: BondRadius,
     /// Fraction ζ of critical damping of each bond spring (0: purely elastic).
     pub damping_ratio: f64,
+    /// Restitution e_b of the normal spring in compression (1: elastic; below 1 the bond
+    /// unloads 1/e_b² times stiffer than it loads and keeps a permanent set).
+    pub compression_restitution: f64,
 }
 
 impl BondParams {
@@ -167,6 +181,7 @@ impl BondParams {
             shear_strength,
             radius: BondRadius::Fixed(radius),
             damping_ratio: 0.0,
+            compression_restitution: 1.0,
         }
     }
 
@@ -174,6 +189,15 @@ impl BondParams {
     pub fn with_damping(self, ratio: f64) -> Self {
         Self {
             damping_ratio: ratio,
+            ..self
+        }
+    }
+
+    /// The same parameters with a normal spring that returns the fraction `restitution`² of
+    /// the work of a compression cycle (see the module documentation).
+    pub fn with_compression_restitution(self, restitution: f64) -> Self {
+        Self {
+            compression_restitution: restitution,
             ..self
         }
     }
@@ -220,6 +244,12 @@ impl BondParams {
                 self.damping_ratio
             ));
         }
+        if !(self.compression_restitution > 0.0 && self.compression_restitution <= 1.0) {
+            return Err(format!(
+                "bond compression_restitution must be in (0, 1], found {}",
+                self.compression_restitution
+            ));
+        }
         for (name, value) in [
             ("tensile_strength", self.tensile_strength),
             ("shear_strength", self.shear_strength),
@@ -243,6 +273,7 @@ impl BondParams {
                 BondRadius::RatioOfSmaller(ratio) => ratio * ri.min(rj),
             },
             damping_ratio: self.damping_ratio,
+            compression_restitution: self.compression_restitution,
         }
     }
 }
@@ -262,6 +293,8 @@ pub struct BondProperties {
     pub radius: f64,
     /// ζ, the fraction of critical damping of each spring (0: none).
     pub damping_ratio: f64,
+    /// e_b, the restitution of the normal spring in compression (1: elastic).
+    pub compression_restitution: f64,
 }
 
 impl BondProperties {
@@ -319,6 +352,9 @@ pub struct Bond {
     pub bending_moment: Vec3,
     /// Unit normal from the first to the second particle at the last update.
     pub normal: Vec3,
+    /// Largest compressive normal force the bond has carried, N (kept for bonds whose normal
+    /// spring is hysteretic; 0 otherwise).
+    pub max_compression: f64,
     /// Set once the bond has broken.
     pub broken: Option<Breakage>,
 }
@@ -340,6 +376,7 @@ impl Bond {
             twist_moment: Vec3::ZERO,
             bending_moment: Vec3::ZERO,
             normal,
+            max_compression: 0.0,
             broken: None,
         }
     }
@@ -666,6 +703,55 @@ fn rotate_by(v: Vec3, axis: Vec3, sin: f64, cos: f64) -> Vec3 {
     v * cos + axis.cross(v) * sin + axis * (axis.dot(v) * (1.0 - cos))
 }
 
+/// The normal force after the elastic increment `step` (positive: compressing) of a bond whose
+/// normal spring is hysteretic in compression (Walton and Braun's bilinear spring): it loads
+/// at the bond stiffness up to the largest compression reached so far, `max_compression`, and
+/// unloads and reloads below it 1/e_b² times stiffer; in tension it is elastic.
+#[inline]
+fn hysteretic_normal_force(force: f64, step: f64, max_compression: &mut f64, e_b: f64) -> f64 {
+    let stiffer = 1.0 / (e_b * e_b);
+    let next = if step >= 0.0 {
+        if force < 0.0 {
+            // From tension: elastic up to zero, then on the reloading branch.
+            let to_zero = -force;
+            if step <= to_zero {
+                force + step
+            } else {
+                reload(0.0, step - to_zero, *max_compression, stiffer)
+            }
+        } else {
+            reload(force, step, *max_compression, stiffer)
+        }
+    } else if force > 0.0 {
+        // Unloading on the stiff branch; past zero the rest of the increment is tension.
+        let unloaded = force + step * stiffer;
+        if unloaded >= 0.0 {
+            unloaded
+        } else {
+            unloaded / stiffer
+        }
+    } else {
+        force + step
+    };
+    *max_compression = max_compression.max(next);
+    next
+}
+
+/// Compression from `force` ≥ 0 by the elastic increment `step` ≥ 0: on the stiff branch up
+/// to `max_compression`, at the bond stiffness beyond it.
+#[inline]
+fn reload(force: f64, step: f64, max_compression: f64, stiffer: f64) -> f64 {
+    if force >= max_compression {
+        return force + step;
+    }
+    let reloaded = force + step * stiffer;
+    if reloaded <= max_compression {
+        reloaded
+    } else {
+        max_compression + (reloaded - max_compression) / stiffer
+    }
+}
+
 /// One bond's step: rotate its loads with the pair, add the increments, test for breakage and
 /// return what it exerts on its particles `a` (first) and `b` (second).
 fn update_bond(
@@ -714,7 +800,17 @@ fn update_bond(
     let props = bond.properties;
     let area = props.area();
     let polar = props.polar_moment();
-    normal_force -= v_n * props.normal_stiffness * area * dt;
+    let normal_step = -v_n * props.normal_stiffness * area * dt;
+    if props.compression_restitution < 1.0 {
+        normal_force = hysteretic_normal_force(
+            normal_force,
+            normal_step,
+            &mut bond.max_compression,
+            props.compression_restitution,
+        );
+    } else {
+        normal_force += normal_step;
+    }
     shear_force -= v_t * (props.shear_stiffness * area * dt);
     twist -= w_n * props.shear_stiffness * polar * dt;
     bending_moment -= w_t * (props.normal_stiffness * 0.5 * polar * dt);

@@ -65,6 +65,7 @@ persist_fields!(BondProperties {
     shear_strength,
     radius,
     damping_ratio,
+    compression_restitution,
 });
 persist_fields!(Breakage {
     step,
@@ -81,6 +82,7 @@ persist_fields!(Bond {
     twist_moment,
     bending_moment,
     normal,
+    max_compression,
     broken,
 });
 persist_fields!(DomainBox { min, max });

@@ -801,3 +801,49 @@ fn hysteretic_bond_keeps_a_permanent_set_of_one_minus_e_b_squared() {
     );
     assert!(relative_error(w.bonds.bonds()[0].max_compression, beyond) < 1e-12);
 }
+
+#[test]
+fn hysteretic_bonds_lower_the_rebound_of_a_dropped_cluster() {
+    // A soft bonded cube dropped 20 mm onto a floor: its bonds store part of the impact and
+    // give it back. Hysteretic bonds keep part of it, so the cube rises less after the bounce.
+    let apex = |e_b: f64| {
+        let params = BondParams::new(1e8, 7e7, f64::INFINITY, f64::INFINITY, 0.001)
+            .with_compression_restitution(e_b);
+        let mut w = bonded_cube(4, params, 0.5, 0.02, 0.0, 20);
+        let mass: f64 = w.particles.mass.iter().sum();
+        let centre = |w: &World| {
+            (0..w.particles.len())
+                .map(|k| w.particles.mass[k] * w.particles.position[k].z)
+                .sum::<f64>()
+                / mass
+        };
+        let start = centre(&w);
+        let (mut touched, mut left, mut apex) = (false, false, f64::NEG_INFINITY);
+        for _ in 0..60_000 {
+            w.step().unwrap();
+            let on_floor = w.walls[0].force.z != 0.0;
+            touched |= on_floor;
+            left |= touched && !on_floor;
+            if left {
+                apex = apex.max(centre(&w));
+            }
+            if left && on_floor {
+                break;
+            }
+        }
+        assert!(left, "e_b {e_b}: the cube never left the floor");
+        assert_eq!(w.bonds.broken_count(), 0);
+        // Rise after the bounce over the fall before it (both measured from the centre at rest
+        // height, RADIUS + the cube's half height above the floor, approximately).
+        let rest = start - 0.02;
+        (apex - rest) / (start - rest)
+    };
+    let elastic = apex(1.0);
+    let hysteretic = apex(0.3);
+    eprintln!("cube rebound height ratio: elastic bonds {elastic:.4}, e_b 0.3 {hysteretic:.4}");
+    assert!(elastic > 0.0 && hysteretic > 0.0);
+    assert!(
+        hysteretic < 0.8 * elastic,
+        "hysteretic bonds {hysteretic} vs elastic {elastic}"
+    );
+}

@@ -202,6 +202,35 @@ fn cached<R: Serialize + for<'de> Deserialize<'de>>(
     Ok((particles, report))
 }
 
+/// The model's entry of one material and of its interaction with itself, as recipe text.
+fn material_recipe(scenario: &Scenario, name: &str) -> String {
+    let mat = scenario.model.material.iter().find(|x| x.name == name);
+    let ix = scenario.model.interaction.iter().find(|t| {
+        t.get("materials")
+            .and_then(|v| v.as_array())
+            .is_some_and(|a| a.iter().all(|s| s.as_str() == Some(name)))
+    });
+    format!("{mat:?} {ix:?}")
+}
+
+/// The recipe of a scenario's soil bed: the text its cached snapshot is named by (a hash)
+/// and headed with. It holds the Debug text of the bed's spec, which leaves out a compaction
+/// that is not asked for, so beds built before compaction existed keep their snapshots.
+pub fn soil_recipe(scenario: &Scenario, soil: &SoilBedSpec) -> String {
+    format!(
+        "soil-v2 {soil:?} {}",
+        material_recipe(scenario, &soil.material)
+    )
+}
+
+/// Where the snapshot of a pot-on-soil scenario's soil bed is cached.
+pub fn soil_cache_path(scenario: &Scenario, spec: &DropSpec) -> std::path::PathBuf {
+    let cache = scenario
+        .base_dir
+        .join(spec.cache_dir.as_deref().unwrap_or("cache"));
+    snapshot::cached_path(&cache, "soil", &soil_recipe(scenario, &spec.soil))
+}
+
 /// A bonded pot held just above a bonded, resting soil bed, released at the speed of a fall
 /// from the drop height: the common start of the drop, bounce and incline experiments.
 pub(crate) struct PotOnSoil {
@@ -250,21 +279,15 @@ pub(crate) fn assemble(
             scenario.origin, spec.pot.material
         )
     })?;
-    let material_recipe = |m: u16| {
-        let name = &table.material(m).name;
-        let mat = scenario.model.material.iter().find(|x| &x.name == name);
-        let ix = scenario.model.interaction.iter().find(|t| {
-            t.get("materials")
-                .and_then(|v| v.as_array())
-                .is_some_and(|a| a.iter().all(|s| s.as_str() == Some(name)))
-        });
-        format!("{mat:?} {ix:?}")
-    };
-    let soil_recipe = format!("soil-v2 {:?} {}", spec.soil, material_recipe(soil_m));
+    let soil_recipe = soil_recipe(scenario, &spec.soil);
     let (soil_particles, soil_report) = cached(&cache, "soil", &soil_recipe, || {
         soil::build(&spec.soil, &table, stop)
     })?;
-    let pot_recipe = format!("pot-v1 {:?} {}", spec.pot, material_recipe(pot_m));
+    let pot_recipe = format!(
+        "pot-v1 {:?} {}",
+        spec.pot,
+        material_recipe(scenario, &table.material(pot_m).name)
+    );
     let (pot_particles, pot_report) = cached(&cache, "pot", &pot_recipe, || {
         pot::build(&spec.pot, &table, stop)
     })?;

@@ -1,0 +1,54 @@
+//! The soil-bed recipes of the shipped scenarios are unchanged: each one's cached snapshot in
+//! scenarios/cache/ is found under the hash of the recipe the code builds now, headed with
+//! that recipe, and its report still reads, so no shipped bed is rebuilt (a pour is chaotic:
+//! a rebuilt bed would pack differently and move the figures).
+
+use dibble::build::snapshot::recipe_hash;
+use dibble::build::soil::{SoilBedReport, SoilBedSpec};
+use dibble::experiments::drop::{soil_cache_path, soil_recipe};
+use dibble::scenario::Scenario;
+use std::path::PathBuf;
+
+fn shipped(name: &str) -> Scenario {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(name);
+    Scenario::load(&path).unwrap()
+}
+
+#[test]
+fn default_bed_recipe_hashes_as_before() {
+    // The hash of the default bed's recipe with the shipped soil model, as the builder
+    // computed it before compaction existed (the shipped full-size bed's file name).
+    let s = shipped("drop-350mm.toml");
+    assert_eq!(
+        recipe_hash(&soil_recipe(&s, &SoilBedSpec::default())),
+        "1f4b495c21de6542"
+    );
+}
+
+#[test]
+fn shipped_scenarios_find_their_cached_beds() {
+    for name in [
+        "drop-350mm.toml",
+        "drop-series.toml",
+        "bounce.toml",
+        "incline.toml",
+    ] {
+        let s = shipped(name);
+        let drop = s.spec.drop.as_ref().expect("a pot-on-soil scenario");
+        let path = soil_cache_path(&s, drop);
+        let text = std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("{name}: {}: {e}", path.display()));
+        let header = text.lines().nth(1).unwrap();
+        assert_eq!(
+            header,
+            format!("# {}", soil_recipe(&s, &drop.soil)),
+            "{name}"
+        );
+        let report = std::fs::read_to_string(path.with_extension("json")).unwrap();
+        let report: SoilBedReport = serde_json::from_str(&report)
+            .unwrap_or_else(|e| panic!("{name}: the cached report no longer reads: {e}"));
+        assert!(report.particles > 0, "{name}");
+    }
+}

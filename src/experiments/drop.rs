@@ -162,6 +162,9 @@ impl DropSpec {
                 return bad(key, v, "a value > 0");
             }
         }
+        self.soil
+            .validate("drop.soil.")
+            .map_err(|e| format!("{at}: {e}"))?;
         if self.pot.bottom_side <= 0.0 || self.pot.top_side < self.pot.bottom_side {
             return bad(
                 "pot.top_side",

@@ -34,8 +34,8 @@
 //!   itself ([`calibrate::nelder_mead`]) and the `dibble calibrate` flow from a calibration
 //!   file to report ([`calibrate::study`], [`calibrate::flow`]).
 //! - [`instruments`] — virtual measuring devices fed with simulated loads: the pressure film.
-//! - [`build`] — builders of soil beds and plug-seedling pots (pour, settle, optionally compact, trim), with
-//!   snapshots cached by a hash of their recipe.
+//! - [`build`] — builders of soil beds and plug-seedling pots (pour, settle, trim; a bed can
+//!   be compacted to a target bulk density), with snapshots cached by a hash of their recipe.
 //! - [`bench`] — the LIGGGHTS side-by-side box benchmark, and the memory soak run.
 //! - [`rng`] — the one seeded generator (SplitMix64) every reproducible choice draws from.
 //! - [`io`] — outputs: summary JSON, CSV time series, ParaView frames (VTU + PVD), SVG plots,

@@ -459,7 +459,7 @@ pub fn build(
             k.target_bulk_density
         ),
         Some(k) => format!(
-            ", compacted it towards {:.1} kg/m³ (solid fraction {:.3}) under a lid held at {:.0} Pa while the soil's friction and rolling resistance were eased to {:.2} of the model's ({} round{} of {:.2} s under the lid in all, each followed by lifting the lid and settling, {:.2} s in all{}): solid fraction below {:.1} mm {:.3} → {:.3}",
+            ", compacted it towards {:.1} kg/m³ (solid fraction {:.3}) under a lid held at {:.0} Pa while the soil's friction and rolling resistance were eased to {:.2} of the model's ({} round{} of pressing, then lifting the lid and settling: {:.2} s under the lid, {:.2} s settling{}): solid fraction below {:.1} mm {:.3} → {:.3}",
             k.target_bulk_density,
             k.target_fraction,
             k.lid_pressure_pa,

@@ -34,6 +34,8 @@ fn shipped_scenarios_find_their_cached_beds() {
         "drop-series.toml",
         "bounce.toml",
         "incline.toml",
+        "bounce-reduced.toml",
+        "bounce-reduced-hysteretic.toml",
     ] {
         let s = shipped(name);
         let drop = s.spec.drop.as_ref().expect("a pot-on-soil scenario");

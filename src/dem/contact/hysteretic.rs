@@ -37,7 +37,7 @@
 //! ```
 //! use dibble::dem::contact::hertz_mindlin::HertzMindlin;
 //! use dibble::dem::contact::hysteretic::Hysteretic;
-//! let (e_star, r) = (1.0e6, 1e-3);
+//! let (e_star, r): (f64, f64) = (1.0e6, 1e-3);
 //! let law = Hysteretic::new(HertzMindlin::new(e_star, 4e5, 1.0, 0.5), e_star, 0.5);
 //! let hertz = |d: f64| 4.0 / 3.0 * e_star * r.sqrt() * d.powf(1.5);
 //! // Loading: Hertz.

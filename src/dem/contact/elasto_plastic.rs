@@ -143,25 +143,11 @@ impl ContactLaw for ElastoPlastic {
 
     #[inline]
     fn force(&self, g: &ContactGeometry, history: &mut ContactHistory) -> ContactForce {
-        let overlap = g.overlap;
-        if overlap <= 0.0 {
-            *history = ContactHistory::default();
-            return ContactForce::default();
-        }
         if !self.yield_pressure.is_finite() {
             return self.hertz.force(g, history);
         }
-        let max_overlap = history.max_overlap.max(overlap);
-        history.max_overlap = max_overlap;
-        let (elastic, a) = self.elastic_force(overlap, max_overlap, g.effective_radius);
-        if a == 0.0 {
-            // Parted at the plastic overlap: no force, the indentation is remembered.
-            history.tangential = super::super::Vec3::ZERO;
-            history.rolling = super::super::Vec3::ZERO;
-            history.flags |= ContactHistory::TOUCHED;
-            return ContactForce::default();
-        }
-        self.hertz.damped(g, elastic, a, history)
+        self.hertz
+            .with_largest_overlap(g, history, |d, d_max, r| self.elastic_force(d, d_max, r))
     }
 
     fn restitution(&self) -> Option<f64> {

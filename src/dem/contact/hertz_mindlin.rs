@@ -219,6 +219,38 @@ impl HertzMindlin {
     }
 }
 
+impl HertzMindlin {
+    /// The whole contact force for a law whose elastic normal curve depends on the largest
+    /// overlap the contact has reached (the plastic laws): `curve(δ, δ_max, R*)` gives the
+    /// elastic force and the contact radius, a radius of 0 meaning that the surfaces have
+    /// parted at the plastic overlap although the spheres still overlap. δ_max is kept in the
+    /// history, and forgotten with it when the pair separates.
+    #[inline]
+    pub fn with_largest_overlap(
+        &self,
+        g: &ContactGeometry,
+        history: &mut ContactHistory,
+        curve: impl Fn(f64, f64, f64) -> (f64, f64),
+    ) -> ContactForce {
+        let overlap = g.overlap;
+        if overlap <= 0.0 {
+            *history = ContactHistory::default();
+            return ContactForce::default();
+        }
+        let max_overlap = history.max_overlap.max(overlap);
+        history.max_overlap = max_overlap;
+        let (elastic, a) = curve(overlap, max_overlap, g.effective_radius);
+        if a == 0.0 {
+            // Parted at the plastic overlap: no force, the indentation is remembered.
+            history.tangential = super::Vec3::ZERO;
+            history.rolling = super::Vec3::ZERO;
+            history.flags |= ContactHistory::TOUCHED;
+            return ContactForce::default();
+        }
+        self.damped(g, elastic, a, history)
+    }
+}
+
 fn damping_factor(beta: f64) -> f64 {
     -2.0 * (5.0f64 / 6.0).sqrt() * beta
 }

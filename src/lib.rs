@@ -9,8 +9,10 @@
 //!   [`dem::neighbours`] (cell list + Verlet skin, Morton reordering, contact history handed
 //!   over by id), [`dem::contact`] (contact laws behind traits, registered by name:
 //!   Hertz–Mindlin, Hertz–Mindlin with JKR cohesion, elasto-plastic Hertz–Mindlin (Thornton),
-//!   constant-torque, epsd2 and epsd rolling resistance), [`dem::bonds`] (parallel bonds keyed
-//!   by stable ids, breaking in tension or shear, with optional dashpots), [`dem::walls`] (planes and parry shapes with poses and velocities),
+//!   hysteretic Hertz–Mindlin (Walton–Braun), constant-torque, epsd2 and epsd rolling
+//!   resistance), [`dem::bonds`] (parallel bonds keyed by stable ids, breaking in tension or
+//!   shear, with optional dashpots and hysteresis in compression), [`dem::walls`] (planes and
+//!   parry shapes with poses and velocities),
 //!   [`dem::timestep`] (Rayleigh and Hertz times), [`dem::world`] (the step, its guards,
 //!   sleeping particles, timings and checkpointable state), [`dem::guards`] (domain and
 //!   energy-balance guards). It knows nothing of planters, pots or calibration.

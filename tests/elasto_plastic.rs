@@ -5,10 +5,10 @@
 
 mod common;
 
-use common::{index, table, world};
+use common::{contact_geometry as geometry, index, table, world};
 use dibble::dem::contact::elasto_plastic::ElastoPlastic;
 use dibble::dem::contact::hertz_mindlin::HertzMindlin;
-use dibble::dem::contact::{ContactGeometry, ContactHistory, ContactLaw};
+use dibble::dem::contact::{ContactHistory, ContactLaw};
 use dibble::dem::particles::Particles;
 use dibble::dem::Vec3;
 use std::f64::consts::PI;
@@ -78,27 +78,6 @@ fn expected_restitution(speed: f64, mass: f64) -> f64 {
     let (fmax, _) = law.elastic_force(dmax, dmax, r);
     let dp = law.plastic_overlap(dmax, r);
     (0.4 * fmax * (dmax - dp) / energy).sqrt()
-}
-
-/// A contact along z at `overlap` between spheres of effective radius `r`, approaching at
-/// `velocity`.
-fn geometry(overlap: f64, r: f64, velocity: Vec3) -> ContactGeometry {
-    ContactGeometry {
-        normal: Vec3::Z,
-        overlap,
-        effective_radius: r,
-        effective_mass: 1e-4,
-        lever_i: 1e-3,
-        lever_j: 1e-3,
-        relative_velocity: velocity,
-        omega_i: Vec3::ZERO,
-        omega_j: Vec3::ZERO,
-        mass_i: 2e-4,
-        mass_j: 2e-4,
-        inertia_i: 1e-10,
-        inertia_j: 1e-10,
-        dt: 1e-6,
-    }
 }
 
 #[test]

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{index, table, world};
+use common::{contact_geometry, index, table, world};
 use dibble::dem::contact::hertz_mindlin::HertzMindlin;
 use dibble::dem::contact::hysteretic::Hysteretic;
 use dibble::dem::contact::{ContactGeometry, ContactHistory, ContactLaw};
@@ -13,6 +13,11 @@ use dibble::dem::particles::Particles;
 use dibble::dem::Vec3;
 
 const RADIUS: f64 = 0.002;
+
+/// A contact along z at `overlap`, at rest.
+fn geometry(overlap: f64, r: f64) -> ContactGeometry {
+    contact_geometry(overlap, r, Vec3::ZERO)
+}
 
 /// Relative speed after over before of two equal spheres meeting head-on at `speed` under the
 /// hysteretic law with plastic restitution `e_p` and no viscous damping, and the steps the
@@ -45,26 +50,6 @@ fn impact(speed: f64, e_p: f64) -> (f64, usize) {
     let (a, b) = (index(&w, 0), index(&w, 1));
     let after = w.particles.velocity[b].z - w.particles.velocity[a].z;
     (after / speed, steps)
-}
-
-/// A contact along z at `overlap` between spheres of effective radius `r`, at rest.
-fn geometry(overlap: f64, r: f64) -> ContactGeometry {
-    ContactGeometry {
-        normal: Vec3::Z,
-        overlap,
-        effective_radius: r,
-        effective_mass: 1e-4,
-        lever_i: 1e-3,
-        lever_j: 1e-3,
-        relative_velocity: Vec3::ZERO,
-        omega_i: Vec3::ZERO,
-        omega_j: Vec3::ZERO,
-        mass_i: 2e-4,
-        mass_j: 2e-4,
-        inertia_i: 1e-10,
-        inertia_j: 1e-10,
-        dt: 1e-6,
-    }
 }
 
 /// Work of the law's normal force along the overlaps `path` (trapezoids), history carried.

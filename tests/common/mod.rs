@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests: small worlds built from model text.
 #![allow(dead_code)]
 
+use dibble::dem::contact::ContactGeometry;
 use dibble::dem::material::MaterialTable;
 use dibble::dem::particles::Particles;
 use dibble::dem::walls::Wall;
@@ -46,4 +47,25 @@ pub fn index(world: &World, id: u32) -> usize {
         .iter()
         .position(|&i| i == id)
         .expect("id exists")
+}
+
+/// A contact along z at `overlap` between spheres of effective radius `r` (m* 1e-4 kg, levers
+/// 1 mm), with relative velocity `velocity`: for calling a contact law directly.
+pub fn contact_geometry(overlap: f64, r: f64, velocity: Vec3) -> ContactGeometry {
+    ContactGeometry {
+        normal: Vec3::Z,
+        overlap,
+        effective_radius: r,
+        effective_mass: 1e-4,
+        lever_i: 1e-3,
+        lever_j: 1e-3,
+        relative_velocity: velocity,
+        omega_i: Vec3::ZERO,
+        omega_j: Vec3::ZERO,
+        mass_i: 2e-4,
+        mass_j: 2e-4,
+        inertia_i: 1e-10,
+        inertia_j: 1e-10,
+        dt: 1e-6,
+    }
 }

@@ -36,6 +36,7 @@ fn shipped_scenarios_find_their_cached_beds() {
         "incline.toml",
         "bounce-reduced.toml",
         "bounce-reduced-hysteretic.toml",
+        "drop-350mm-compacted.toml",
     ] {
         let s = shipped(name);
         let drop = s.spec.drop.as_ref().expect("a pot-on-soil scenario");

@@ -226,12 +226,20 @@ pub fn soil_recipe(scenario: &Scenario, soil: &SoilBedSpec) -> String {
     )
 }
 
+/// The directory a pot-on-soil scenario caches its built beds and pots in.
+fn cache_dir(scenario: &Scenario, spec: &DropSpec) -> std::path::PathBuf {
+    scenario
+        .base_dir
+        .join(spec.cache_dir.as_deref().unwrap_or("cache"))
+}
+
 /// Where the snapshot of a pot-on-soil scenario's soil bed is cached.
 pub fn soil_cache_path(scenario: &Scenario, spec: &DropSpec) -> std::path::PathBuf {
-    let cache = scenario
-        .base_dir
-        .join(spec.cache_dir.as_deref().unwrap_or("cache"));
-    snapshot::cached_path(&cache, "soil", &soil_recipe(scenario, &spec.soil))
+    snapshot::cached_path(
+        &cache_dir(scenario, spec),
+        "soil",
+        &soil_recipe(scenario, &spec.soil),
+    )
 }
 
 /// A bonded pot held just above a bonded, resting soil bed, released at the speed of a fall
@@ -267,9 +275,7 @@ pub(crate) fn assemble(
 ) -> Result<PotOnSoil, String> {
     let table = scenario.model.build(&scenario.model_origin)?;
     let bond_params = scenario.model.bond_params(&table, &scenario.model_origin)?;
-    let cache = scenario
-        .base_dir
-        .join(spec.cache_dir.as_deref().unwrap_or("cache"));
+    let cache = cache_dir(scenario, spec);
     let soil_m = table.index_of(&spec.soil.material).ok_or_else(|| {
         format!(
             "{}: drop.soil.material '{}' is not in the model",

@@ -35,8 +35,8 @@
 //! settling follow as without compaction; the trim keeps the spheres φ counted, and the
 //! built bed's φ must lie within [`CompactionSpec::tolerance`] of the target, or the build
 //! fails naming what it reached. For the study's bin, a target of 0.60 (871.2 kg/m³) takes
-//! one round: 0.530 → 0.598 with the friction eased to 0.08 of the model's over 0.46 s
-//! under the lid, 19 179 spheres instead of 16 997.
+//! one round: 0.529 → 0.596 with the friction eased to 0.08 of the model's over 0.46 s
+//! under the lid, 19 112 spheres instead of 16 997 (`scenarios/drop-350mm-compacted.toml`).
 //! A target looser than the pour, at or past random close packing, or that the bin cannot
 //! pack to (φ stops growing with the friction at its floor, or the time runs out) is an
 //! error naming `compaction.target_bulk_density` and the fraction reached; nothing is cached.
@@ -766,6 +766,15 @@ fn eased(original: &Interaction, scale: f64) -> Interaction {
     }
 }
 
+/// A stored spring of an eased law, as the unscaled law sees it (none at scale 0).
+fn unscaled(spring: Vec3, scale: f64) -> Vec3 {
+    if scale > 0.0 {
+        spring / scale
+    } else {
+        Vec3::ZERO
+    }
+}
+
 /// A contact law with its tangential force scaled: friction μ and tangential stiffness
 /// both times `scale`, the normal law untouched. The history holds the scaled spring, so
 /// the force is continuous when the scale changes or the model's law comes back.
@@ -780,11 +789,7 @@ impl ContactLaw for EasedContact {
     }
     fn force(&self, g: &ContactGeometry, history: &mut ContactHistory) -> ContactForce {
         let s = self.scale;
-        if s > 0.0 {
-            history.tangential /= s;
-        } else {
-            history.tangential = Vec3::ZERO;
-        }
+        history.tangential = unscaled(history.tangential, s);
         let mut f = self.inner.force(g, history);
         history.tangential *= s;
         let normal = g.normal * f.force.dot(g.normal);
@@ -819,11 +824,7 @@ impl RollingLaw for EasedRolling {
         history: &mut ContactHistory,
     ) -> (Vec3, Vec3) {
         let s = self.scale;
-        if s > 0.0 {
-            history.rolling /= s;
-        } else {
-            history.rolling = Vec3::ZERO;
-        }
+        history.rolling = unscaled(history.rolling, s);
         let (a, b) = self.inner.torques(g, contact, history);
         history.rolling *= s;
         (a * s, b * s)

@@ -71,7 +71,7 @@ fn axial_stiffness_is_normal_stiffness_times_area() {
         let (a, b) = (index(&w, 0), index(&w, 1));
         let stretch =
             (w.particles.position[b] - w.particles.position[a]).length() - (2.0 * RADIUS + GAP);
-        let bond = &w.bonds.bonds()[0];
+        let bond = w.bonds.bond(0);
         let area = bond.properties.area();
         let stiffness = -bond.normal_force / stretch;
         let err = relative_error(stiffness, params.normal_stiffness * area);
@@ -109,7 +109,7 @@ fn bending_stiffness_is_normal_stiffness_times_half_polar_moment() {
     let steps = 100;
     run(&mut w, steps);
     let angle = 2.0 * spin * steps as f64 * DT;
-    let bond = &w.bonds.bonds()[0];
+    let bond = w.bonds.bond(0);
     let expected = params.normal_stiffness * 0.5 * bond.properties.polar_moment();
     let stiffness = -bond.bending_moment.x / angle;
     let err = relative_error(stiffness, expected);
@@ -138,7 +138,7 @@ fn twist_stiffness_is_shear_stiffness_times_polar_moment() {
     let steps = 100;
     run(&mut w, steps);
     let angle = 2.0 * spin * steps as f64 * DT;
-    let bond = &w.bonds.bonds()[0];
+    let bond = w.bonds.bond(0);
     let expected = params.shear_stiffness * bond.properties.polar_moment();
     let stiffness = -bond.twist_moment.z / angle;
     let err = relative_error(stiffness, expected);
@@ -160,7 +160,7 @@ fn shear_stiffness_is_shear_stiffness_times_area() {
     let steps = 100;
     run(&mut w, steps);
     let slide = u * steps as f64 * DT;
-    let bond = &w.bonds.bonds()[0];
+    let bond = w.bonds.bond(0);
     let expected = params.shear_stiffness * bond.properties.area();
     let stiffness = bond.shear_force.length() / slide;
     let err = relative_error(stiffness, expected);
@@ -185,7 +185,7 @@ fn load_until_break(w: &mut World, velocity: [Vec3; 2], max_steps: usize) -> f64
     let mut last_intact = 0.0;
     for _ in 0..max_steps {
         w.step().unwrap();
-        let bond = &w.bonds.bonds()[0];
+        let bond = w.bonds.bond(0);
         if !bond.is_intact() {
             break;
         }
@@ -204,7 +204,7 @@ fn bond_breaks_in_tension_at_the_tensile_strength_and_never_in_compression() {
     let pull = [Vec3::new(0.0, 0.0, -u), Vec3::new(0.0, 0.0, u)];
     let start = w.step_count;
     let sigma = load_until_break(&mut w, pull, 5000);
-    let bond = w.bonds.bonds()[0];
+    let bond = w.bonds.bond(0);
     let breakage = bond.broken.expect("the bond broke");
     let err = relative_error(sigma, strength);
     eprintln!(
@@ -222,12 +222,12 @@ fn bond_breaks_in_tension_at_the_tensile_strength_and_never_in_compression() {
     run(&mut w, 10);
     drive(&mut w, [pull[1], pull[0]], [Vec3::ZERO; 2]);
     run(&mut w, 500);
-    assert!(w.bonds.bonds()[0].broken == Some(breakage));
+    assert!(w.bonds.bond(0).broken == Some(breakage));
     assert_eq!(w.particles.force[index(&w, 1)], Vec3::ZERO);
     // The same and ten times the load in compression: never breaks.
     let mut w = beam(params);
     load_until_break(&mut w, [pull[1], pull[0]], 10_000);
-    let bond = &w.bonds.bonds()[0];
+    let bond = w.bonds.bond(0);
     assert!(
         bond.is_intact(),
         "compression broke the bond: {:?}",
@@ -254,13 +254,13 @@ fn bond_breaks_in_shear_at_the_shear_strength() {
     let mut last_intact = 0.0;
     for _ in 0..5000 {
         w.step().unwrap();
-        let bond = &w.bonds.bonds()[0];
+        let bond = w.bonds.bond(0);
         if !bond.is_intact() {
             break;
         }
         last_intact = bond.shear_stress();
     }
-    let breakage = w.bonds.bonds()[0].broken.expect("the bond broke");
+    let breakage = w.bonds.bond(0).broken.expect("the bond broke");
     let err = relative_error(last_intact, strength);
     eprintln!("shear: |F_t|/A at breakage error {err:.2e}");
     assert_eq!(breakage.mode, BreakMode::Shear);
@@ -519,8 +519,8 @@ fn formation_bonds_pairs_within_the_radius_once() {
     assert_eq!(w.form_bonds(|_, _| Some(params), 1.05), 1);
     assert_eq!(w.form_bonds(|_, _| Some(params), 1.05), 0, "no duplicates");
     assert!(w.bonds.between(1, 0).is_some() && w.bonds.between(1, 2).is_none());
-    assert_eq!(w.bonds.bonds()[0].properties.radius, 0.25 * RADIUS);
-    assert_eq!(w.bonds.bonds()[1].properties.radius, 0.5 * RADIUS);
+    assert_eq!(w.bonds.bond(0).properties.radius, 0.25 * RADIUS);
+    assert_eq!(w.bonds.bond(1).properties.radius, 0.5 * RADIUS);
     // A wider radius than the pair list reaches: 1–2 now, still nothing twice.
     assert_eq!(w.form_bonds(|_, _| Some(params), 1.3), 1);
     assert!(w.bonds.between(1, 2).is_some() && w.bonds.between(0, 2).is_none());
@@ -543,7 +543,7 @@ fn loads_turn_with_a_pair_rotating_as_a_rigid_body() {
         [Vec3::new(-spin, 0.0, 0.0), Vec3::new(spin, 0.0, 0.0)],
     );
     run(&mut w, 100);
-    let loaded = w.bonds.bonds()[0];
+    let loaded = w.bonds.bond(0);
     assert!(loaded.normal_force < 0.0 && loaded.shear_force.x < 0.0);
     assert!(loaded.bending_moment.x < 0.0);
     // Rigid motion: v = Ω × (x − centre), ω = Ω for both; the velocities follow the turn.
@@ -563,7 +563,7 @@ fn loads_turn_with_a_pair_rotating_as_a_rigid_body() {
     let rate = 2.0;
     let eighth = (std::f64::consts::FRAC_PI_4 / (rate * DT)).round() as usize;
     turn(&mut w, Vec3::new(0.0, rate, 0.0), eighth);
-    let turned = w.bonds.bonds()[0];
+    let turned = w.bonds.bond(0);
     let tilt = turned.normal.x.atan2(turned.normal.z) - loaded.normal.x.atan2(loaded.normal.z);
     assert!(
         (tilt.to_degrees() - 45.0).abs() < 0.1,
@@ -599,7 +599,7 @@ fn loads_turn_with_a_pair_rotating_as_a_rigid_body() {
     let spin_rate = 20.0;
     let half = (std::f64::consts::PI / (spin_rate * DT)).round() as usize;
     turn(&mut w, axis * spin_rate, half);
-    let spun = w.bonds.bonds()[0];
+    let spun = w.bonds.bond(0);
     let angle = half as f64 * spin_rate * DT;
     let expected = shear_dir * angle.cos() + axis.cross(shear_dir) * angle.sin();
     let flipped = spun.shear_force.normalize();
@@ -704,7 +704,7 @@ fn hysteretic_bond_rebounds_with_its_compression_restitution_then_stays_elastic(
         let mut last = 0.0;
         for _ in 0..20_000 {
             w.step().unwrap();
-            let f = w.bonds.bonds()[0].normal_force;
+            let f = w.bonds.bond(0).normal_force;
             if f > 0.0 {
                 *compressions.last_mut().unwrap() = compressions.last().unwrap().max(f);
             }
@@ -725,7 +725,7 @@ fn hysteretic_bond_rebounds_with_its_compression_restitution_then_stays_elastic(
                 "e_b {e_b}: later compression {later} vs {first}"
             );
         }
-        assert_eq!(w.bonds.bonds()[0].max_compression > 0.0, e_b < 1.0);
+        assert_eq!(w.bonds.bond(0).max_compression > 0.0, e_b < 1.0);
     }
     for bad in [0.0, -0.5, 1.2, f64::NAN] {
         let params = BondParams::new(1.0, 1.0, 1.0, 1.0, 1.0).with_compression_restitution(bad);
@@ -743,7 +743,7 @@ fn hysteretic_bond_keeps_a_permanent_set_of_one_minus_e_b_squared() {
     let e_b: f64 = 0.5;
     let mut w = beam(stiff_params(f64::INFINITY, f64::INFINITY).with_compression_restitution(e_b));
     let k = {
-        let props = w.bonds.bonds()[0].properties;
+        let props = w.bonds.bond(0).properties;
         props.normal_stiffness * props.area()
     };
     let v = 5e-4;
@@ -753,7 +753,7 @@ fn hysteretic_bond_keeps_a_permanent_set_of_one_minus_e_b_squared() {
         [Vec3::ZERO; 2],
     );
     run(&mut w, 500);
-    let f_max = w.bonds.bonds()[0].normal_force;
+    let f_max = w.bonds.bond(0).normal_force;
     assert!(
         relative_error(f_max, k * 5e-6) < 1e-9,
         "{f_max} vs {}",
@@ -766,7 +766,7 @@ fn hysteretic_bond_keeps_a_permanent_set_of_one_minus_e_b_squared() {
     );
     let zero_at = e_b * e_b * 500.0;
     let mut steps = 0;
-    while w.bonds.bonds()[0].normal_force > 0.0 {
+    while w.bonds.bond(0).normal_force > 0.0 {
         run(&mut w, 1);
         steps += 1;
     }
@@ -780,9 +780,9 @@ fn hysteretic_bond_keeps_a_permanent_set_of_one_minus_e_b_squared() {
         "set {set}"
     );
     // 100 steps more: elastic tension, at the bond stiffness.
-    let before = w.bonds.bonds()[0].normal_force;
+    let before = w.bonds.bond(0).normal_force;
     run(&mut w, 100);
-    let tension = w.bonds.bonds()[0].normal_force - before;
+    let tension = w.bonds.bond(0).normal_force - before;
     assert!(
         relative_error(tension, -k * 2.0 * v * DT * 100.0) < 1e-6,
         "{tension}"
@@ -794,12 +794,12 @@ fn hysteretic_bond_keeps_a_permanent_set_of_one_minus_e_b_squared() {
         [Vec3::ZERO; 2],
     );
     run(&mut w, 100 + steps + 200);
-    let beyond = w.bonds.bonds()[0].normal_force;
+    let beyond = w.bonds.bond(0).normal_force;
     assert!(
         relative_error(beyond, f_max + k * 2.0 * v * DT * 200.0) < 0.01,
         "{beyond}"
     );
-    assert!(relative_error(w.bonds.bonds()[0].max_compression, beyond) < 1e-12);
+    assert!(relative_error(w.bonds.bond(0).max_compression, beyond) < 1e-12);
 }
 
 #[test]

@@ -122,7 +122,7 @@
 //! for _ in 0..100 {
 //!     world.step().unwrap();
 //! }
-//! let bond = &world.bonds.bonds()[0];
+//! let bond = world.bonds.bond(0);
 //! let expected = -bond.properties.normal_stiffness * bond.properties.area() * 2e-6;
 //! assert!((bond.normal_force / expected - 1.0).abs() < 1e-9);
 //! assert_eq!(world.bonds.intact_count(), 1);
@@ -333,9 +333,10 @@ pub struct Breakage {
     pub shear_stress: f64,
 }
 
-/// One bond and its state. Loads are those the bond exerts on the second particle (see the
-/// module documentation for the signs); a broken bond keeps the loads it carried when it broke
-/// but no longer applies them.
+/// One bond and its state, as handed out and taken in by [`BondSet`] (which stores it more
+/// compactly). Loads are those the bond exerts on the second particle (see the module
+/// documentation for the signs); a broken bond keeps the loads it carried when it broke but
+/// no longer applies them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bond {
     /// Stable ids of the two particles, smaller first.
@@ -424,10 +425,76 @@ struct BondLoad {
 /// Marks a bond end whose particle no longer exists.
 const MISSING: u32 = u32::MAX;
 
+/// The part of a bond that every step reads and writes, kept small because the bond update
+/// streams through all of them: the constants live once per distinct [`BondProperties`] in
+/// [`BondKind`], the ids and breakage records in their own arrays.
+#[derive(Clone, Copy, Debug)]
+struct BondState {
+    normal: Vec3,
+    shear_force: Vec3,
+    twist_moment: Vec3,
+    bending_moment: Vec3,
+    normal_force: f64,
+    max_compression: f64,
+    /// Index into [`BondSet::kinds`].
+    kind: u32,
+    intact: bool,
+}
+
+/// The constants shared by all bonds of the same properties, with A and J set up once.
+#[derive(Clone, Copy, Debug)]
+struct BondKind {
+    properties: BondProperties,
+    area: f64,
+    polar: f64,
+}
+
+impl BondKind {
+    fn of(properties: BondProperties) -> Self {
+        Self {
+            properties,
+            area: properties.area(),
+            polar: properties.polar_moment(),
+        }
+    }
+
+    /// −F_n/A + 2|M_t|R_B/J, as [`Bond::tensile_stress`].
+    #[inline]
+    fn tensile_stress(&self, normal_force: f64, bending_moment: Vec3) -> f64 {
+        -normal_force / self.area
+            + 2.0 * bending_moment.length() * self.properties.radius / self.polar
+    }
+
+    /// |F_t|/A + |M_n|R_B/J, as [`Bond::shear_stress`].
+    #[inline]
+    fn shear_stress(&self, shear_force: Vec3, twist_magnitude: f64) -> f64 {
+        shear_force.length() / self.area + twist_magnitude * self.properties.radius / self.polar
+    }
+}
+
+/// The bit pattern of a [`BondProperties`], to find bonds that share one [`BondKind`].
+fn kind_key(p: &BondProperties) -> [u64; 7] {
+    [
+        p.normal_stiffness.to_bits(),
+        p.shear_stiffness.to_bits(),
+        p.tensile_strength.to_bits(),
+        p.shear_strength.to_bits(),
+        p.radius.to_bits(),
+        p.damping_ratio.to_bits(),
+        p.compression_restitution.to_bits(),
+    ]
+}
+
 /// All bonds of a world, with the per-particle incidence lists the gather walks.
 #[derive(Clone, Debug, Default)]
 pub struct BondSet {
-    bonds: Vec<Bond>,
+    /// Stable ids of each bond's particles, smaller first.
+    ids: Vec<[u32; 2]>,
+    states: Vec<BondState>,
+    /// When and why each bond broke (`None` while intact).
+    breakages: Vec<Option<Breakage>>,
+    kinds: Vec<BondKind>,
+    kind_of: FxHashMap<[u64; 7], u32>,
     /// Array indices of each bond's particles (`MISSING` where gone).
     ends: Vec<[u32; 2]>,
     /// `offsets[p]..offsets[p + 1]` index `incidence` for particle p.
@@ -445,57 +512,108 @@ impl BondSet {
         Self::default()
     }
 
-    /// The bonds, in the order they were formed.
-    pub fn bonds(&self) -> &[Bond] {
-        &self.bonds
+    /// Bond `k` (in the order they were formed).
+    ///
+    /// # Panics
+    /// If `k` is not below [`BondSet::len`].
+    pub fn bond(&self, k: usize) -> Bond {
+        let s = &self.states[k];
+        Bond {
+            ids: self.ids[k],
+            properties: self.kinds[s.kind as usize].properties,
+            normal_force: s.normal_force,
+            shear_force: s.shear_force,
+            twist_moment: s.twist_moment,
+            bending_moment: s.bending_moment,
+            normal: s.normal,
+            max_compression: s.max_compression,
+            broken: self.breakages[k],
+        }
+    }
+
+    /// A copy of every bond, in the order they were formed.
+    pub fn bonds(&self) -> Vec<Bond> {
+        (0..self.len()).map(|k| self.bond(k)).collect()
     }
 
     /// Number of bonds, intact or broken.
     pub fn len(&self) -> usize {
-        self.bonds.len()
+        self.states.len()
     }
 
     /// True when there are no bonds.
     pub fn is_empty(&self) -> bool {
-        self.bonds.is_empty()
+        self.states.is_empty()
     }
 
     /// Number of intact bonds.
     pub fn intact_count(&self) -> usize {
-        self.bonds.iter().filter(|b| b.is_intact()).count()
+        self.states.iter().filter(|s| s.intact).count()
     }
 
     /// Number of broken bonds.
     pub fn broken_count(&self) -> usize {
-        self.bonds.len() - self.intact_count()
+        self.len() - self.intact_count()
     }
 
     /// Bonds that broke after step `step` (`World::step_count`), in bond order.
-    pub fn broken_since(&self, step: u64) -> Vec<&Bond> {
-        self.bonds
-            .iter()
-            .filter(|b| b.broken.is_some_and(|k| k.step > step))
+    pub fn broken_since(&self, step: u64) -> Vec<Bond> {
+        (0..self.len())
+            .filter(|&k| self.breakages[k].is_some_and(|b| b.step > step))
+            .map(|k| self.bond(k))
             .collect()
     }
 
     /// The bond between the particles with stable ids `a` and `b`, if any (a linear search).
-    pub fn between(&self, a: u32, b: u32) -> Option<&Bond> {
+    pub fn between(&self, a: u32, b: u32) -> Option<Bond> {
         let key = if a <= b { [a, b] } else { [b, a] };
-        self.bonds.iter().find(|bond| bond.ids == key)
+        self.ids
+            .iter()
+            .position(|&ids| ids == key)
+            .map(|k| self.bond(k))
+    }
+
+    /// Intact bonds with one end at the particle of stable id `id`.
+    pub fn intact_count_at(&self, id: u32) -> usize {
+        self.ids
+            .iter()
+            .zip(&self.states)
+            .filter(|(ids, s)| s.intact && ids.contains(&id))
+            .count()
     }
 
     /// Adds bonds (their loads as given); pairs that already have a bond are skipped. Returns
     /// how many were added.
     pub fn add(&mut self, bonds: impl IntoIterator<Item = Bond>) -> usize {
-        let mut existing: FxHashSet<[u32; 2]> = self.bonds.iter().map(|b| b.ids).collect();
-        let before = self.bonds.len();
+        let mut existing: FxHashSet<[u32; 2]> = self.ids.iter().copied().collect();
+        let before = self.len();
         for bond in bonds {
-            if existing.insert(bond.ids) {
-                self.bonds.push(bond);
+            if !existing.insert(bond.ids) {
+                continue;
             }
+            let kinds = &mut self.kinds;
+            let kind = *self
+                .kind_of
+                .entry(kind_key(&bond.properties))
+                .or_insert_with(|| {
+                    kinds.push(BondKind::of(bond.properties));
+                    (kinds.len() - 1) as u32
+                });
+            self.ids.push(bond.ids);
+            self.states.push(BondState {
+                normal: bond.normal,
+                shear_force: bond.shear_force,
+                twist_moment: bond.twist_moment,
+                bending_moment: bond.bending_moment,
+                normal_force: bond.normal_force,
+                max_compression: bond.max_compression,
+                kind,
+                intact: bond.broken.is_none(),
+            });
+            self.breakages.push(bond.broken);
         }
         self.invalidate_indices();
-        self.bonds.len() - before
+        self.len() - before
     }
 
     /// Removes every bond.
@@ -513,8 +631,7 @@ impl BondSet {
     /// seeds included), ascending.
     pub fn bonded_components(&self, seed_ids: &[u32]) -> Vec<u32> {
         let mut adjacent: FxHashMap<u32, Vec<u32>> = FxHashMap::default();
-        for bond in self.bonds.iter().filter(|b| b.is_intact()) {
-            let [a, b] = bond.ids;
+        for (&[a, b], _) in self.ids.iter().zip(&self.states).filter(|(_, s)| s.intact) {
             adjacent.entry(a).or_default().push(b);
             adjacent.entry(b).or_default().push(a);
         }
@@ -543,9 +660,9 @@ impl BondSet {
                 .unwrap_or(MISSING)
         };
         self.ends = self
-            .bonds
+            .ids
             .iter()
-            .map(|b| [lookup(b.ids[0]), lookup(b.ids[1])])
+            .map(|ids| [lookup(ids[0]), lookup(ids[1])])
             .collect();
         let n = particles.len();
         self.offsets = vec![0; n + 1];
@@ -583,20 +700,24 @@ impl BondSet {
         step: u64,
         time: f64,
     ) {
-        if self.bonds.is_empty() {
+        if self.states.is_empty() {
             return;
         }
         self.ensure_indexed(particles, list_builds);
-        self.loads.resize(self.bonds.len(), BondLoad::default());
+        self.loads.resize(self.len(), BondLoad::default());
         let p = particles;
-        self.bonds
+        let kinds = &self.kinds;
+        let ids = &self.ids;
+        self.states
             .par_iter_mut()
+            .zip(self.breakages.par_iter_mut())
             .zip(self.ends.par_iter())
             .zip(self.loads.par_iter_mut())
+            .enumerate()
             .with_min_len(512)
-            .for_each(|((bond, &[a, b]), load)| {
+            .for_each(|(k, (((state, breakage), &[a, b]), load))| {
                 *load = BondLoad::default();
-                if bond.broken.is_some() || a == MISSING || b == MISSING {
+                if !state.intact || a == MISSING || b == MISSING {
                     return;
                 }
                 let (a, b) = (a as usize, b as usize);
@@ -604,8 +725,9 @@ impl BondSet {
                 if p.asleep[a] && p.asleep[b] {
                     return;
                 }
-                debug_assert!(p.id[a] == bond.ids[0] && p.id[b] == bond.ids[1]);
-                *load = update_bond(bond, p, a, b, dt, step, time);
+                debug_assert!(p.id[a] == ids[k][0] && p.id[b] == ids[k][1]);
+                let kind = &kinds[state.kind as usize];
+                *load = update_bond(state, kind, breakage, p, a, b, dt, step, time);
             });
     }
 
@@ -621,10 +743,10 @@ impl BondSet {
     /// Array indices of both ends of every intact bond whose particles exist, in bond order
     /// (valid after [`BondSet::ensure_indexed`]).
     pub(crate) fn intact_ends(&self) -> impl Iterator<Item = [u32; 2]> + '_ {
-        self.bonds
+        self.states
             .iter()
             .zip(&self.ends)
-            .filter(|(b, e)| b.is_intact() && e[0] != MISSING && e[1] != MISSING)
+            .filter(|(s, e)| s.intact && e[0] != MISSING && e[1] != MISSING)
             .map(|(_, &e)| e)
     }
 
@@ -752,10 +874,14 @@ fn reload(force: f64, step: f64, max_compression: f64, stiffer: f64) -> f64 {
     }
 }
 
-/// One bond's step: rotate its loads with the pair, add the increments, test for breakage and
-/// return what it exerts on its particles `a` (first) and `b` (second).
+/// One bond's step: rotate its loads with the pair, add the increments, test for breakage
+/// (recording it in `breakage`) and return what it exerts on its particles `a` (first) and
+/// `b` (second).
+#[allow(clippy::too_many_arguments)]
 fn update_bond(
-    bond: &mut Bond,
+    bond: &mut BondState,
+    kind: &BondKind,
+    breakage: &mut Option<Breakage>,
     p: &Particles,
     a: usize,
     b: usize,
@@ -797,9 +923,8 @@ fn update_bond(
     let w = wb - wa;
     let w_n = w.dot(n);
     let w_t = w - n * w_n;
-    let props = bond.properties;
-    let area = props.area();
-    let polar = props.polar_moment();
+    let props = kind.properties;
+    let (area, polar) = (kind.area, kind.polar);
     let normal_step = -v_n * props.normal_stiffness * area * dt;
     if props.compression_restitution < 1.0 {
         normal_force = hysteretic_normal_force(
@@ -819,12 +944,13 @@ fn update_bond(
     bond.shear_force = shear_force;
     bond.twist_moment = n * twist;
     bond.bending_moment = bending_moment;
-    let sigma = tensile_stress(&props, normal_force, bending_moment);
-    let tau = shear_stress(&props, shear_force, twist.abs());
+    let sigma = kind.tensile_stress(normal_force, bending_moment);
+    let tau = kind.shear_stress(shear_force, twist.abs());
     let tension_ratio = sigma / props.tensile_strength;
     let shear_ratio = tau / props.shear_strength;
     if tension_ratio > 1.0 || shear_ratio > 1.0 {
-        bond.broken = Some(Breakage {
+        bond.intact = false;
+        *breakage = Some(Breakage {
             step,
             time,
             mode: if tension_ratio >= shear_ratio {

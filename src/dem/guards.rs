@@ -303,12 +303,7 @@ impl World {
             })
             .unwrap_or(0);
         let id = p.id.get(fastest).copied().unwrap_or(0);
-        let bonds = self
-            .bonds
-            .bonds()
-            .iter()
-            .filter(|b| b.is_intact() && b.ids.contains(&id))
-            .count();
+        let bonds = self.bonds.intact_count_at(id);
         let bonded = if bonds > 0 {
             format!(" (held by {bonds} intact bonds)")
         } else {

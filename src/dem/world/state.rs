@@ -192,7 +192,7 @@ impl World {
             })
             .collect();
         wall_states.save(out);
-        bonds.bonds().to_vec().save(out);
+        bonds.bonds().save(out);
     }
 
     /// Replaces the dynamic state with one written by [`World::save_state`] of a world built

@@ -94,6 +94,13 @@
 //! rebuilds and particle reordering; their array indices are looked up again after every list
 //! build (the only place particles are reordered).
 //!
+//! # Storage
+//! Every step streams through every bond, so [`BondSet`] keeps only what a step reads and
+//! writes together (normal, loads, largest compression, an index to its constants): 120 bytes
+//! a bond. The constants, with A and J set up once, are stored once per distinct
+//! [`BondProperties`]; ids and breakage records sit in arrays of their own. [`BondSet::bond`]
+//! and [`BondSet::bonds`] hand out whole [`Bond`] values.
+//!
 //! ```
 //! use dibble::dem::bonds::BondParams;
 //! use dibble::dem::contact::hertz_mindlin::HertzMindlin;

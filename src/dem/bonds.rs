@@ -396,29 +396,13 @@ impl Bond {
 
     /// Tensile stress −F_n/A + 2|M_t|R_B/J, Pa (negative under pure compression).
     pub fn tensile_stress(&self) -> f64 {
-        tensile_stress(&self.properties, self.normal_force, self.bending_moment)
+        BondKind::of(self.properties).tensile_stress(self.normal_force, self.bending_moment)
     }
 
     /// Shear stress |F_t|/A + |M_n|R_B/J, Pa.
     pub fn shear_stress(&self) -> f64 {
-        shear_stress(
-            &self.properties,
-            self.shear_force,
-            self.twist_moment.length(),
-        )
+        BondKind::of(self.properties).shear_stress(self.shear_force, self.twist_moment.length())
     }
-}
-
-/// −F_n/A + 2|M_t|R_B/J for a bond of properties `p`.
-#[inline]
-fn tensile_stress(p: &BondProperties, normal_force: f64, bending_moment: Vec3) -> f64 {
-    -normal_force / p.area() + 2.0 * bending_moment.length() * p.radius / p.polar_moment()
-}
-
-/// |F_t|/A + |M_n|R_B/J for a bond of properties `p`, |M_n| given.
-#[inline]
-fn shear_stress(p: &BondProperties, shear_force: Vec3, twist_magnitude: f64) -> f64 {
-    shear_force.length() / p.area() + twist_magnitude * p.radius / p.polar_moment()
 }
 
 /// Loads of one bond in the last force evaluation.

@@ -25,14 +25,22 @@ fn stiff_params(tensile_strength: f64, shear_strength: f64) -> BondParams {
 /// Two spheres on the z axis, bonded with `params`, both moved kinematically (fixed, with
 /// imposed velocities): particle 0 at the origin, particle 1 above it.
 fn beam(params: BondParams) -> World {
+    bonded_pair(params, DT, true)
+}
+
+/// The two spheres of [`beam`], a gap apart and bonded with `params`, stepped at `dt`: fixed
+/// (moved kinematically) or free.
+fn bonded_pair(params: BondParams, dt: f64, fixed: bool) -> World {
     let t = table("restitution = 0.5\nstatic_friction = 0.0");
     let density = t.material(0).density;
     let mut p = Particles::new();
     p.push(Vec3::ZERO, RADIUS, 0, density);
     p.push(Vec3::new(0.0, 0.0, 2.0 * RADIUS + GAP), RADIUS, 0, density);
-    p.fix(0);
-    p.fix(1);
-    let mut w = world(t, p, vec![], DT, Vec3::ZERO);
+    if fixed {
+        p.fix(0);
+        p.fix(1);
+    }
+    let mut w = world(t, p, vec![], dt, Vec3::ZERO);
     assert_eq!(w.form_bonds(|_, _| Some(params), 1.01), 1);
     w
 }
@@ -631,15 +639,9 @@ fn bond_damping_decays_a_free_axial_oscillation_at_the_set_ratio() {
     // stiffness S_n A and reduced mass m/2. Successive stretch maxima must fall by
     // exp(−2πζ/√(1−ζ²)), and the undamped bond must not decay at all.
     for zeta in [0.0, 0.05, 0.2] {
-        let t = table("restitution = 0.5\nstatic_friction = 0.0");
-        let density = t.material(0).density;
-        let mut p = Particles::new();
-        p.push(Vec3::ZERO, RADIUS, 0, density);
-        p.push(Vec3::new(0.0, 0.0, 2.0 * RADIUS + GAP), RADIUS, 0, density);
         let params =
             BondParams::new(1e8, 7e7, f64::INFINITY, f64::INFINITY, 0.001).with_damping(zeta);
-        let mut w = world(t, p, vec![], DT, Vec3::ZERO);
-        assert_eq!(w.form_bonds(|_, _| Some(params), 1.01), 1);
+        let mut w = bonded_pair(params, DT, false);
         drive(
             &mut w,
             [Vec3::new(0.0, 0.0, -1e-3), Vec3::new(0.0, 0.0, 1e-3)],
@@ -677,15 +679,9 @@ fn hysteretic_bond_rebounds_with_its_compression_restitution_then_stays_elastic(
     // branch up to the same largest force and lose nothing more. Tolerance 0.5 %: the step
     // (1 µs) resolves the stiff branch with about 400 steps.
     for e_b in [1.0, 0.7, 0.4] {
-        let t = table("restitution = 0.5\nstatic_friction = 0.0");
-        let density = t.material(0).density;
-        let mut p = Particles::new();
-        p.push(Vec3::ZERO, RADIUS, 0, density);
-        p.push(Vec3::new(0.0, 0.0, 2.0 * RADIUS + GAP), RADIUS, 0, density);
         let params = BondParams::new(1e8, 7e7, f64::INFINITY, f64::INFINITY, 0.001)
             .with_compression_restitution(e_b);
-        let mut w = world(t, p, vec![], 1e-6, Vec3::ZERO);
-        assert_eq!(w.form_bonds(|_, _| Some(params), 1.01), 1);
+        let mut w = bonded_pair(params, 1e-6, false);
         let approach = 0.02;
         drive(
             &mut w,

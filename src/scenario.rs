@@ -90,7 +90,8 @@ pub struct SolverSpec {
     pub gravity: Option<[f64; 3]>,
     /// Reorder particles along a space-filling curve every this many list builds (0: never).
     pub reorder_every: Option<u32>,
-    /// Speed of a neighbour that wakes a sleeping particle, m/s (default 0.05).
+    /// Speed of a neighbour that wakes a sleeping particle, m/s (default 0.05; `inf`: moving
+    /// neighbours never wake sleepers, which spares the pass over every pair and bond).
     pub wake_speed: Option<f64>,
 }
 
@@ -497,10 +498,10 @@ impl Scenario {
             }
         }
         if let Some(v) = self.spec.solver.wake_speed {
-            if !(v >= 0.0 && v.is_finite()) {
+            if v.is_nan() || v < 0.0 {
                 return Err(self.err(
                     "solver.wake_speed",
-                    format!("found {v}, expected ≥ 0 (m/s)"),
+                    format!("found {v}, expected ≥ 0 (m/s), or inf for never"),
                 ));
             }
         }

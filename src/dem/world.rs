@@ -39,6 +39,7 @@ use super::Vec3;
 use rayon::prelude::*;
 use std::time::Instant;
 
+mod sleep;
 mod state;
 
 /// Settings of a world that are not particles, materials or walls.
@@ -645,98 +646,6 @@ impl World {
                 *v += force * (half_dt * inv_mass[k]);
                 *w += torque * (half_dt * inv_inertia[k]);
             });
-    }
-
-    /// Puts the particles for which `keep_awake` is false to sleep, with their velocities
-    /// zeroed, and returns how many sleep now. Meant for a bed at rest that a moving body
-    /// will disturb only near itself (a drop, a planter pass): sleepers are neither moved nor
-    /// loaded, pairs and bonds between two sleepers are not evaluated (their history is kept),
-    /// and a sleeper wakes, for good, once a neighbour within the list reach or a bonded
-    /// neighbour moves faster than [`WorldConfig::wake_speed`], or a moving wall may touch it.
-    /// Wall loads on sleepers are still computed, so wall reports stay whole.
-    pub fn put_to_sleep(&mut self, keep_awake: impl Fn(&Particles, usize) -> bool) -> usize {
-        let p = &mut self.particles;
-        for k in 0..p.len() {
-            if !keep_awake(p, k) {
-                p.asleep[k] = true;
-                p.velocity[k] = Vec3::ZERO;
-                p.omega[k] = Vec3::ZERO;
-            }
-        }
-        self.sleeping = p.asleep.iter().filter(|&&a| a).count();
-        self.sleeping
-    }
-
-    /// Wakes the sleeping particles for which `wake` is true; returns how many sleep now.
-    pub fn wake_where(&mut self, wake: impl Fn(&Particles, usize) -> bool) -> usize {
-        let p = &mut self.particles;
-        for k in 0..p.len() {
-            if p.asleep[k] && wake(p, k) {
-                p.asleep[k] = false;
-                self.sleeping -= 1;
-            }
-        }
-        self.sleeping
-    }
-
-    /// Largest speed of an awake particle, m/s.
-    pub fn max_awake_speed(&self) -> f64 {
-        let p = &self.particles;
-        (0..p.len())
-            .filter(|&k| !p.asleep[k])
-            .map(|k| p.velocity[k].length_squared())
-            .fold(0.0, f64::max)
-            .sqrt()
-    }
-
-    /// Wakes the sleepers a moving neighbour or wall disturbs (see [`World::put_to_sleep`]).
-    /// The set woken depends only on the state, not on how the work is split.
-    fn wake_where_disturbed(&mut self) {
-        // No neighbour can be fast enough: only moving walls can wake anyone, so the pass
-        // over every pair and bond is skipped (a held pot, a bed frozen for the incline).
-        let speed_wakes = self.config.wake_speed.is_finite();
-        if speed_wakes && !self.bonds.is_empty() {
-            self.bonds
-                .ensure_indexed(&self.particles, self.neighbours.builds);
-        }
-        let p = &self.particles;
-        let limit2 = self.config.wake_speed * self.config.wake_speed;
-        let moving = |k: usize| !p.asleep[k] && p.velocity[k].length_squared() > limit2;
-        let disturbed = |i: usize, j: usize| match (p.asleep[i], p.asleep[j]) {
-            (true, false) if moving(j) => Some(i as u32),
-            (false, true) if moving(i) => Some(j as u32),
-            _ => None,
-        };
-        let mut woken: Vec<u32> = Vec::new();
-        if speed_wakes {
-            woken = self
-                .neighbours
-                .pairs
-                .par_iter()
-                .with_min_len(4096)
-                .filter_map(|&[i, j]| disturbed(i as usize, j as usize))
-                .collect();
-            woken.extend(
-                self.bonds
-                    .intact_ends()
-                    .filter_map(|[a, b]| disturbed(a as usize, b as usize)),
-            );
-        }
-        for &(k, w) in &self.wall_contacts.entries {
-            let wall = &self.walls[w as usize];
-            if p.asleep[k as usize]
-                && (wall.linear_velocity != Vec3::ZERO || wall.angular_velocity != Vec3::ZERO)
-            {
-                woken.push(k);
-            }
-        }
-        let p = &mut self.particles;
-        for k in woken {
-            if p.asleep[k as usize] {
-                p.asleep[k as usize] = false;
-                self.sleeping -= 1;
-            }
-        }
     }
 
     /// Number of particle–particle pairs in contact (overlap > 0) now.

@@ -48,12 +48,13 @@ pub struct DropSpec {
     /// the impact, m/s.
     #[serde(default = "default_rest_speed")]
     pub rest_speed: f64,
-    /// Let the bed sleep until the pot disturbs it (see `World::put_to_sleep`), so that the
-    /// far bed costs nothing. An approximation, off by default: the bonded bed moves as a
-    /// whole after the impact (about 1 cm/s for the study's bin), which a sleeping far bed
-    /// does not, and on the full bin it moved the peak force by about 5 %.
+    /// Soil farther than this from every pot particle sleeps (held still, it costs nothing)
+    /// until the pot comes this close, m; checked every 10 steps, with the distance the pot
+    /// can cover in them added. 0 (the default): the whole bed is live. Sleepers are a fixed
+    /// boundary to the live bed, so this is an approximation whose error falls with the
+    /// distance; see `tests/drop_far_bed.rs` for what it changes.
     #[serde(default)]
-    pub soil_sleeps: bool,
+    pub soil_sleeps_beyond: f64,
     /// Longest time the loaded, freshly bonded bed is given to come to rest before the pot
     /// is released, s.
     #[serde(default = "default_relax_time")]
@@ -134,6 +135,13 @@ impl DropSpec {
                 "bond_radius_factor",
                 self.bond_radius_factor,
                 "a value in (0, 2)",
+            );
+        }
+        if !(self.soil_sleeps_beyond >= 0.0 && self.soil_sleeps_beyond.is_finite()) {
+            return bad(
+                "soil_sleeps_beyond",
+                self.soil_sleeps_beyond,
+                "a distance ≥ 0 (m; 0: the whole bed is live)",
             );
         }
         if !(self.film.frame_rate_hz >= 0.0 && self.film.frame_rate_hz.is_finite()) {
@@ -405,8 +413,22 @@ pub(crate) fn assemble(
     let relax_speed = world.max_awake_speed();
     world.config.dt = pot_dt;
     world.config.wake_speed = wake_speed;
-    if spec.soil_sleeps {
+    if spec.soil_sleeps_beyond > 0.0 {
+        // Only the far bed is stilled: the rest keeps the motion it has left (the rebound
+        // reacts to even a bed that rings at 1 mm/s).
+        let (velocity, omega) = (
+            world.particles.velocity.clone(),
+            world.particles.omega.clone(),
+        );
         world.put_to_sleep(|p, k| p.id[k] >= n_soil);
+        world.wake_near(|p, k| p.id[k] >= n_soil, spec.soil_sleeps_beyond);
+        let p = &mut world.particles;
+        for k in 0..p.len() {
+            if !p.asleep[k] {
+                p.velocity[k] = velocity[k];
+                p.omega[k] = omega[k];
+            }
+        }
     }
     world.wake_where(|p, k| p.id[k] >= n_soil);
     for k in 0..world.particles.len() {
@@ -578,7 +600,14 @@ pub fn run(
     let first = supervisor
         .restore(&mut world, &mut progress!())?
         .map_or(1, |done| done + 1);
+    // How far ahead the far bed is woken: the pot may move at up to twice its impact speed
+    // in the 10 steps between checks.
+    const WAKE_CHECK_EVERY: u64 = 10;
+    let wake_reach = spec.soil_sleeps_beyond + 2.0 * impact_speed * ts.dt * WAKE_CHECK_EVERY as f64;
     for step in first..=steps {
+        if spec.soil_sleeps_beyond > 0.0 && world.sleeping > 0 && step % WAKE_CHECK_EVERY == 0 {
+            world.wake_near(|p, k| p.id[k] >= n_soil, wake_reach);
+        }
         supervisor.step(&mut world)?;
         taken = step;
         // Pot–soil contacts as the film sees them. Under the soil layer the film feels the
@@ -747,7 +776,7 @@ pub fn run(
     obs.insert("bonds_broken".into(), json!(world.bonds.broken_count()));
     obs.insert(
         "soil_particles_woken".into(),
-        json!(if spec.soil_sleeps {
+        json!(if spec.soil_sleeps_beyond > 0.0 {
             n_soil as usize - world.sleeping
         } else {
             n_soil as usize

@@ -1,0 +1,131 @@
+//! Letting the far bed sleep (`drop.soil_sleeps_beyond`) during a drop: with the sleepers
+//! 45 mm from the pot (1.5 × the bed's depth) the impact force, the film's reading, the
+//! rebound and the bounce height stay within 0.5 % of the fully live bed while a third of the
+//! bed never wakes (measured: 0.07 % at most); sleepers 10 mm away stiffen the bed enough to
+//! show.
+//!
+//! At 10 % of the Rayleigh time: at 20 % this drop is chaotic (a 1 µm higher release moves
+//! the peak force by 1.7 % and the bounce height by 3 %), so no change could be held to
+//! 0.5 % there; at 10 % the same 1 µm changes nothing in the fifth digit.
+//!
+//! The pot's bonds are made strong enough that it stays whole: pieces broken off fly across
+//! the bed and rightly wake it, which would leave no far bed to compare on a bed this small.
+
+use dibble::experiments::{self, RunOptions};
+use dibble::scenario::Scenario;
+use serde_json::{Map, Value};
+use std::path::Path;
+
+/// A drop from 350 mm onto a 160 × 160 × 30 mm bed, stopped at the rebound's apex.
+fn scenario(sleeps_beyond: f64, dir: &Path) -> Scenario {
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/pot-72cell.toml");
+    let model = std::fs::read_to_string(shipped)
+        .unwrap()
+        .replace("tensile_strength = 7500.0", "tensile_strength = 1e6")
+        .replace("shear_strength = 7500.0", "shear_strength = 1e6");
+    assert!(model.contains("tensile_strength = 1e6") && model.contains("shear_strength = 1e6"));
+    std::fs::create_dir_all(dir).unwrap();
+    let model_path = dir.join("pot-whole.toml");
+    std::fs::write(&model_path, model).unwrap();
+    let text = format!(
+        r#"
+name = "far-bed"
+kind = "bounce"
+seed = 1
+model = "{}"
+[time]
+duration = 0.3
+rayleigh_fraction = 0.1
+[drop]
+height = 0.35
+soil_sleeps_beyond = {sleeps_beyond}
+cache_dir = "{}"
+[drop.soil]
+length = 0.16
+width = 0.16
+depth = 0.03
+[drop.film]
+frame_rate_hz = 0.0
+[guards]
+max_overlap_ratio = 0.8
+[solver]
+wake_speed = inf
+[output]
+frame_interval = 0.0
+series_interval = 0.002
+"#,
+        model_path.display(),
+        dir.join("cache").display()
+    );
+    Scenario::from_str(
+        &text,
+        "far-bed.toml",
+        Path::new(env!("CARGO_MANIFEST_DIR")),
+        None,
+    )
+    .expect("valid scenario")
+}
+
+const COMPARED: [&str; 4] = [
+    "impact_force_peak_n",
+    "impact_force_sensor_n",
+    "restitution",
+    "bounce_height_mm",
+];
+
+/// Largest relative change of the compared observables, and which.
+fn largest_change(live: &Map<String, Value>, other: &Map<String, Value>) -> (f64, &'static str) {
+    COMPARED
+        .iter()
+        .map(|&key| {
+            let (a, b) = (live[key].as_f64().unwrap(), other[key].as_f64().unwrap());
+            ((b / a - 1.0).abs(), key)
+        })
+        .fold((0.0, ""), |m, c| if c.0 > m.0 { c } else { m })
+}
+
+#[test]
+fn a_sleeping_far_bed_changes_no_observable_beyond_half_a_percent() {
+    let dir = std::env::temp_dir().join(format!("dibble-far-bed-{}", std::process::id()));
+    let run = |beyond: f64| {
+        let out = dir.join(format!("beyond-{beyond}"));
+        experiments::run(&scenario(beyond, &dir), &out, &RunOptions::default())
+            .unwrap()
+            .observables
+    };
+    let live = run(0.0);
+    let far = run(0.045);
+    let near = run(0.01);
+    let soil = live["soil_particles"].as_f64().unwrap();
+    for o in [&live, &far, &near] {
+        assert!(
+            o["restitution"].as_f64().unwrap() > 0.1,
+            "no rebound: {o:?}"
+        );
+        assert_eq!(
+            o["bonds_broken"].as_u64().unwrap(),
+            0,
+            "the pot broke: {o:?}"
+        );
+    }
+    assert_eq!(live["soil_particles_woken"].as_f64().unwrap(), soil);
+    let woken = far["soil_particles_woken"].as_f64().unwrap();
+    assert!(
+        woken < 0.8 * soil,
+        "{woken} of {soil} soil spheres woke: the far bed did not sleep"
+    );
+    let (change, key) = largest_change(&live, &far);
+    assert!(
+        change < 0.005,
+        "sleepers 45 mm away moved {key} by {:.2} %",
+        100.0 * change
+    );
+    // The comparison can see a fixed boundary: one a third as far away does show.
+    let (change, key) = largest_change(&live, &near);
+    assert!(
+        change > 0.005,
+        "sleepers 10 mm away changed nothing beyond 0.5 % (largest: {key}, {:.2} %)",
+        100.0 * change
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -566,6 +566,7 @@ pub fn run(
         "pot_soil_force_signed_n",
         "soil_kinetic_energy_j",
         "bonds_broken",
+        "soil_awake",
     ]
     .iter()
     .map(|s| s.to_string())
@@ -690,6 +691,7 @@ pub fn run(
                 signed_total,
                 soil_ke,
                 world.bonds.broken_count() as f64,
+                (n_soil as usize - world.sleeping) as f64,
             ])?;
             force_curve.push((world.time - released_at, total));
         }

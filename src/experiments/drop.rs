@@ -48,7 +48,7 @@ pub struct DropSpec {
     /// the impact, m/s.
     #[serde(default = "default_rest_speed")]
     pub rest_speed: f64,
-    /// Soil farther than this from every pot particle sleeps (held still, it costs nothing)
+    /// Soil farther than this from every pot particle sleeps (held still, it costs little)
     /// until the pot comes this close, m; checked every 10 steps, with the distance the pot
     /// can cover in them added. 0 (the default): the whole bed is live. Sleepers are a fixed
     /// boundary to the live bed, so this is an approximation whose error falls with the

@@ -196,6 +196,62 @@ fn restitution_outside_zero_one_is_an_error() {
 }
 
 #[test]
+fn sleeping_settings_are_checked() {
+    // A negative distance for the far bed names the file, the key and what was expected.
+    let model = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("models/pot-72cell.toml"),
+    )
+    .unwrap();
+    let drop = r#"
+name = "far-bed"
+kind = "drop"
+seed = 1
+model = "model.toml"
+[time]
+duration = 0.1
+[drop]
+height = 0.35
+soil_sleeps_beyond = -0.01
+"#;
+    check_fails(
+        "far-bed-distance",
+        drop,
+        &model,
+        &[
+            "case.toml",
+            "drop.soil_sleeps_beyond",
+            "-0.01",
+            "a distance ≥ 0",
+        ],
+    );
+    // A negative wake speed is refused; `inf` (never woken by a neighbour) is accepted.
+    let text = scenario(
+        "duration = 0.1",
+        "radius = 0.003",
+        "[solver]\nwake_speed = -1.0",
+    );
+    check_fails(
+        "wake-speed",
+        &text,
+        MODEL,
+        &["case.toml", "solver.wake_speed", "expected ≥ 0"],
+    );
+    let dir = temp_dir("wake-speed-inf");
+    let text = scenario(
+        "duration = 0.1",
+        "radius = 0.003",
+        "[solver]\nwake_speed = inf",
+    );
+    let case = write_case(&dir, &text, MODEL);
+    let out = dibble().arg("check").arg(&case).output().unwrap();
+    assert!(
+        out.status.success(),
+        "wake_speed = inf refused:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
 fn too_large_time_step_is_refused_unless_allowed() {
     let text = scenario(
         "duration = 0.01\nrayleigh_fraction = 0.5",

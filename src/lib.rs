@@ -38,7 +38,7 @@
 //! - [`instruments`] — virtual measuring devices fed with simulated loads: the pressure film.
 //! - [`build`] — builders of soil beds and plug-seedling pots (pour, settle, trim; a bed can
 //!   be compacted to a target bulk density), with snapshots cached by a hash of their recipe.
-//! - [`bench`] — the LIGGGHTS side-by-side box benchmark, and the memory soak run.
+//! - [`bench`](mod@bench) — the LIGGGHTS side-by-side box benchmark, and the memory soak run.
 //! - [`rng`] — the one seeded generator (SplitMix64) every reproducible choice draws from.
 //! - [`io`] — outputs: summary JSON, CSV time series, ParaView frames (VTU + PVD), SVG plots,
 //!   all written atomically; the binary codec of checkpoints; file locks for results shared

@@ -5,12 +5,14 @@
 //! evaluated (their history and loads are kept for when they wake); a pair or bond between a
 //! sleeper and an awake particle loads the awake one only, so the sleepers act as a fixed,
 //! rough boundary. Sleepers wake, for good, in three ways: a neighbour within the list reach
-//! or a bonded neighbour moves faster than [`WorldConfig::wake_speed`](super::WorldConfig::wake_speed); a moving wall may
+//! or a bonded neighbour moves faster than [`WorldConfig::wake_speed`]; a moving wall may
 //! touch them; or the caller wakes them, by a predicate ([`World::wake_where`]) or by
 //! distance to a set of particles ([`World::wake_near`]). Which particles wake depends only
 //! on the state, so sleeping keeps runs identical on any number of threads.
 
 use super::World;
+#[cfg(doc)]
+use super::WorldConfig;
 use crate::dem::particles::Particles;
 use crate::dem::Vec3;
 use rayon::prelude::*;

@@ -40,6 +40,7 @@ use rayon::prelude::*;
 use std::time::Instant;
 
 mod sleep;
+pub use sleep::Proximity;
 mod state;
 
 /// Settings of a world that are not particles, materials or walls.

@@ -15,7 +15,7 @@ use crate::build::pot::{self, PotSpec};
 use crate::build::snapshot;
 use crate::build::soil::{self, SoilBedSpec};
 use crate::dem::particles::Particles;
-use crate::dem::world::World;
+use crate::dem::world::{Proximity, World};
 use crate::dem::Vec3;
 use crate::instruments::{FilmConfig, FrameSampling, PointLoad, PressureFilm};
 use crate::io::plot::{line_plot, Curve};
@@ -416,19 +416,9 @@ pub(crate) fn assemble(
     if spec.soil_sleeps_beyond > 0.0 {
         // Only the far bed is stilled: the rest keeps the motion it has left (the rebound
         // reacts to even a bed that rings at 1 mm/s).
-        let (velocity, omega) = (
-            world.particles.velocity.clone(),
-            world.particles.omega.clone(),
-        );
-        world.put_to_sleep(|p, k| p.id[k] >= n_soil);
-        world.wake_near(|p, k| p.id[k] >= n_soil, spec.soil_sleeps_beyond);
-        let p = &mut world.particles;
-        for k in 0..p.len() {
-            if !p.asleep[k] {
-                p.velocity[k] = velocity[k];
-                p.omega[k] = omega[k];
-            }
-        }
+        let is_pot = |p: &Particles, k: usize| p.id[k] >= n_soil;
+        let near = Proximity::to(&world.particles, is_pot, spec.soil_sleeps_beyond);
+        world.put_to_sleep(|p, k| is_pot(p, k) || near.contains(p.position[k]));
     }
     world.wake_where(|p, k| p.id[k] >= n_soil);
     for k in 0..world.particles.len() {
@@ -606,7 +596,7 @@ pub fn run(
     const WAKE_CHECK_EVERY: u64 = 10;
     let wake_reach = spec.soil_sleeps_beyond + 2.0 * impact_speed * ts.dt * WAKE_CHECK_EVERY as f64;
     for step in first..=steps {
-        if spec.soil_sleeps_beyond > 0.0 && world.sleeping > 0 && step % WAKE_CHECK_EVERY == 0 {
+        if spec.soil_sleeps_beyond > 0.0 && step % WAKE_CHECK_EVERY == 0 {
             world.wake_near(|p, k| p.id[k] >= n_soil, wake_reach);
         }
         supervisor.step(&mut world)?;
@@ -776,13 +766,10 @@ pub fn run(
     obs.insert("restitution".into(), json!((h2 / spec.height).sqrt()));
     obs.insert("pot_mass_kg".into(), json!(pot_mass));
     obs.insert("bonds_broken".into(), json!(world.bonds.broken_count()));
+    // Only soil sleeps once the pot is released, and none of it with the whole bed live.
     obs.insert(
         "soil_particles_woken".into(),
-        json!(if spec.soil_sleeps_beyond > 0.0 {
-            n_soil as usize - world.sleeping
-        } else {
-            n_soil as usize
-        }),
+        json!(n_soil as usize - world.sleeping),
     );
     obs.extend(facts);
 

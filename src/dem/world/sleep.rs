@@ -102,10 +102,15 @@ impl World {
                 woken.push(k);
             }
         }
+        self.wake_all(woken.into_iter().map(|k| k as usize));
+    }
+
+    /// Wakes the listed particles that sleep (a particle may be listed more than once).
+    fn wake_all(&mut self, woken: impl IntoIterator<Item = usize>) {
         let p = &mut self.particles;
         for k in woken {
-            if p.asleep[k as usize] {
-                p.asleep[k as usize] = false;
+            if p.asleep[k] {
+                p.asleep[k] = false;
                 self.sleeping -= 1;
             }
         }
@@ -113,11 +118,7 @@ impl World {
 
     /// Wakes every sleeper whose centre lies within `distance` of the centre of a particle
     /// for which `source` is true (the bed near a falling pot), and returns how many sleep
-    /// now.
-    ///
-    /// The sources are binned into cubes of side `distance / 4`, and a sleeper wakes when its
-    /// centre is within `distance` of an occupied cube: it may wake up to a cube's diagonal
-    /// (0.43 × `distance`) early, never late.
+    /// now. Which sleepers count as near is said by [`Proximity`].
     ///
     /// ```
     /// use dibble::dem::{material::*, particles::Particles, world::*, Vec3};
@@ -142,13 +143,49 @@ impl World {
     /// ```
     pub fn wake_near(
         &mut self,
-        source: impl Fn(&Particles, usize) -> bool + Sync,
+        source: impl Fn(&Particles, usize) -> bool,
         distance: f64,
     ) -> usize {
-        if self.sleeping == 0 || distance.is_nan() || distance <= 0.0 {
+        if self.sleeping == 0 {
             return self.sleeping;
         }
         let p = &self.particles;
+        let near = Proximity::to(p, source, distance);
+        let woken: Vec<usize> = (0..p.len())
+            .into_par_iter()
+            .with_min_len(2048)
+            .filter(|&k| p.asleep[k] && near.contains(p.position[k]))
+            .collect();
+        self.wake_all(woken);
+        self.sleeping
+    }
+}
+
+/// The points within a distance of a set of particles' centres (the bed near a pot), as
+/// [`World::wake_near`] wakes them and a caller may put the rest to sleep.
+///
+/// The sources are binned into cubes of side `distance / 4`, and a point is near when it is
+/// within `distance` of an occupied cube: it may count as near up to a cube's diagonal
+/// (0.43 × `distance`) farther away, never nearer.
+pub struct Proximity {
+    boxes: Vec<(Vec3, Vec3)>,
+    /// The boxes' bounding box grown by the distance: points outside it are rejected at once.
+    bounds: (Vec3, Vec3),
+    distance2: f64,
+}
+
+impl Proximity {
+    /// The points within `distance` (m) of the particles for which `source` is true; none
+    /// when no particle is a source or the distance is not positive.
+    pub fn to(p: &Particles, source: impl Fn(&Particles, usize) -> bool, distance: f64) -> Self {
+        let none = Self {
+            boxes: Vec::new(),
+            bounds: (Vec3::ZERO, Vec3::ZERO),
+            distance2: 0.0,
+        };
+        if distance.is_nan() || distance <= 0.0 {
+            return none;
+        }
         let side = 0.25 * distance;
         let cubes: FxHashSet<[i64; 3]> = (0..p.len())
             .filter(|&k| source(p, k))
@@ -157,9 +194,6 @@ impl World {
                 [c.x.floor() as i64, c.y.floor() as i64, c.z.floor() as i64]
             })
             .collect();
-        if cubes.is_empty() {
-            return self.sleeping;
-        }
         let boxes: Vec<(Vec3, Vec3)> = cubes
             .iter()
             .map(|c| {
@@ -167,34 +201,31 @@ impl World {
                 (lo, lo + Vec3::splat(side))
             })
             .collect();
-        // Sleepers outside the cubes' bounding box grown by the distance are rejected at once.
-        let (mut all_lo, mut all_hi) = boxes[0];
-        for &(lo, hi) in &boxes {
-            all_lo = all_lo.min(lo);
-            all_hi = all_hi.max(hi);
+        let Some(&first) = boxes.first() else {
+            return none;
+        };
+        let (mut lo, mut hi) = first;
+        for &(a, b) in &boxes {
+            lo = lo.min(a);
+            hi = hi.max(b);
         }
         let grow = Vec3::splat(distance);
-        let (all_lo, all_hi) = (all_lo - grow, all_hi + grow);
-        let d2 = distance * distance;
-        let woken: Vec<usize> = (0..p.len())
-            .into_par_iter()
-            .with_min_len(2048)
-            .filter(|&k| {
-                let x = p.position[k];
-                p.asleep[k]
-                    && x.cmpge(all_lo).all()
-                    && x.cmple(all_hi).all()
-                    && boxes.iter().any(|&(lo, hi)| {
-                        let outside = (lo - x).max(x - hi).max(Vec3::ZERO);
-                        outside.length_squared() <= d2
-                    })
-            })
-            .collect();
-        let p = &mut self.particles;
-        for k in woken {
-            p.asleep[k] = false;
-            self.sleeping -= 1;
+        Self {
+            boxes,
+            bounds: (lo - grow, hi + grow),
+            distance2: distance * distance,
         }
-        self.sleeping
+    }
+
+    /// Whether `x` is near the sources.
+    pub fn contains(&self, x: Vec3) -> bool {
+        let (lo, hi) = self.bounds;
+        !self.boxes.is_empty()
+            && x.cmpge(lo).all()
+            && x.cmple(hi).all()
+            && self.boxes.iter().any(|&(a, b)| {
+                let outside = (a - x).max(x - b).max(Vec3::ZERO);
+                outside.length_squared() <= self.distance2
+            })
     }
 }

@@ -285,3 +285,66 @@ fn pinned_sphere_sticks_below_friction_angle_and_slides_above() {
         );
     }
 }
+
+/// A sphere spinning about the vertical in a cradle of four fixed spheres, without sliding
+/// friction: only the four contacts' constant rolling torques act on its spin. Returns the
+/// spin about z after each step, the resisting torque Σ μ_r |F_n| R_lever of the settled
+/// contacts and the sphere's moment of inertia.
+fn cradle_spin(mu_r: f64, omega0: f64, dt: f64, steps: usize) -> (Vec<f64>, f64, f64) {
+    let keys = format!(
+        "restitution = 0.5\nstatic_friction = 0.0\nrolling = \"constant_torque\"\nrolling_friction = {mu_r}"
+    );
+    let t = table(&keys);
+    let density = t.material(0).density;
+    let mut p = Particles::new();
+    let s = 0.9 * R;
+    for (x, y) in [(-s, -s), (-s, s), (s, -s), (s, s)] {
+        p.push(Vec3::new(x, y, 0.0), R, 0, density);
+    }
+    let h = (4.0 * R * R - 2.0 * s * s).sqrt();
+    let ball = p.push(Vec3::new(0.0, 0.0, h), R, 0, density);
+    let mut w = world(t, p, vec![], dt, Vec3::new(0.0, 0.0, -9.81));
+    // The cradle is held still: sleepers are a fixed boundary.
+    w.put_to_sleep(|p, k| p.id[k] == ball);
+    for _ in 0..(0.05 / dt) as usize {
+        w.step().unwrap();
+    }
+    let k = index(&w, ball);
+    let loads = w.contact_loads();
+    assert_eq!(loads.len(), 4, "the sphere sits on all four");
+    let resisting: f64 = loads
+        .iter()
+        .map(|c| mu_r * c.force_on_i.dot(c.normal).abs() * (R - 0.5 * c.overlap))
+        .sum();
+    let inertia = w.particles.inertia[k];
+    w.particles.omega[k] = Vec3::new(0.0, 0.0, omega0);
+    let spins = (0..steps)
+        .map(|_| {
+            w.step().unwrap();
+            w.particles.omega[index(&w, ball)].z
+        })
+        .collect();
+    (spins, resisting, inertia)
+}
+
+#[test]
+fn constant_torque_stops_a_spin_held_by_several_contacts_and_never_reverses_it() {
+    let (mu_r, omega0, dt) = (0.3, 20.0, 1e-5);
+    let (_, resisting, inertia) = cradle_spin(mu_r, omega0, dt, 0);
+    // ω(t) = ω0 − (M / I) t until it stops at t* = I ω0 / M, then stays at rest.
+    let stop = inertia * omega0 / resisting;
+    let steps = (2.0 * stop / dt) as usize;
+    let (spins, _, _) = cradle_spin(mu_r, omega0, dt, steps);
+    let expected = omega0 - resisting / inertia * (0.5 * stop);
+    let measured = spins[(0.5 * stop / dt) as usize];
+    assert!(
+        (measured / expected - 1.0).abs() < 0.01,
+        "at t*/2: {measured} rad/s, expected {expected}"
+    );
+    let after = &spins[(1.1 * stop / dt) as usize..];
+    let worst = after.iter().fold(0.0f64, |m, w| m.max(w.abs()));
+    assert!(
+        worst < 1e-9 * omega0,
+        "spin after stopping up to {worst} rad/s: the four contacts reverse it"
+    );
+}

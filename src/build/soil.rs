@@ -43,7 +43,9 @@
 //! Walls and the floor loosen the layers next to them, so a small bin packs looser than the
 //! study's, with or without compaction.
 
-use crate::dem::contact::{ContactForce, ContactGeometry, ContactHistory, ContactLaw, RollingLaw};
+use crate::dem::contact::{
+    ContactForce, ContactGeometry, ContactHistory, ContactLaw, RollingLaw, RollingTorques,
+};
 use crate::dem::material::{Interaction, MaterialTable};
 use crate::dem::particles::Particles;
 use crate::dem::timestep::rayleigh_time;
@@ -822,11 +824,16 @@ impl RollingLaw for EasedRolling {
         g: &ContactGeometry,
         contact: &ContactForce,
         history: &mut ContactHistory,
-    ) -> (Vec3, Vec3) {
+    ) -> RollingTorques {
         let s = self.scale;
         history.rolling = unscaled(history.rolling, s);
-        let (a, b) = self.inner.torques(g, contact, history);
+        let t = self.inner.torques(g, contact, history);
         history.rolling *= s;
-        (a * s, b * s)
+        RollingTorques {
+            on_i: t.on_i * s,
+            on_j: t.on_j * s,
+            resisting_i: t.resisting_i * s,
+            resisting_j: t.resisting_j * s,
+        }
     }
 }

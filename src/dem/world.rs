@@ -29,6 +29,8 @@
 //! ```
 
 use super::bonds::BondSet;
+#[cfg(doc)]
+use super::contact::RollingTorques;
 use super::contact::{ContactForce, ContactGeometry};
 use super::guards::{EnergyLedger, GuardConfig};
 use super::material::MaterialTable;
@@ -144,6 +146,21 @@ struct PairLoad {
     force_on_i: Vec3,
     torque_on_i: Vec3,
     torque_on_j: Vec3,
+    /// Sizes of torques opposing i's and j's own spin (see [`RollingTorques::resisting_i`]).
+    resisting_i: f64,
+    resisting_j: f64,
+}
+
+/// The torque of size `magnitude` opposing `omega`, limited to what stops that spin within
+/// one step of `dt` (a particle of moment of inertia 1 / `inv_inertia`).
+#[inline]
+fn opposing_spin(omega: Vec3, magnitude: f64, inv_inertia: f64, dt: f64) -> Vec3 {
+    let w = omega.length();
+    if w == 0.0 || magnitude == 0.0 {
+        return Vec3::ZERO;
+    }
+    let limited = magnitude.min(w / (inv_inertia * dt));
+    omega * (-limited / w)
 }
 
 /// A DEM world.
@@ -518,15 +535,19 @@ impl World {
                 let arm = n.cross(cf.force);
                 let mut ti = arm * lever_i;
                 let mut tj = arm * lever_j;
+                let (mut resisting_i, mut resisting_j) = (0.0, 0.0);
                 if let Some(rolling) = &ix.rolling {
-                    let (a, b) = rolling.torques(&g, &cf, history);
-                    ti += a;
-                    tj += b;
+                    let t = rolling.torques(&g, &cf, history);
+                    ti += t.on_i;
+                    tj += t.on_j;
+                    (resisting_i, resisting_j) = (t.resisting_i, t.resisting_j);
                 }
                 *load = PairLoad {
                     force_on_i: cf.force,
                     torque_on_i: ti,
                     torque_on_j: tj,
+                    resisting_i,
+                    resisting_j,
                 };
             });
     }
@@ -582,7 +603,10 @@ impl World {
                 let mut torque = n.cross(cf.force) * lever;
                 let mut wall_rolling = Vec3::ZERO;
                 if let Some(rolling) = &ix.rolling {
-                    let (a, _) = rolling.torques(&g, &cf, history);
+                    // A wall's share of the spin-opposing torque is limited on its own: a
+                    // particle rarely rolls on a wall and on other particles at once.
+                    let t = rolling.torques(&g, &cf, history);
+                    let a = t.on_i + opposing_spin(p.omega[k], t.resisting_i, p.inv_inertia[k], dt);
                     torque += a;
                     wall_rolling = -a;
                 }
@@ -613,6 +637,7 @@ impl World {
         let bonds = &self.bonds;
         let p = &mut self.particles;
         let (mass, inv_mass, inv_inertia) = (&p.mass, &p.inv_mass, &p.inv_inertia);
+        let dt = 2.0 * half_dt;
         let asleep = &p.asleep;
         p.force
             .par_iter_mut()
@@ -627,15 +652,23 @@ impl World {
                 }
                 let mut force = gravity * mass[k];
                 let mut torque = Vec3::ZERO;
+                let mut resisting = 0.0;
                 for &e in &nl.incidence[nl.offsets[k] as usize..nl.offsets[k + 1] as usize] {
                     let load = &loads[(e >> 1) as usize];
                     if e & 1 == 0 {
                         force += load.force_on_i;
                         torque += load.torque_on_i;
+                        resisting += load.resisting_i;
                     } else {
                         force -= load.force_on_i;
                         torque += load.torque_on_j;
+                        resisting += load.resisting_j;
                     }
+                }
+                // All contacts' spin-opposing torques together stop the spin at most, never
+                // reverse it (ω here is the one the laws saw).
+                if resisting > 0.0 {
+                    torque += opposing_spin(*w, resisting, inv_inertia[k], dt);
                 }
                 bonds.add_loads(k, &mut force, &mut torque);
                 for load in &wc.loads[wc.offsets[k] as usize..wc.offsets[k + 1] as usize] {

@@ -1,29 +1,18 @@
 //! Rolling friction "type A": a constant torque −μ_r |F_n| R_i ω̂_i opposing each particle's
 //! own spin (the commercial code's default). Near ω = 0 it would flip the spin every step and
-//! chatter, so the torque is limited to what stops the spin within one step.
+//! chatter, so the world limits the sum of these torques on a particle to what stops its spin
+//! within one step (see [`RollingTorques::resisting_i`]).
 
 use super::{
     ContactForce, ContactGeometry, ContactHistory, LawContext, ParamReader, RollingLaw,
-    RollingLawFactory,
+    RollingLawFactory, RollingTorques,
 };
-use crate::dem::Vec3;
 
 /// Constant directional rolling torque.
 #[derive(Clone, Debug)]
 pub struct ConstantTorque {
     /// Coefficient of rolling friction μ_r (dimensionless, a lever arm in radii).
     pub coefficient: f64,
-}
-
-#[inline]
-fn opposing(omega: Vec3, magnitude: f64, inertia: f64, dt: f64) -> Vec3 {
-    let w = omega.length();
-    if w == 0.0 || magnitude == 0.0 {
-        return Vec3::ZERO;
-    }
-    // Never more than the torque that brings this spin to rest in one step.
-    let limited = magnitude.min(inertia * w / dt);
-    omega * (-limited / w)
 }
 
 impl RollingLaw for ConstantTorque {
@@ -37,15 +26,14 @@ impl RollingLaw for ConstantTorque {
         g: &ContactGeometry,
         contact: &ContactForce,
         _history: &mut ContactHistory,
-    ) -> (Vec3, Vec3) {
+    ) -> RollingTorques {
         let base = self.coefficient * contact.normal_force.abs();
-        let ti = opposing(g.omega_i, base * g.lever_i, g.inertia_i, g.dt);
-        let tj = if g.lever_j > 0.0 {
-            opposing(g.omega_j, base * g.lever_j, g.inertia_j, g.dt)
-        } else {
-            Vec3::ZERO
-        };
-        (ti, tj)
+        RollingTorques {
+            resisting_i: base * g.lever_i,
+            // A wall (lever 0) does not spin.
+            resisting_j: base * g.lever_j.max(0.0),
+            ..RollingTorques::default()
+        }
     }
 }
 

@@ -11,9 +11,8 @@
 
 use super::{
     rotate_onto_plane, ContactForce, ContactGeometry, ContactHistory, LawContext, ParamReader,
-    RollingLaw, RollingLawFactory,
+    RollingLaw, RollingLawFactory, RollingTorques,
 };
-use crate::dem::Vec3;
 
 /// Elastic–plastic rolling spring with a viscous rolling dashpot.
 #[derive(Clone, Debug)]
@@ -37,7 +36,7 @@ impl RollingLaw for Epsd {
         g: &ContactGeometry,
         contact: &ContactForce,
         history: &mut ContactHistory,
-    ) -> (Vec3, Vec3) {
+    ) -> RollingTorques {
         let n = g.normal;
         let w = g.omega_i - g.omega_j;
         let rolling = if self.torsion { w } else { w - n * w.dot(n) };
@@ -68,7 +67,7 @@ impl RollingLaw for Epsd {
             spring - rolling * cr
         };
         history.rolling = spring;
-        (torque, -torque)
+        RollingTorques::applied(torque, -torque)
     }
 }
 

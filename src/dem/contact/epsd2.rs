@@ -9,9 +9,8 @@
 
 use super::{
     rotate_onto_plane, ContactForce, ContactGeometry, ContactHistory, LawContext, ParamReader,
-    RollingLaw, RollingLawFactory,
+    RollingLaw, RollingLawFactory, RollingTorques,
 };
-use crate::dem::Vec3;
 
 /// Elastic–plastic rolling spring.
 #[derive(Clone, Debug)]
@@ -43,7 +42,7 @@ impl RollingLaw for Epsd2 {
         g: &ContactGeometry,
         contact: &ContactForce,
         history: &mut ContactHistory,
-    ) -> (Vec3, Vec3) {
+    ) -> RollingTorques {
         let n = g.normal;
         let w = g.omega_i - g.omega_j;
         let rolling = w - n * w.dot(n);
@@ -61,7 +60,7 @@ impl RollingLaw for Epsd2 {
             m *= cap / m2.sqrt();
         }
         history.rolling = m;
-        (m, -m)
+        RollingTorques::applied(m, -m)
     }
 }
 

@@ -123,6 +123,34 @@ pub trait ContactLaw: Send + Sync {
     }
 }
 
+/// What a rolling law exerts on the two particles of one contact.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RollingTorques {
+    /// Torque on i, applied as it is (N m).
+    pub on_i: Vec3,
+    /// Torque on j, applied as it is (N m).
+    pub on_j: Vec3,
+    /// Size of a torque opposing i's own spin (N m), as a constant rolling friction exerts.
+    /// The world sums these over all of i's contacts and applies the sum against i's spin,
+    /// limited to what stops that spin within one step: limited contact by contact, three
+    /// contacts would together reverse the spin, each step more (a spin that grows instead
+    /// of stopping).
+    pub resisting_i: f64,
+    /// As `resisting_i`, for j.
+    pub resisting_j: f64,
+}
+
+impl RollingTorques {
+    /// Torques applied as they are, and nothing that opposes spin.
+    pub fn applied(on_i: Vec3, on_j: Vec3) -> Self {
+        Self {
+            on_i,
+            on_j,
+            ..Self::default()
+        }
+    }
+}
+
 /// Rolling resistance between two materials.
 pub trait RollingLaw: Send + Sync {
     /// The name input files use for this law.
@@ -133,7 +161,7 @@ pub trait RollingLaw: Send + Sync {
         geometry: &ContactGeometry,
         contact: &ContactForce,
         history: &mut ContactHistory,
-    ) -> (Vec3, Vec3);
+    ) -> RollingTorques;
 }
 
 /// Everything a law's constructor may use.

@@ -224,6 +224,20 @@ soil_sleeps_beyond = -0.01
             "a distance ≥ 0",
         ],
     );
+    // Putting soil back to sleep needs a sleeping far bed to begin with.
+    check_fails(
+        "sleep-again-alone",
+        &drop.replace(
+            "soil_sleeps_beyond = -0.01",
+            "soil_sleeps_again_below = 0.002",
+        ),
+        &model,
+        &[
+            "case.toml",
+            "drop.soil_sleeps_again_below",
+            "while drop.soil_sleeps_beyond is 0",
+        ],
+    );
     // A negative wake speed is refused; `inf` (never woken by a neighbour) is accepted.
     let text = scenario(
         "duration = 0.1",

@@ -18,6 +18,18 @@ use std::path::Path;
 
 /// A drop from 350 mm onto a 160 × 160 × 30 mm bed, stopped at the rebound's apex.
 fn scenario(sleeps_beyond: f64, dir: &Path) -> Scenario {
+    scenario_of("bounce", 0.3, sleeps_beyond, 0.0, dir)
+}
+
+/// As [`scenario`], of `kind` ("bounce" or "drop"), run for at most `duration`, with woken
+/// soil slower than `sleeps_again_below` put back to sleep.
+fn scenario_of(
+    kind: &str,
+    duration: f64,
+    sleeps_beyond: f64,
+    sleeps_again_below: f64,
+    dir: &Path,
+) -> Scenario {
     let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/pot-72cell.toml");
     let model = std::fs::read_to_string(shipped)
         .unwrap()
@@ -30,15 +42,16 @@ fn scenario(sleeps_beyond: f64, dir: &Path) -> Scenario {
     let text = format!(
         r#"
 name = "far-bed"
-kind = "bounce"
+kind = "{kind}"
 seed = 1
 model = "{}"
 [time]
-duration = 0.3
+duration = {duration}
 rayleigh_fraction = 0.1
 [drop]
 height = 0.35
 soil_sleeps_beyond = {sleeps_beyond}
+soil_sleeps_again_below = {sleeps_again_below}
 cache_dir = "{}"
 [drop.soil]
 length = 0.16
@@ -126,6 +139,89 @@ fn a_sleeping_far_bed_changes_no_observable_beyond_half_a_percent() {
         change > 0.005,
         "sleepers 10 mm away changed nothing beyond 0.5 % (largest: {key}, {:.2} %)",
         100.0 * change
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The pot centre's height at each apex (vz turning from up to down) after the first
+/// contact, above its height at that contact, from a run's `series.csv`, m.
+fn apexes(out: &Path) -> Vec<f64> {
+    let text = std::fs::read_to_string(out.join("series.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    // Columns: time, centre z, centre vz, pot–soil force, ...
+    let first = rows.iter().position(|r| r[3] > 0.0).expect("the pot lands");
+    let z0 = rows[first][1];
+    rows[first..]
+        .windows(2)
+        .filter(|w| w[0][2] > 0.0 && w[1][2] <= 0.0)
+        .map(|w| w[0][1].max(w[1][1]) - z0)
+        .collect()
+}
+
+/// Woken soil put back to sleep once still and far from the pot
+/// (`drop.soil_sleeps_again_below`): the bed under the rebounding pot sleeps while the pot is
+/// in the air and wakes as it comes down. Below 2 mm/s the second rebound, the first thing
+/// this can change, stays within 0.5 % of the run with the woken bed kept awake (measured:
+/// +0.03 %; a release 1 µm higher moves it by 0.2 %, and what follows the second landing,
+/// the pot tumbling, is a draw), while far less of the bed is awake on average. Below
+/// 5 mm/s it moved by +0.29 %, below 1 cm/s by −0.58 %: the bed still rings that fast.
+#[test]
+fn soil_put_back_to_sleep_changes_no_observable_beyond_half_a_percent() {
+    let dir = std::env::temp_dir().join(format!("dibble-sleep-again-{}", std::process::id()));
+    let run = |again: f64| {
+        let out = dir.join(format!("again-{again}"));
+        let mut s = scenario_of("drop", 0.45, 0.045, again, &dir);
+        s.spec.output.series_interval = 1e-5;
+        let o = experiments::run(&s, &out, &RunOptions::default())
+            .unwrap()
+            .observables;
+        (o, apexes(&out))
+    };
+    let (awake, awake_apexes) = run(0.0);
+    let (again, again_apexes) = run(0.002);
+    for o in [&awake, &again] {
+        assert_eq!(
+            o["bonds_broken"].as_u64().unwrap(),
+            0,
+            "the pot broke: {o:?}"
+        );
+    }
+    let mean = |o: &Map<String, Value>| o["soil_awake_mean"].as_f64().unwrap();
+    assert!(
+        mean(&again) < 0.6 * mean(&awake),
+        "awake on average: {} kept awake, {} put back to sleep",
+        mean(&awake),
+        mean(&again)
+    );
+    let (change, key) = largest_change(&awake, &again);
+    assert!(
+        change < 0.005,
+        "putting the bed back to sleep moved {key} by {:.2} %",
+        100.0 * change
+    );
+    assert!(
+        awake_apexes.len() >= 2 && again_apexes.len() >= 2,
+        "two rebounds: {awake_apexes:?} {again_apexes:?}"
+    );
+    let second = again_apexes[1] / awake_apexes[1] - 1.0;
+    assert!(
+        second.abs() < 0.005,
+        "putting the bed back to sleep moved the second rebound by {:.2} % ({:?} against {:?})",
+        100.0 * second,
+        again_apexes,
+        awake_apexes
+    );
+    eprintln!(
+        "awake on average {:.0} and {:.0} of {}; second rebound {:.3} and {:.3} mm",
+        mean(&awake),
+        mean(&again),
+        awake["soil_particles"],
+        1e3 * awake_apexes[1],
+        1e3 * again_apexes[1]
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

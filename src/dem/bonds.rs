@@ -640,6 +640,33 @@ impl BondSet {
         ids
     }
 
+    /// For every stable id below `n_ids`, the smallest id it is joined to through intact
+    /// bonds (itself when it has none): particles with the same root are one bonded piece.
+    pub fn component_roots(&self, n_ids: usize) -> Vec<u32> {
+        let mut parent: Vec<u32> = (0..n_ids as u32).collect();
+        fn root(parent: &mut [u32], mut x: u32) -> u32 {
+            while parent[x as usize] != x {
+                let up = parent[parent[x as usize] as usize];
+                parent[x as usize] = up;
+                x = up;
+            }
+            x
+        }
+        for (&[a, b], _) in self.ids.iter().zip(&self.states).filter(|(_, s)| s.intact) {
+            if (a as usize) >= n_ids || (b as usize) >= n_ids {
+                continue;
+            }
+            let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+            // The smaller root stays a root, so every root is its piece's smallest id.
+            match ra.cmp(&rb) {
+                std::cmp::Ordering::Less => parent[rb as usize] = ra,
+                std::cmp::Ordering::Greater => parent[ra as usize] = rb,
+                std::cmp::Ordering::Equal => {}
+            }
+        }
+        (0..n_ids as u32).map(|x| root(&mut parent, x)).collect()
+    }
+
     /// Maps ids to indices and rebuilds the incidence lists.
     fn reindex(&mut self, particles: &Particles) {
         let index_of = particles.index_of_ids();
@@ -1075,7 +1102,20 @@ impl World {
 
 #[cfg(test)]
 mod tests {
-    use super::small_sin_cos;
+    use super::{small_sin_cos, Bond, BondParams, BondSet};
+    use crate::dem::Vec3;
+
+    #[test]
+    fn component_roots_name_each_piece_by_its_smallest_id() {
+        let props = BondParams::new(1e7, 1e7, 1e5, 1e5, 1e-3).resolve(1e-3, 1e-3);
+        let mut set = BondSet::new();
+        // Pieces {0, 2, 5} and {1, 4}; 3 and 6 alone.
+        set.add([[2, 5], [0, 2], [4, 1]].map(|ids| Bond::new(ids, props, Vec3::X)));
+        assert_eq!(set.component_roots(7), vec![0, 1, 0, 3, 1, 0, 6]);
+        // Ids past the range are left out, not followed.
+        set.add([Bond::new([3, 9], props, Vec3::X)]);
+        assert_eq!(set.component_roots(7)[3], 3);
+    }
 
     #[test]
     fn small_angle_series_matches_sin_cos() {

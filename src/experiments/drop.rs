@@ -50,11 +50,20 @@ pub struct DropSpec {
     pub rest_speed: f64,
     /// Soil farther than this from every pot particle sleeps (held still, it costs little)
     /// until the pot comes this close, m; checked every 10 steps, with the distance the pot
-    /// can cover in them added. 0 (the default): the whole bed is live. Sleepers are a fixed
-    /// boundary to the live bed, so this is an approximation whose error falls with the
-    /// distance; see `tests/drop_far_bed.rs` for what it changes.
+    /// can cover in them added. A piece broken off the pot wakes the bed within this × its
+    /// size relative to the pot's ((its share of the pot's spheres)^⅓: 4.5 mm of 60 for a
+    /// single sphere), since so small a body disturbs only the bed it touches. 0 (the
+    /// default): the whole bed is live. Sleepers are a fixed boundary to the live bed, so
+    /// this is an approximation whose error falls with the distance; see
+    /// `tests/drop_far_bed.rs` for what it changes.
     #[serde(default)]
     pub soil_sleeps_beyond: f64,
+    /// Woken soil goes back to sleep once it is slower than this (m/s, centre and surface)
+    /// and farther than 1.25 × the waking distance from every pot particle: the bed under a
+    /// rebounding pot and the bed a rolling pot has left. 0 (the default): woken soil stays
+    /// awake. Needs `soil_sleeps_beyond`.
+    #[serde(default)]
+    pub soil_sleeps_again_below: f64,
     /// Longest time the loaded, freshly bonded bed is given to come to rest before the pot
     /// is released, s.
     #[serde(default = "default_relax_time")]
@@ -142,6 +151,20 @@ impl DropSpec {
                 "soil_sleeps_beyond",
                 self.soil_sleeps_beyond,
                 "a distance ≥ 0 (m; 0: the whole bed is live)",
+            );
+        }
+        if !(self.soil_sleeps_again_below >= 0.0 && self.soil_sleeps_again_below.is_finite()) {
+            return bad(
+                "soil_sleeps_again_below",
+                self.soil_sleeps_again_below,
+                "a speed ≥ 0 (m/s; 0: woken soil stays awake)",
+            );
+        }
+        if self.soil_sleeps_again_below > 0.0 && self.soil_sleeps_beyond == 0.0 {
+            return bad(
+                "soil_sleeps_again_below",
+                self.soil_sleeps_again_below,
+                "0 while drop.soil_sleeps_beyond is 0 (the whole bed is live)",
             );
         }
         if !(self.film.frame_rate_hz >= 0.0 && self.film.frame_rate_hz.is_finite()) {
@@ -572,6 +595,8 @@ pub fn run(
     let mut force_history: Vec<f64> = Vec::new();
     let mut loads: Vec<PointLoad> = Vec::new();
     let mut taken = 0;
+    // Soil spheres awake, summed over the steps of this run (not restored on a resume).
+    let mut awake_soil_steps = 0.0;
     macro_rules! progress {
         () => {
             DropProgress {
@@ -591,14 +616,40 @@ pub fn run(
     let first = supervisor
         .restore(&mut world, &mut progress!())?
         .map_or(1, |done| done + 1);
-    // How far ahead the far bed is woken: the pot may move at up to twice its impact speed
-    // in the 10 steps between checks.
+    // The far bed is woken every 10 steps, that far ahead of where the pot may go in them
+    // (at up to twice its impact speed).
     const WAKE_CHECK_EVERY: u64 = 10;
-    let wake_reach = spec.soil_sleeps_beyond + 2.0 * impact_speed * ts.dt * WAKE_CHECK_EVERY as f64;
+    // Bed put back to sleep lies this much farther out, so that sleeping and waking do not
+    // take turns on the same particles while the pot stays where it is.
+    const SLEEP_AGAIN_FARTHER: f64 = 1.25;
+    let travel = 2.0 * impact_speed * ts.dt * WAKE_CHECK_EVERY as f64;
+    let n_pot = world.particles.len() - n_soil as usize;
+    // How far each pot particle wakes the bed, by id − n_soil: the whole pot wakes it within
+    // `soil_sleeps_beyond`, a piece broken off within that × its size relative to the pot's
+    // ((its share of the pot's spheres)^⅓). Looked at again whenever a bond breaks.
+    let mut reach_of = vec![spec.soil_sleeps_beyond; n_pot];
+    let mut reach_at_broken = usize::MAX;
     for step in first..=steps {
         if spec.soil_sleeps_beyond > 0.0 && step % WAKE_CHECK_EVERY == 0 {
-            world.wake_near(|p, k| p.id[k] >= n_soil, wake_reach);
+            let broken = world.bonds.broken_count();
+            if broken != reach_at_broken {
+                reach_at_broken = broken;
+                piece_reach(&world, n_soil, spec.soil_sleeps_beyond, &mut reach_of);
+            }
+            let reach = |p: &Particles, k: usize| {
+                (p.id[k] >= n_soil).then(|| reach_of[(p.id[k] - n_soil) as usize] + travel)
+            };
+            world.wake_in(&Proximity::within(&world.particles, reach));
+            if spec.soil_sleeps_again_below > 0.0 {
+                let keep = Proximity::within(&world.particles, |p, k| {
+                    reach(p, k).map(|d| SLEEP_AGAIN_FARTHER * d)
+                });
+                world.sleep_still_outside(&keep, spec.soil_sleeps_again_below, |p, k| {
+                    p.id[k] < n_soil
+                });
+            }
         }
+        awake_soil_steps += (n_soil as usize - world.sleeping) as f64;
         supervisor.step(&mut world)?;
         taken = step;
         // Pot–soil contacts as the film sees them. Under the soil layer the film feels the
@@ -711,12 +762,16 @@ pub fn run(
     // The balance: what still holds to the root ball through intact bonds.
     let held = world.bonded_components(&anchor);
     let index = world.particles.index_of_ids();
-    let held_mass: f64 = held
+    let (mut held_mass, mut held_moment) = (0.0, Vec3::ZERO);
+    for k in held
         .iter()
         .filter(|&&id| id >= n_soil)
         .filter_map(|&id| index.get(id as usize).copied().flatten())
-        .map(|k| world.particles.mass[k as usize])
-        .sum();
+    {
+        let m = world.particles.mass[k as usize];
+        held_mass += m;
+        held_moment += world.particles.position[k as usize] * m;
+    }
     let matrix_loss = 100.0 * (pot_mass - held_mass) / pot_mass;
     let h2 = if apex_z.is_finite() {
         (apex_z - impact_z).max(0.0)
@@ -765,12 +820,27 @@ pub fn run(
     obs.insert("bounce_height_mm".into(), json!(h2 * 1e3));
     obs.insert("restitution".into(), json!((h2 / spec.height).sqrt()));
     obs.insert("pot_mass_kg".into(), json!(pot_mass));
+    // Where the root ball ended, from the centre of its footprint at release (the pieces
+    // broken off are left out).
+    let ball_offset = held_moment / held_mass.max(f64::MIN_POSITIVE) - origin;
+    obs.insert(
+        "root_ball_offset_m".into(),
+        json!([ball_offset.x, ball_offset.y, ball_offset.z]),
+    );
     obs.insert("bonds_broken".into(), json!(world.bonds.broken_count()));
     // Only soil sleeps once the pot is released, and none of it with the whole bed live.
+    // Without sleeping again, what is awake at the end is all that ever woke.
     obs.insert(
         "soil_particles_woken".into(),
         json!(n_soil as usize - world.sleeping),
     );
+    let stepped = taken.saturating_sub(first - 1);
+    if stepped > 0 {
+        obs.insert(
+            "soil_awake_mean".into(),
+            json!(awake_soil_steps / stepped as f64),
+        );
+    }
     obs.extend(facts);
 
     obs.insert("film".into(), json!(film_summary));
@@ -786,6 +856,22 @@ pub fn run(
         },
         obs,
     ))
+}
+
+/// Sets `reach[id − n_soil]` of every pot particle to `distance` × (its bonded piece's share
+/// of the pot's spheres)^⅓: the whole pot wakes the bed within `distance`, a piece in
+/// proportion to its size.
+fn piece_reach(world: &World, n_soil: u32, distance: f64, reach: &mut [f64]) {
+    let n_pot = reach.len();
+    let roots = world.bonds.component_roots(n_soil as usize + n_pot);
+    let mut size = vec![0u32; n_pot];
+    for &r in &roots[n_soil as usize..] {
+        size[(r - n_soil) as usize] += 1;
+    }
+    for (k, d) in reach.iter_mut().enumerate() {
+        let root = roots[n_soil as usize + k] - n_soil;
+        *d = distance * (size[root as usize] as f64 / n_pot as f64).cbrt();
+    }
 }
 
 /// What a scanning film at `rate_hz` reads as the peak of the total force `history` (one

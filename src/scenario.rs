@@ -45,6 +45,10 @@ use std::sync::Arc;
 mod guards;
 pub use guards::GuardSpec;
 
+/// Most spheres a lattice block may place (ten million take about 2 GB; far more would fill
+/// memory before a step runs, as a mistyped spacing can ask).
+const MAX_LATTICE_PARTICLES: f64 = 1e7;
+
 /// The scenario built into the binary: `dibble run` with no file runs it (the study's 350 mm
 /// free drop; its soil bed and pot are cached in `scenarios/cache/` under the working
 /// directory).
@@ -598,6 +602,22 @@ impl Scenario {
                                 self.err(&key("spacing"), format!("found {s}, expected > 0 (m)"))
                             );
                         }
+                    }
+                    // A lattice far finer than its region would fill memory before anything
+                    // runs: refuse it here, naming the sites it would hold.
+                    let a = b.spacing.unwrap_or(2.2 * r);
+                    let per_axis =
+                        |l: f64, h: f64| (((h - l - 2.0 * r) / a).floor() + 1.0).max(0.0);
+                    let sites =
+                        per_axis(lo[0], hi[0]) * per_axis(lo[1], hi[1]) * per_axis(lo[2], hi[2]);
+                    let placed = sites.min(b.count.map_or(f64::INFINITY, |c| c as f64));
+                    if placed > MAX_LATTICE_PARTICLES {
+                        return Err(self.err(
+                            &key("spacing"),
+                            format!(
+                                "the lattice of spacing {a} m in its region would hold {sites:.3e} spheres; expected at most {MAX_LATTICE_PARTICLES:.0e} (a larger spacing or radius, or a count)"
+                            ),
+                        ));
                     }
                 }
                 Arrangement::File => {

@@ -182,6 +182,24 @@ fn negative_radius_is_an_error() {
 }
 
 #[test]
+fn a_lattice_too_fine_for_memory_is_an_error() {
+    // 0.03 m / 1e-9 m per axis: about 2.7e25 sites; refused before anything is allocated.
+    let text = scenario("duration = 0.1", "radius = 0.003", "")
+        .replace("spacing = 0.007", "spacing = 1e-9");
+    check_fails(
+        "fine-lattice",
+        &text,
+        MODEL,
+        &[
+            "case.toml",
+            "particles[0].spacing",
+            "would hold",
+            "expected at most",
+        ],
+    );
+}
+
+#[test]
 fn restitution_outside_zero_one_is_an_error() {
     for bad in ["0.0", "1.2", "-0.5"] {
         let model = MODEL.replace("restitution = 0.45", &format!("restitution = {bad}"));

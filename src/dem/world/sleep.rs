@@ -131,10 +131,11 @@ impl World {
     /// }
     /// particles.velocity[9] = Vec3::new(0.0, 0.0, 0.1);
     /// let mut world = World::new(particles, table, vec![], WorldConfig::default()).unwrap();
-    /// // Still and more than 35 mm from the first: ids 4 to 8 (9 moves).
+    /// // Still and outside 35 mm of the first (binned: 40 mm counts as near): ids 5 to 8
+    /// // (9 moves).
     /// let near = Proximity::to(&world.particles, |p, k| p.id[k] == 0, 0.035);
-    /// assert_eq!(world.sleep_still_outside(&near, 0.01, |_, _| true), 5);
-    /// assert!(world.particles.asleep[4] && !world.particles.asleep[3]);
+    /// assert_eq!(world.sleep_still_outside(&near, 0.01, |_, _| true), 4);
+    /// assert!(world.particles.asleep[5] && !world.particles.asleep[4]);
     /// assert!(!world.particles.asleep[9]);
     /// ```
     pub fn sleep_still_outside(

@@ -156,6 +156,18 @@ pub struct ParticleBlock {
     pub velocity: Option<[f64; 3]>,
 }
 
+impl ParticleBlock {
+    /// The lattice's spacing (m) and its sites along x, y and z, as whole numbers (f64, so
+    /// that a region far too large for its spacing does not overflow before it is refused);
+    /// `None` without a radius or a region.
+    fn lattice(&self) -> Option<(f64, [f64; 3])> {
+        let (r, lo, hi) = (self.radius?, self.region_min?, self.region_max?);
+        let a = self.spacing.unwrap_or(2.2 * r);
+        let per_axis = |i: usize| (((hi[i] - lo[i] - 2.0 * r) / a).floor() + 1.0).max(0.0);
+        Some((a, [per_axis(0), per_axis(1), per_axis(2)]))
+    }
+}
+
 /// A wall.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
@@ -605,11 +617,8 @@ impl Scenario {
                     }
                     // A lattice far finer than its region would fill memory before anything
                     // runs: refuse it here, naming the sites it would hold.
-                    let a = b.spacing.unwrap_or(2.2 * r);
-                    let per_axis =
-                        |l: f64, h: f64| (((h - l - 2.0 * r) / a).floor() + 1.0).max(0.0);
-                    let sites =
-                        per_axis(lo[0], hi[0]) * per_axis(lo[1], hi[1]) * per_axis(lo[2], hi[2]);
+                    let (a, [nx, ny, nz]) = b.lattice().expect("radius and region checked");
+                    let sites = nx * ny * nz;
                     let placed = sites.min(b.count.map_or(f64::INFINITY, |c| c as f64));
                     if placed > MAX_LATTICE_PARTICLES {
                         return Err(self.err(
@@ -719,12 +728,9 @@ impl Scenario {
                 Arrangement::JitteredLattice => {
                     let r = b.radius.expect("validated");
                     let lo = vec3(b.region_min.expect("validated"));
-                    let hi = vec3(b.region_max.expect("validated"));
-                    let a = b.spacing.unwrap_or(2.2 * r);
-                    let count = |l: f64, h: f64| {
-                        (((h - l - 2.0 * r) / a).floor() as i64 + 1).max(0) as usize
-                    };
-                    let (nx, ny, nz) = (count(lo.x, hi.x), count(lo.y, hi.y), count(lo.z, hi.z));
+                    let (a, sites) = b.lattice().expect("validated");
+                    // Validation bounds the sites, so they fit.
+                    let [nx, ny, nz] = sites.map(|n| n as usize);
                     let limit = b.count.unwrap_or(usize::MAX);
                     'fill: for kz in 0..nz {
                         for ky in 0..ny {

@@ -20,6 +20,14 @@ use crate::dem::Vec3;
 use rayon::prelude::*;
 use rustc_hash::{FxHashMap, FxHashSet};
 
+/// Puts particle `k` to sleep, its motion zeroed (the caller keeps the count).
+#[inline]
+fn lay_down(p: &mut Particles, k: usize) {
+    p.asleep[k] = true;
+    p.velocity[k] = Vec3::ZERO;
+    p.omega[k] = Vec3::ZERO;
+}
+
 impl World {
     /// Puts the particles for which `keep_awake` is false to sleep, with their velocities
     /// zeroed, and returns how many sleep now. Meant for a bed at rest that a moving body
@@ -32,9 +40,7 @@ impl World {
         let p = &mut self.particles;
         for k in 0..p.len() {
             if !keep_awake(p, k) {
-                p.asleep[k] = true;
-                p.velocity[k] = Vec3::ZERO;
-                p.omega[k] = Vec3::ZERO;
+                lay_down(p, k);
             }
         }
         self.sleeping = p.asleep.iter().filter(|&&a| a).count();
@@ -159,9 +165,7 @@ impl World {
             .collect();
         let p = &mut self.particles;
         for k in sleepers {
-            p.asleep[k] = true;
-            p.velocity[k] = Vec3::ZERO;
-            p.omega[k] = Vec3::ZERO;
+            lay_down(p, k);
             self.sleeping += 1;
         }
         self.sleeping

@@ -318,7 +318,7 @@ fn bonded_cube(
 struct CubeEnd {
     /// Positions by stable id, bit for bit.
     positions: Vec<[u64; 3]>,
-    /// Bond normal forces in bond order, bit for bit.
+    /// Bond normal forces in the order of their particles' ids, bit for bit.
     bond_forces: Vec<u64>,
     broken: usize,
     list_builds: u64,
@@ -356,12 +356,10 @@ fn cube_run(run: CubeRun, steps: usize) -> CubeEnd {
             let x = p.position[k];
             by_id[p.id[k] as usize] = [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()];
         }
-        let forces = w
-            .bonds
-            .bonds()
-            .iter()
-            .map(|b| b.normal_force.to_bits())
-            .collect();
+        // By the bonds' particle ids: reordering the particles reorders the bonds too.
+        let mut bonds = w.bonds.bonds();
+        bonds.sort_by_key(|b| b.ids);
+        let forces = bonds.iter().map(|b| b.normal_force.to_bits()).collect();
         CubeEnd {
             positions: by_id,
             bond_forces: forces,

@@ -92,14 +92,18 @@
 //! world's gather over a compressed incidence list in ascending bond order: the sums do not
 //! depend on the thread count. Bonds are keyed by stable ids, so they survive neighbour-list
 //! rebuilds and particle reordering; their array indices are looked up again after every list
-//! build (the only place particles are reordered).
+//! build (the only place particles are reordered). When the particles are reordered the bonds
+//! are sorted along them (by the smaller, then the larger array index of their ends), which
+//! depends on the particle order alone.
 //!
 //! # Storage
 //! Every step streams through every bond, so [`BondSet`] keeps only what a step reads and
 //! writes together (normal, loads, largest compression, an index to its constants): 120 bytes
 //! a bond. The constants, with A and J set up once, are stored once per distinct
 //! [`BondProperties`]; ids and breakage records sit in arrays of their own. [`BondSet::bond`]
-//! and [`BondSet::bonds`] hand out whole [`Bond`] values.
+//! and [`BondSet::bonds`] hand out whole [`Bond`] values. Sorting the bonds along the
+//! particles makes the update read the particle arrays nearly in order; a bond between two
+//! sleepers is skipped without reading its state or writing its load slot.
 //!
 //! ```
 //! use dibble::dem::bonds::BondParams;
@@ -503,7 +507,8 @@ impl BondSet {
         Self::default()
     }
 
-    /// Bond `k` (in the order they were formed).
+    /// Bond `k` in storage order: the order they were formed until the world first reorders
+    /// its particles, then the particles' order (see [`World::refresh_lists`]).
     ///
     /// # Panics
     /// If `k` is not below [`BondSet::len`].
@@ -522,7 +527,7 @@ impl BondSet {
         }
     }
 
-    /// A copy of every bond, in the order they were formed.
+    /// A copy of every bond, in storage order (as [`BondSet::bond`]).
     pub fn bonds(&self) -> Vec<Bond> {
         (0..self.len()).map(|k| self.bond(k)).collect()
     }
@@ -667,6 +672,49 @@ impl BondSet {
         (0..n_ids as u32).map(|x| root(&mut parent, x)).collect()
     }
 
+    /// Puts the bonds in the order of their particles (by the smaller array index of their
+    /// ends, then the larger), so that the bond update walks the particle arrays nearly in
+    /// order instead of at random; called after the particles were reordered. Bonds whose
+    /// particles are gone go last. The order depends only on the particle order, so it is the
+    /// same on any number of threads.
+    pub(crate) fn sort_along(&mut self, particles: &Particles) {
+        let index_of = particles.index_of_ids();
+        let lookup = |id: u32| {
+            index_of
+                .get(id as usize)
+                .copied()
+                .flatten()
+                .unwrap_or(MISSING)
+        };
+        let keys: Vec<(u32, u32)> = self
+            .ids
+            .iter()
+            .map(|&[a, b]| {
+                let (ia, ib) = (lookup(a), lookup(b));
+                if ia == MISSING || ib == MISSING {
+                    (MISSING, MISSING)
+                } else {
+                    (ia.min(ib), ia.max(ib))
+                }
+            })
+            .collect();
+        if keys.windows(2).all(|w| w[0] <= w[1]) {
+            return;
+        }
+        let mut order: Vec<u32> = (0..self.len() as u32).collect();
+        order.sort_by_key(|&k| keys[k as usize]);
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            let old = std::mem::take(v);
+            *v = order.iter().map(|&k| old[k as usize]).collect();
+        }
+        apply(&mut self.ids, &order);
+        apply(&mut self.states, &order);
+        apply(&mut self.breakages, &order);
+        self.loads.resize(order.len(), BondLoad::default());
+        apply(&mut self.loads, &order);
+        self.invalidate_indices();
+    }
+
     /// Maps ids to indices and rebuilds the incidence lists.
     fn reindex(&mut self, particles: &Particles) {
         let index_of = particles.index_of_ids();
@@ -734,13 +782,19 @@ impl BondSet {
             .enumerate()
             .with_min_len(512)
             .for_each(|(k, (((state, breakage), &[a, b]), load))| {
-                *load = BondLoad::default();
-                if !state.intact || a == MISSING || b == MISSING {
+                // Slots that nothing reads are not touched, so the sleeping bed costs little
+                // memory traffic: a bond whose particles are gone is in no incidence list; a
+                // broken bond's slot was zeroed when it broke; and the gather skips sleepers,
+                // so the slot of a bond between two of them is not read (its state stays as it
+                // is: two sleeping ends do not move).
+                if a == MISSING || b == MISSING {
                     return;
                 }
                 let (a, b) = (a as usize, b as usize);
-                // Two sleeping ends do not move: the bond's loads stay as they are.
                 if p.asleep[a] && p.asleep[b] {
+                    return;
+                }
+                if !state.intact {
                     return;
                 }
                 debug_assert!(p.id[a] == ids[k][0] && p.id[b] == ids[k][1]);

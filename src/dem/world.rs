@@ -289,6 +289,7 @@ impl World {
             let cell = 2.0 * self.particles.max_radius() + self.reach;
             let order = NeighbourList::spatial_order(&self.particles, cell);
             self.particles.permute(&order);
+            self.bonds.sort_along(&self.particles);
             self.builds_at_last_reorder = self.neighbours.builds + 1;
             carry
         } else {
@@ -478,9 +479,11 @@ impl World {
             .for_each(|(((&[i, j], history), load), active)| {
                 *active = false;
                 let (i, j) = (i as usize, j as usize);
-                // Two sleepers stay as they are: no load, history kept for when they wake.
+                // Two sleepers stay as they are, history kept for when they wake. Their load
+                // slot is not even written: the gather skips sleepers, so nothing reads it,
+                // and leaving the slots of the sleeping bed untouched saves most of the
+                // memory traffic of a step.
                 if p.asleep[i] && p.asleep[j] {
-                    *load = PairLoad::default();
                     return;
                 }
                 let (mi, mj) = (p.material[i], p.material[j]);

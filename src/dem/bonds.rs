@@ -99,11 +99,12 @@
 //! # Storage
 //! Every step streams through every bond, so [`BondSet`] keeps only what a step reads and
 //! writes together (normal, loads, largest compression, an index to its constants): 120 bytes
-//! a bond. The constants, with A and J set up once, are stored once per distinct
-//! [`BondProperties`]; ids and breakage records sit in arrays of their own. [`BondSet::bond`]
-//! and [`BondSet::bonds`] hand out whole [`Bond`] values. Sorting the bonds along the
-//! particles makes the update read the particle arrays nearly in order; a bond between two
-//! sleepers is skipped without reading its state or writing its load slot.
+//! a bond. The constants, with the spring stiffnesses and stress factors set up once, are
+//! stored once per distinct [`BondProperties`]; ids and breakage records sit in arrays of
+//! their own. [`BondSet::bond`] and [`BondSet::bonds`] hand out whole [`Bond`] values.
+//! Sorting the bonds along the particles makes the update read the particle arrays nearly in
+//! order; a bond between two sleepers is skipped without reading its state or writing its
+//! load slot.
 //!
 //! ```
 //! use dibble::dem::bonds::BondParams;
@@ -436,34 +437,54 @@ struct BondState {
     intact: bool,
 }
 
-/// The constants shared by all bonds of the same properties, with A and J set up once.
+/// The constants shared by all bonds of the same properties, with the four spring
+/// stiffnesses (from A and J) and the stress factors set up once: a step then multiplies
+/// where it would divide.
 #[derive(Clone, Copy, Debug)]
 struct BondKind {
     properties: BondProperties,
-    area: f64,
-    polar: f64,
+    /// S_n A, S_t A, S_t J and S_n J / 2: normal, shear, twist and bending stiffness.
+    normal_spring: f64,
+    shear_spring: f64,
+    twist_spring: f64,
+    bending_spring: f64,
+    /// 1 / A, 2 R_B / J and R_B / J, the stress per unit force and moment.
+    inv_area: f64,
+    bending_stress: f64,
+    twist_stress: f64,
+    /// 1 / σ_c and 1 / τ_c.
+    inv_tensile_strength: f64,
+    inv_shear_strength: f64,
 }
 
 impl BondKind {
     fn of(properties: BondProperties) -> Self {
+        let area = properties.area();
+        let polar = properties.polar_moment();
         Self {
             properties,
-            area: properties.area(),
-            polar: properties.polar_moment(),
+            normal_spring: properties.normal_stiffness * area,
+            shear_spring: properties.shear_stiffness * area,
+            twist_spring: properties.shear_stiffness * polar,
+            bending_spring: properties.normal_stiffness * 0.5 * polar,
+            inv_area: 1.0 / area,
+            bending_stress: 2.0 * properties.radius / polar,
+            twist_stress: properties.radius / polar,
+            inv_tensile_strength: 1.0 / properties.tensile_strength,
+            inv_shear_strength: 1.0 / properties.shear_strength,
         }
     }
 
     /// −F_n/A + 2|M_t|R_B/J, as [`Bond::tensile_stress`].
     #[inline]
     fn tensile_stress(&self, normal_force: f64, bending_moment: Vec3) -> f64 {
-        -normal_force / self.area
-            + 2.0 * bending_moment.length() * self.properties.radius / self.polar
+        -normal_force * self.inv_area + bending_moment.length() * self.bending_stress
     }
 
     /// |F_t|/A + |M_n|R_B/J, as [`Bond::shear_stress`].
     #[inline]
     fn shear_stress(&self, shear_force: Vec3, twist_magnitude: f64) -> f64 {
-        shear_force.length() / self.area + twist_magnitude * self.properties.radius / self.polar
+        shear_force.length() * self.inv_area + twist_magnitude * self.twist_stress
     }
 }
 
@@ -882,13 +903,26 @@ impl Tilt {
 fn small_sin_cos(x: f64) -> (f64, f64) {
     if x.abs() < 1e-3 {
         let x2 = x * x;
-        // Next terms: x⁷/5040 and x⁸/40320, below 2e-25 of the value here.
-        let sin = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0));
-        let cos = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0));
+        // Next terms: x⁷/5040 and x⁸/40320, below 2e-25 of the value here. The factors are
+        // multiplied rather than divided by: a division costs several multiplications.
+        const SIXTH: f64 = 1.0 / 6.0;
+        const TWENTIETH: f64 = 1.0 / 20.0;
+        const TWELFTH: f64 = 1.0 / 12.0;
+        const THIRTIETH: f64 = 1.0 / 30.0;
+        let sin = x * (1.0 - x2 * SIXTH * (1.0 - x2 * TWENTIETH));
+        let cos = 1.0 - x2 * 0.5 * (1.0 - x2 * TWELFTH * (1.0 - x2 * THIRTIETH));
         (sin, cos)
     } else {
         x.sin_cos()
     }
+}
+
+/// `v` carried along with the pair: tilted with the normal, turned by the spin (sine and
+/// cosine) about the new normal `n`, and put back in the tangent plane.
+#[inline(always)]
+fn follow(v: Vec3, tilt: &Tilt, n: Vec3, sin: f64, cos: f64) -> Vec3 {
+    let r = rotate_by(tilt.apply(v), n, sin, cos);
+    r - n * r.dot(n)
 }
 
 /// Rotation of `v` about unit vector `axis` by the angle whose sine and cosine are given.
@@ -966,23 +1000,15 @@ fn update_bond(
     if dist == 0.0 {
         return BondLoad::default();
     }
-    let n = d / dist;
+    let n = d * (1.0 / dist);
     let (wa, wb) = (p.omega[a], p.omega[b]);
     // Follow the pair: tilt of the normal, then the mean spin about it. One tilt factor and
     // one sine and cosine serve both vectors.
     let tilt = Tilt::between(bond.normal, n);
     let spin = 0.5 * (wa + wb).dot(n) * dt;
-    let spin_sin_cos = (spin != 0.0).then(|| small_sin_cos(spin));
-    let follow = |v: Vec3| {
-        let t = tilt.apply(v);
-        let r = match spin_sin_cos {
-            Some((sin, cos)) => rotate_by(t, n, sin, cos),
-            None => t,
-        };
-        r - n * r.dot(n)
-    };
-    let mut shear_force = follow(bond.shear_force);
-    let mut bending_moment = follow(bond.bending_moment);
+    let (sin, cos) = small_sin_cos(spin);
+    let mut shear_force = follow(bond.shear_force, &tilt, n, sin, cos);
+    let mut bending_moment = follow(bond.bending_moment, &tilt, n, sin, cos);
     let mut twist = bond.twist_moment.dot(bond.normal);
     let mut normal_force = bond.normal_force;
     // Relative motion of b with respect to a at the bond point.
@@ -996,8 +1022,7 @@ fn update_bond(
     let w_n = w.dot(n);
     let w_t = w - n * w_n;
     let props = kind.properties;
-    let (area, polar) = (kind.area, kind.polar);
-    let normal_step = -v_n * props.normal_stiffness * area * dt;
+    let normal_step = -v_n * kind.normal_spring * dt;
     if props.compression_restitution < 1.0 {
         normal_force = hysteretic_normal_force(
             normal_force,
@@ -1008,9 +1033,9 @@ fn update_bond(
     } else {
         normal_force += normal_step;
     }
-    shear_force -= v_t * (props.shear_stiffness * area * dt);
-    twist -= w_n * props.shear_stiffness * polar * dt;
-    bending_moment -= w_t * (props.normal_stiffness * 0.5 * polar * dt);
+    shear_force -= v_t * (kind.shear_spring * dt);
+    twist -= w_n * kind.twist_spring * dt;
+    bending_moment -= w_t * (kind.bending_spring * dt);
     bond.normal = n;
     bond.normal_force = normal_force;
     bond.shear_force = shear_force;
@@ -1018,8 +1043,8 @@ fn update_bond(
     bond.bending_moment = bending_moment;
     let sigma = kind.tensile_stress(normal_force, bending_moment);
     let tau = kind.shear_stress(shear_force, twist.abs());
-    let tension_ratio = sigma / props.tensile_strength;
-    let shear_ratio = tau / props.shear_strength;
+    let tension_ratio = sigma * kind.inv_tensile_strength;
+    let shear_ratio = tau * kind.inv_shear_strength;
     if tension_ratio > 1.0 || shear_ratio > 1.0 {
         bond.intact = false;
         *breakage = Some(Breakage {
@@ -1043,10 +1068,10 @@ fn update_bond(
         if inv_mass > 0.0 && inv_inertia > 0.0 {
             let (m, i) = (1.0 / inv_mass, 1.0 / inv_inertia);
             let c = 2.0 * props.damping_ratio;
-            force_on_b -= n * (c * (props.normal_stiffness * area * m).sqrt() * v_n)
-                + v_t * (c * (props.shear_stiffness * area * m).sqrt());
-            moment_on_b -= n * (c * (props.shear_stiffness * polar * i).sqrt() * w_n)
-                + w_t * (c * (props.normal_stiffness * 0.5 * polar * i).sqrt());
+            force_on_b -= n * (c * (kind.normal_spring * m).sqrt() * v_n)
+                + v_t * (c * (kind.shear_spring * m).sqrt());
+            moment_on_b -= n * (c * (kind.twist_spring * i).sqrt() * w_n)
+                + w_t * (c * (kind.bending_spring * i).sqrt());
         }
     }
     let shear_arm = n.cross(shear_force);

@@ -31,6 +31,7 @@ fn default_bed_recipe_hashes_as_before() {
 fn shipped_scenarios_find_their_cached_beds() {
     for name in [
         "drop-350mm.toml",
+        "drop-350mm-until-rest.toml",
         "drop-series.toml",
         "bounce.toml",
         "incline.toml",

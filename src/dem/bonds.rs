@@ -724,15 +724,12 @@ impl BondSet {
         }
         let mut order: Vec<u32> = (0..self.len() as u32).collect();
         order.sort_by_key(|&k| keys[k as usize]);
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
-            let old = std::mem::take(v);
-            *v = order.iter().map(|&k| old[k as usize]).collect();
-        }
-        apply(&mut self.ids, &order);
-        apply(&mut self.states, &order);
-        apply(&mut self.breakages, &order);
+        // In place, so that the sort needs no second copy of the bond arrays.
+        permute_in_place(&mut self.ids, &order);
+        permute_in_place(&mut self.states, &order);
+        permute_in_place(&mut self.breakages, &order);
         self.loads.resize(order.len(), BondLoad::default());
-        apply(&mut self.loads, &order);
+        permute_in_place(&mut self.loads, &order);
         self.invalidate_indices();
     }
 
@@ -858,6 +855,30 @@ impl BondSet {
                 *force -= load.force_on_first;
                 *torque += load.torque_on_second;
             }
+        }
+    }
+}
+
+/// Reorders `v` so that element k is the one that was at `order[k]` (a permutation of the
+/// indices), following each cycle of the permutation with one element held aside.
+fn permute_in_place<T: Copy>(v: &mut [T], order: &[u32]) {
+    debug_assert_eq!(v.len(), order.len());
+    let mut placed = vec![false; v.len()];
+    for start in 0..v.len() {
+        if placed[start] {
+            continue;
+        }
+        let held = v[start];
+        let mut k = start;
+        loop {
+            placed[k] = true;
+            let from = order[k] as usize;
+            if from == start {
+                v[k] = held;
+                break;
+            }
+            v[k] = v[from];
+            k = from;
         }
     }
 }
@@ -1181,7 +1202,7 @@ impl World {
 
 #[cfg(test)]
 mod tests {
-    use super::{small_sin_cos, Bond, BondParams, BondSet};
+    use super::{permute_in_place, small_sin_cos, Bond, BondParams, BondSet};
     use crate::dem::Vec3;
 
     #[test]
@@ -1194,6 +1215,15 @@ mod tests {
         // Ids past the range are left out, not followed.
         set.add([Bond::new([3, 9], props, Vec3::X)]);
         assert_eq!(set.component_roots(7)[3], 3);
+    }
+
+    #[test]
+    fn permuting_in_place_takes_each_element_from_its_place_in_the_order() {
+        let order = [3u32, 0, 4, 1, 2, 5];
+        let mut v = [10, 11, 12, 13, 14, 15];
+        let expected: Vec<i32> = order.iter().map(|&k| v[k as usize]).collect();
+        permute_in_place(&mut v, &order);
+        assert_eq!(v.to_vec(), expected);
     }
 
     #[test]

@@ -289,13 +289,18 @@ impl World {
             let cell = 2.0 * self.particles.max_radius() + self.reach;
             let order = NeighbourList::spatial_order(&self.particles, cell);
             self.particles.permute(&order);
-            self.bonds.sort_along(&self.particles);
             self.builds_at_last_reorder = self.neighbours.builds + 1;
             carry
         } else {
             HistoryCarry::SameIndices
         };
+        let reordered = matches!(carry, HistoryCarry::ByIds(_));
         self.neighbours.build(&self.particles, self.reach, &carry);
+        drop(carry);
+        if reordered {
+            // After the build, whose carried histories are gone by now (a lower peak).
+            self.bonds.sort_along(&self.particles);
+        }
         if !self.particles.is_empty() {
             let (lo, hi) = bounding_box(&self.particles.position);
             update_plane_extents(&mut self.walls, lo, hi);

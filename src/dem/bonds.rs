@@ -528,8 +528,9 @@ impl BondSet {
         Self::default()
     }
 
-    /// Bond `k` in storage order: the order they were formed until the world first reorders
-    /// its particles, then the particles' order (see [`World::refresh_lists`]).
+    /// Bond `k` in storage order: bonds are appended as they are formed, and each time the
+    /// world reorders its particles (see [`World::refresh_lists`]) they are sorted along the
+    /// new particle order.
     ///
     /// # Panics
     /// If `k` is not below [`BondSet::len`].
@@ -696,9 +697,13 @@ impl BondSet {
     /// Puts the bonds in the order of their particles (by the smaller array index of their
     /// ends, then the larger), so that the bond update walks the particle arrays nearly in
     /// order instead of at random; called after the particles were reordered. Bonds whose
-    /// particles are gone go last. The order depends only on the particle order, so it is the
-    /// same on any number of threads.
+    /// particles are gone go last, in the order they had. The order depends only on the
+    /// particle order and the previous bond order (a serial, stable sort), so it is the same
+    /// on any number of threads.
     pub(crate) fn sort_along(&mut self, particles: &Particles) {
+        if self.is_empty() {
+            return;
+        }
         let index_of = particles.index_of_ids();
         let lookup = |id: u32| {
             index_of
@@ -772,10 +777,11 @@ impl BondSet {
         }
     }
 
-    /// Updates every intact bond for one step of length `dt` (0: only evaluate the loads of
-    /// the current state) and fills the load buffer. `list_builds` is the neighbour list's
-    /// build count (indices are looked up again whenever it changes); `step` and `time`
-    /// label breakages and are those at the end of the step.
+    /// Updates every intact bond for one step of length `dt` (0: only evaluate the loads of the
+    /// current state) and fills the load slots the gather can read (those of bonds with an
+    /// awake end; a broken bond's slot stays zero from the step it broke). `list_builds` is the
+    /// neighbour list's build count (indices are looked up again whenever it changes); `step`
+    /// and `time` label breakages and are those at the end of the step.
     pub(crate) fn compute_loads(
         &mut self,
         particles: &Particles,

@@ -472,8 +472,9 @@ impl World {
         self.pair_loads
             .resize(self.neighbours.pairs.len(), PairLoad::default());
         self.pair_active.resize(self.neighbours.pairs.len(), false);
-        // Every slot is written (zero for pairs out of range), so the gather reads loads
-        // without a test; the flags tell instruments which pairs were in contact.
+        // Every slot the gather reads is written (zero for pairs out of range), so it reads
+        // loads without a test; only pairs of two sleepers, which it never reads, are left
+        // as they are. The flags tell instruments which pairs were in contact.
         self.neighbours
             .pairs
             .par_iter()

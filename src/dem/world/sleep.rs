@@ -2,15 +2,15 @@
 //! planter pass) need not be stepped where nothing reaches it.
 //!
 //! A sleeper is neither moved nor loaded; pairs and bonds between two sleepers are not
-//! evaluated (their history and loads are kept for when they wake); a pair or bond between a
-//! sleeper and an awake particle loads the awake one only, so the sleepers act as a fixed,
-//! rough boundary. Sleepers wake in three ways: a neighbour within the list reach
-//! or a bonded neighbour moves faster than [`WorldConfig::wake_speed`]; a moving wall may
-//! touch them; or the caller wakes them, by a predicate ([`World::wake_where`]) or by
-//! distance to a set of particles ([`World::wake_near`]); the caller may put still particles
-//! outside such a set back to sleep ([`World::sleep_still_outside`]). Which particles sleep
-//! and wake depends only on the state, so sleeping keeps runs identical on any number of
-//! threads.
+//! evaluated (their history is kept for when they wake, and their loads are computed again
+//! before anything reads them); a pair or bond between a sleeper and an awake particle
+//! loads the awake one only, so the sleepers act as a fixed, rough boundary. Sleepers wake
+//! in three ways: a neighbour within the list reach or a bonded neighbour moves faster than
+//! [`WorldConfig::wake_speed`]; a moving wall may touch them; or the caller wakes them, by
+//! a predicate ([`World::wake_where`]) or by distance to a set of particles
+//! ([`World::wake_near`]); the caller may put still particles outside such a set back to
+//! sleep ([`World::sleep_still_outside`]). Which particles sleep and wake depends only on
+//! the state, so sleeping keeps runs identical on any number of threads.
 
 use super::World;
 #[cfg(doc)]

@@ -704,19 +704,10 @@ impl BondSet {
         if self.is_empty() {
             return;
         }
-        let index_of = particles.index_of_ids();
-        let lookup = |id: u32| {
-            index_of
-                .get(id as usize)
-                .copied()
-                .flatten()
-                .unwrap_or(MISSING)
-        };
         let keys: Vec<(u32, u32)> = self
-            .ids
-            .iter()
-            .map(|&[a, b]| {
-                let (ia, ib) = (lookup(a), lookup(b));
+            .end_indices(particles)
+            .into_iter()
+            .map(|[ia, ib]| {
                 if ia == MISSING || ib == MISSING {
                     (MISSING, MISSING)
                 } else {
@@ -738,8 +729,9 @@ impl BondSet {
         self.invalidate_indices();
     }
 
-    /// Maps ids to indices and rebuilds the incidence lists.
-    fn reindex(&mut self, particles: &Particles) {
+    /// The array indices of every bond's two particles, in bond order (`MISSING` where a
+    /// particle is gone).
+    fn end_indices(&self, particles: &Particles) -> Vec<[u32; 2]> {
         let index_of = particles.index_of_ids();
         let lookup = |id: u32| {
             index_of
@@ -748,11 +740,15 @@ impl BondSet {
                 .flatten()
                 .unwrap_or(MISSING)
         };
-        self.ends = self
-            .ids
+        self.ids
             .iter()
             .map(|ids| [lookup(ids[0]), lookup(ids[1])])
-            .collect();
+            .collect()
+    }
+
+    /// Maps ids to indices and rebuilds the incidence lists.
+    fn reindex(&mut self, particles: &Particles) {
+        self.ends = self.end_indices(particles);
         let n = particles.len();
         self.offsets = vec![0; n + 1];
         let present = |e: &[u32; 2]| e[0] != MISSING && e[1] != MISSING;

@@ -57,8 +57,9 @@
 //! [`calibrate::batch::run_batch`] → run files → response surfaces, desirability and a
 //! verification run → report.
 
+pub mod batch;
 pub mod bench;
-pub mod build;
+pub mod builders;
 pub mod calibrate;
 pub mod checkpoint;
 pub mod dem;
@@ -66,5 +67,7 @@ pub mod experiments;
 pub mod instruments;
 pub mod io;
 pub mod model;
+pub mod probes;
 pub mod rng;
+pub mod run;
 pub mod scenario;

@@ -65,6 +65,9 @@ enum Command {
         /// Scenario file (TOML).
         scenario: PathBuf,
     },
+    /// List what scenario and model files can name: experiment kinds, probe types, and
+    /// contact and rolling laws.
+    Kinds,
     /// Fit response surfaces (full quadratic + ANOVA, reduced models) to a table of runs.
     Rsm(dibble::calibrate::cli::RsmArgs),
     /// Write a design of experiments (Box–Behnken, central composite, factorial, Latin hypercube).
@@ -154,7 +157,9 @@ fn main() -> ExitCode {
             ExitCode::from(match e {
                 RunError::Failed(_) => 1,
                 RunError::Unstable(_) => EXIT_UNSTABLE,
-                RunError::Interrupted { .. } | RunError::StoppedInSetup(_) => EXIT_INTERRUPTED,
+                RunError::Interrupted { .. }
+                | RunError::StoppedInSetup(_)
+                | RunError::BatchInterrupted(_) => EXIT_INTERRUPTED,
             })
         }
     }
@@ -253,22 +258,44 @@ fn dispatch(cli: Cli) -> Result<(), RunError> {
         }
         Command::Calibrate(args) => {
             let progress = std::io::stderr().is_terminal();
+            let control = RunControl {
+                interrupt: Some(interrupt_flag()?),
+                ..RunControl::default()
+            };
             print!(
                 "{}",
-                dibble::calibrate::cli::run_calibrate(&args, progress)?
+                dibble::calibrate::cli::run_calibrate(&args, progress, &control)?
             );
+            Ok(())
+        }
+        Command::Kinds => {
+            println!("experiment kinds (kind = \"...\"):");
+            for k in dibble::scenario::kinds::kinds() {
+                println!("  {:<12} {} (tables: {:?})", k.name, k.summary, k.tables);
+            }
+            println!("probes ([[probe]] type = \"...\"):");
+            for p in dibble::probes::probe_types() {
+                println!("  {:<12} {}", p.name, p.summary);
+            }
+            println!("contact laws (law = \"...\"):");
+            for name in dibble::dem::contact::contact_law_names() {
+                println!("  {name}");
+            }
+            println!("rolling laws (rolling = \"...\"):");
+            for name in dibble::dem::contact::rolling_law_names() {
+                println!("  {name}");
+            }
             Ok(())
         }
         Command::Check { scenario } => {
             let s = Scenario::load(&scenario)?;
-            if s.spec.kind.is_pot_on_soil() {
-                // Loading validated the scenario, the model and the [drop] table; the soil bed
-                // and the pot are built (or read from the cache) when the drop runs.
+            if let Some(description) = s.settings.describe() {
+                // Loading validated the scenario, the model and the kind's own tables; what
+                // the kind builds at run time (a cached bed and pot) is built then.
                 println!(
-                    "{}: valid; kind \"{}\", pot released {} m above the bed (soil bed and pot are built or read from the cache at run time)",
+                    "{}: valid; kind \"{}\", {description}",
                     scenario.display(),
-                    s.spec.kind.name(),
-                    s.spec.drop.as_ref().map_or(0.0, |d| d.height)
+                    s.spec.kind,
                 );
                 return Ok(());
             }

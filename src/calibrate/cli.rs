@@ -12,7 +12,6 @@ use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::data::{read_dataset, read_factor_levels, FactorLevels};
 use super::design::{
     box_behnken, central_composite, full_factorial, latin_hypercube, CcdAlpha, Design, Factor,
 };
@@ -20,7 +19,10 @@ use super::desirability::{
     feasible_set, maximise_desirability, FactorExtent, FeasibleOptions, Goal, OptimizerOptions,
     Optimum, ResponseGoal, ResponseSurface, SearchBox, TargetBand,
 };
+use super::levels::{read_factor_levels, FactorLevels};
 use super::rsm::{fit_full_quadratic, ActualCoefficient, EliminationStep, Reduction, RsmFit};
+use crate::batch::data::read_dataset;
+use crate::run::{RunControl, RunError};
 
 /// How to reduce the full quadratic model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
@@ -877,7 +879,7 @@ pub fn run_doe(args: &DoeArgs) -> Result<String, String> {
 pub struct CalibrateArgs {
     /// Calibration file (TOML): base scenario, factors, targets, design or direct optimiser.
     pub calibration: PathBuf,
-    /// Study directory (default out/<calibration name>); runs already in it are not re-run.
+    /// Output directory of the calibration (default out/<calibration name>); runs already in it are not re-run.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// DEM runs at a time (default: cores / threads per run).
@@ -891,18 +893,23 @@ pub struct CalibrateArgs {
     pub plan: bool,
 }
 
-/// Runs `calibrate` with the DEM and returns the summary (or, with `--plan`, the run list).
-pub fn run_calibrate(args: &CalibrateArgs, progress: bool) -> Result<String, String> {
+/// Runs `calibrate` with the DEM and returns the summary (or, with `--plan`, the run list);
+/// `control` is handed to every run (an interrupt ends the batch, keeping what finished).
+pub fn run_calibrate(
+    args: &CalibrateArgs,
+    progress: bool,
+    control: &RunControl,
+) -> Result<String, RunError> {
     for (flag, value) in [
         ("--jobs", args.jobs),
         ("--threads-per-run", args.threads_per_run),
     ] {
         if value == Some(0) {
-            return Err(format!("{flag}: expected at least 1"));
+            return Err(format!("{flag}: expected at least 1").into());
         }
     }
     if args.plan {
-        return super::flow::plan(&args.calibration, args.out.as_deref());
+        return Ok(super::flow::plan(&args.calibration, args.out.as_deref())?);
     }
     let outcome = super::flow::run_calibration(
         &args.calibration,
@@ -911,8 +918,16 @@ pub fn run_calibrate(args: &CalibrateArgs, progress: bool) -> Result<String, Str
             jobs: args.jobs,
             threads_per_run: args.threads_per_run,
             progress,
+            control: control.clone(),
         },
-        &super::batch::dem_executor,
-    )?;
+        &crate::batch::runner::dem_executor,
+    )
+    .map_err(|e| {
+        if control.interrupted() {
+            RunError::BatchInterrupted(e)
+        } else {
+            RunError::Failed(e)
+        }
+    })?;
     Ok(outcome.summary)
 }

@@ -20,23 +20,24 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::batch::{
-    run_batch, BatchOptions, BatchReport, Executor, ResultRow, ResultsTable, RunRecord, RunRequest,
-    StudyDir,
-};
 use super::desirability::{
     feasible_set, maximise_desirability, Determination, FactorExtent, FeasibleOptions, Goal,
     OptimizerOptions, Optimum, ResponseGoal, ResponseSurface, SearchBox, TargetBand,
 };
 use super::nelder_mead::{self, NelderMeadOptions, NelderMeadResult};
+use super::plan::{CalibrationPlan, Method, PlannedRun};
 use super::plots;
 use super::rsm::{fit_full_quadratic, format_p, EliminationStep, RsmFit};
-use super::study::{Method, PlannedRun, Study};
+use crate::batch::results::{ResultRow, ResultsTable};
+use crate::batch::runner::{
+    run_batch, BatchDir, BatchOptions, BatchReport, Executor, RunRecord, RunRequest,
+};
+use crate::run::RunControl;
 
 /// Options of one calibration.
 #[derive(Debug, Clone, Default)]
 pub struct CalibrateOptions {
-    /// Study directory (default `out/<name>`).
+    /// Output directory (default `out/<name>`).
     pub out: Option<PathBuf>,
     /// Runs at a time (overrides the file).
     pub jobs: Option<usize>,
@@ -44,6 +45,8 @@ pub struct CalibrateOptions {
     pub threads_per_run: Option<usize>,
     /// Progress bar on stderr.
     pub progress: bool,
+    /// Handed to every run (an interrupt ends the batch, keeping what finished).
+    pub control: RunControl,
 }
 
 /// A fitted response.
@@ -92,7 +95,7 @@ pub struct Verification {
 /// What a calibration produced.
 #[derive(Debug, Clone)]
 pub struct CalibrationOutcome {
-    /// Study directory.
+    /// CalibrationPlan directory.
     pub out_dir: PathBuf,
     /// The report.
     pub report: PathBuf,
@@ -168,30 +171,50 @@ fn response_of(record: &RunRecord, name: &str, label: &str) -> Result<f64, Strin
     })
 }
 
-/// Runs the calibration file at `path` with `executor` (normally [`super::batch::dem_executor`]).
+/// [`run_batch`], an interrupt ending the calibration with an error.
+fn batch_run(
+    dir: &BatchDir,
+    requests: &[RunRequest],
+    table: &ResultsTable,
+    batch: &BatchOptions,
+    executor: &Executor<'_>,
+) -> Result<BatchReport, String> {
+    let report = run_batch(dir, requests, table, batch, executor)?;
+    if report.interrupted {
+        let done = report.results.iter().filter(|r| r.is_ok()).count();
+        return Err(format!(
+            "{done} of {} runs of this batch finished",
+            report.results.len()
+        ));
+    }
+    Ok(report)
+}
+
+/// Runs the calibration file at `path` with `executor` (normally [`crate::batch::runner::dem_executor`]).
 pub fn run_calibration(
     path: &Path,
     options: &CalibrateOptions,
     executor: &Executor<'_>,
 ) -> Result<CalibrationOutcome, String> {
-    let study = Study::load(path)?;
+    let study = CalibrationPlan::load(path)?;
     let out_dir = options
         .out
         .clone()
         .unwrap_or_else(|| study.default_out_dir());
-    let dir = StudyDir::create(&out_dir)?;
+    let dir = BatchDir::create(&out_dir)?;
     let batch = BatchOptions::new(
         options.jobs.or(study.spec.batch.jobs),
         options.threads_per_run.or(study.spec.batch.threads_per_run),
         options.progress,
-    );
+    )
+    .with_control(options.control.clone());
     match study.spec.method {
         Method::Rsm => rsm_flow(&study, &dir, &batch, executor),
         Method::NelderMead => nelder_mead_flow(&study, &dir, &batch, executor),
     }
 }
 
-fn factor_names(study: &Study) -> Vec<String> {
+fn factor_names(study: &CalibrationPlan) -> Vec<String> {
     study
         .factors
         .iter()
@@ -200,8 +223,8 @@ fn factor_names(study: &Study) -> Vec<String> {
 }
 
 fn rsm_flow(
-    study: &Study,
-    dir: &StudyDir,
+    study: &CalibrationPlan,
+    dir: &BatchDir,
     batch: &BatchOptions,
     executor: &Executor<'_>,
 ) -> Result<CalibrationOutcome, String> {
@@ -215,7 +238,7 @@ fn rsm_flow(
         rows: planned.iter().map(row_of).collect(),
     };
     let requests: Vec<RunRequest> = planned.iter().map(request_of).collect();
-    let report = run_batch(dir, &requests, &table, batch, executor)?;
+    let report = batch_run(dir, &requests, &table, batch, executor)?;
     let mut counters = Counters {
         requested: 0,
         executed: 0,
@@ -316,7 +339,7 @@ fn rsm_flow(
     let verification = if study.spec.verification.run {
         let run = study.plan("verify", &optimum.coded, 0)?;
         table.rows.push(row_of(&run));
-        let report = run_batch(dir, &[request_of(&run)], &table, batch, executor)?;
+        let report = batch_run(dir, &[request_of(&run)], &table, batch, executor)?;
         counters.add(&report);
         let record = report.records()?.remove(0);
         Some(verification_of(
@@ -406,7 +429,7 @@ fn rsm_flow(
     })
 }
 
-fn actual_of(study: &Study, coded: &[f64]) -> Vec<f64> {
+fn actual_of(study: &CalibrationPlan, coded: &[f64]) -> Vec<f64> {
     study
         .factors
         .iter()
@@ -416,7 +439,7 @@ fn actual_of(study: &Study, coded: &[f64]) -> Vec<f64> {
 }
 
 fn verification_of(
-    study: &Study,
+    study: &CalibrationPlan,
     run: &PlannedRun,
     record: &RunRecord,
     predicted: Option<&[f64]>,
@@ -447,7 +470,7 @@ fn verification_of(
 }
 
 /// Σ wᵢ ((yᵢ − Tᵢ)/scaleᵢ)² of a run.
-fn objective(study: &Study, record: &RunRecord, label: &str) -> Result<f64, String> {
+fn objective(study: &CalibrationPlan, record: &RunRecord, label: &str) -> Result<f64, String> {
     study.spec.targets.iter().try_fold(0.0, |sum, t| {
         let y = response_of(record, &t.response, label)?;
         Ok(sum + t.weight * ((y - t.value) / t.scale()).powi(2))
@@ -455,8 +478,8 @@ fn objective(study: &Study, record: &RunRecord, label: &str) -> Result<f64, Stri
 }
 
 fn nelder_mead_flow(
-    study: &Study,
-    dir: &StudyDir,
+    study: &CalibrationPlan,
+    dir: &BatchDir,
     batch: &BatchOptions,
     executor: &Executor<'_>,
 ) -> Result<CalibrationOutcome, String> {
@@ -485,7 +508,7 @@ fn nelder_mead_flow(
                 .collect::<Result<_, _>>()?;
             table.rows.extend(planned.iter().map(row_of));
             let requests: Vec<RunRequest> = planned.iter().map(request_of).collect();
-            let report = run_batch(dir, &requests, &table, batch, executor)?;
+            let report = batch_run(dir, &requests, &table, batch, executor)?;
             counters.add(&report);
             let mut values = Vec::new();
             for (run, result) in planned.into_iter().zip(report.results) {
@@ -679,7 +702,7 @@ fn nelder_mead_flow(
 }
 
 fn terminal_summary(
-    study: &Study,
+    study: &CalibrationPlan,
     root: &Path,
     counters: &Counters,
     verification: Option<&Verification>,
@@ -709,7 +732,7 @@ fn terminal_summary(
     out
 }
 
-fn report_header(out: &mut String, study: &Study, counters: &Counters) {
+fn report_header(out: &mut String, study: &CalibrationPlan, counters: &Counters) {
     let _ = writeln!(out, "# Calibration {}\n", study.name);
     let _ = writeln!(
         out,
@@ -769,7 +792,7 @@ fn report_header(out: &mut String, study: &Study, counters: &Counters) {
     );
 }
 
-fn report_verification(out: &mut String, study: &Study, v: &Verification, note: &str) {
+fn report_verification(out: &mut String, study: &CalibrationPlan, v: &Verification, note: &str) {
     let _ = writeln!(out, "## Verification run\n");
     let _ = writeln!(out, "{note}\n");
     let _ = write!(out, "Point (run {}, `runs/{}.json`):", v.label, v.hash);
@@ -814,8 +837,8 @@ struct PlotNames {
 }
 
 fn rsm_plots(
-    study: &Study,
-    dir: &StudyDir,
+    study: &CalibrationPlan,
+    dir: &BatchDir,
     models: &[ResponseModel],
     planned: &[PlannedRun],
     optimum: &Optimum,
@@ -905,7 +928,7 @@ fn rsm_plots(
 
 #[allow(clippy::too_many_arguments)]
 fn rsm_report(
-    study: &Study,
+    study: &CalibrationPlan,
     counters: &Counters,
     models: &[ResponseModel],
     planned: &[PlannedRun],
@@ -1115,9 +1138,9 @@ fn rsm_report(
 /// Checks the calibration file and lists its runs, each with its hash and whether the study
 /// directory already holds its result; runs nothing.
 pub fn plan(path: &Path, out: Option<&Path>) -> Result<String, String> {
-    let study = Study::load(path)?;
+    let study = CalibrationPlan::load(path)?;
     let out_dir = out.map_or_else(|| study.default_out_dir(), Path::to_path_buf);
-    let dir = StudyDir { root: out_dir };
+    let dir = BatchDir { root: out_dir };
     let mut text = String::new();
     let _ = writeln!(
         text,

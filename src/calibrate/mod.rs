@@ -1,21 +1,19 @@
 //! Calibration workbench: experimental designs, response-surface fitting with a
 //! Design-Expert style ANOVA, Derringer–Suich desirability with an optimiser and a
-//! feasible-set analysis, a checked CSV reader, and the simulation side that runs a
-//! calibration end to end — parameter overrides on the resolved scenario, a parallel,
-//! resumable batch runner with a result cache, a direct Nelder–Mead optimiser on the DEM,
-//! the `dibble calibrate` flow and its report — plus the command-line entry points the
-//! binary calls.
+//! feasible-set analysis, a direct Nelder–Mead optimiser on the DEM, and the
+//! `dibble calibrate` flow from a calibration file ([`plan`]) to its report ([`flow`]),
+//! plus the command-line entry points the binary calls. The runs themselves go through the
+//! shared run machinery of [`crate::batch`] (overrides, the cached batch runner, data
+//! readers).
 
 #![warn(missing_docs)]
 
-pub mod batch;
 pub mod cli;
-pub mod data;
 pub mod design;
 pub mod desirability;
 pub mod flow;
+pub mod levels;
 pub mod nelder_mead;
-pub mod overrides;
+pub mod plan;
 pub mod plots;
 pub mod rsm;
-pub mod study;

@@ -1,5 +1,6 @@
 //! Choosing and checking the time step: the Rayleigh time of the smallest, stiffest particle
-//! and the Hertz contact time at the fastest expected impact (physics.md, "Time step").
+//! and the Hertz contact time at the fastest expected impact (the contact-time check is
+//! stated in `crate::scenario::timestep`, which chooses a scenario's step).
 
 /// Rayleigh time T_R = π R √(ρ/G) / (0.1631 ν + 0.8766).
 pub fn rayleigh_time(radius: f64, density: f64, shear_modulus: f64, poisson_ratio: f64) -> f64 {
@@ -38,3 +39,22 @@ pub const MAX_RAYLEIGH_FRACTION: f64 = 0.4;
 
 /// Steps per contact below which the report warns that impacts are under-resolved.
 pub const MIN_STEPS_PER_CONTACT: f64 = 30.0;
+
+/// Facts about the chosen time step, reported in summaries.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct TimeStepReport {
+    /// The step, s.
+    pub dt: f64,
+    /// Rayleigh time of the smallest, stiffest particle, s.
+    pub rayleigh_time: f64,
+    /// dt / Rayleigh time.
+    pub rayleigh_fraction: f64,
+    /// Impact speed used for the contact-time check, m/s.
+    pub impact_speed: f64,
+    /// Hertz contact time at that speed for the smallest particle pair, s.
+    pub contact_time: f64,
+    /// Steps per contact.
+    pub steps_per_contact: f64,
+    /// Warnings (under-resolved contacts).
+    pub warnings: Vec<String>,
+}

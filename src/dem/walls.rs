@@ -2,6 +2,13 @@
 //! each with a pose and a linear and angular velocity, so a moving mechanism part can be one.
 //! The force and torque the particles exert on each wall are accumulated every step.
 //!
+//! A wall moves in one of two ways. By default it advances by its velocity each step. An
+//! outside driver (a mechanism link, a servo) instead prescribes the wall's pose after the
+//! next step with [`Wall::prescribe_next`]: the step places the wall exactly there, with the
+//! velocities given (the contacts of that step see them), and the driver reads the load the
+//! particles put on it after the step ([`Wall::force`], [`Wall::torque_about`]). A step
+//! without a prescription advances the wall by its velocity.
+//!
 //! Sphere–wall contacts are found through a per-wall candidate list refreshed together with
 //! the neighbour list (same skin), so a step costs one point query per nearby particle.
 
@@ -70,6 +77,8 @@ pub struct Wall {
     pub(crate) extent: f64,
     /// A plane's normal in world coordinates, refreshed whenever the pose changes.
     plane_normal: Vec3,
+    /// Where an outside driver puts the wall at the next step, with its velocities.
+    next: Option<(Pose, Vec3, Vec3)>,
 }
 
 impl Wall {
@@ -117,6 +126,7 @@ impl Wall {
             moved: 0.0,
             extent,
             plane_normal: Vec3::Z,
+            next: None,
         }
         .with_pose_refreshed()
     }
@@ -145,8 +155,27 @@ impl Wall {
         self.linear_velocity + self.angular_velocity.cross(p - self.pose.translation)
     }
 
-    /// Moves the wall by its velocity over `dt`.
+    /// Prescribes the wall's pose after the next step, and its linear velocity (of the frame
+    /// origin) and angular velocity during that step: the step places it at `pose` exactly.
+    /// The velocities should be those of the motion from the current pose to `pose` (the
+    /// contacts use them); they stay the wall's until changed.
+    pub fn prescribe_next(&mut self, pose: Pose, linear: Vec3, angular: Vec3) {
+        self.next = Some((pose, linear, angular));
+    }
+
+    /// Torque the particles exerted on the wall in the last step about the point `point`
+    /// (a link's centre of mass, say), N m; [`Wall::torque`] is about the frame origin.
+    pub fn torque_about(&self, point: Vec3) -> Vec3 {
+        self.torque + (self.pose.translation - point).cross(self.force)
+    }
+
+    /// Moves the wall over one step of `dt`: to the pose an outside driver prescribed for
+    /// it, else by its velocity.
     pub fn advance(&mut self, dt: f64) {
+        if let Some((pose, linear, angular)) = self.next.take() {
+            self.set_motion(pose, linear, angular);
+            return;
+        }
         let lin = self.linear_velocity.length();
         let ang = self.angular_velocity.length();
         if lin == 0.0 && ang == 0.0 {

@@ -1,7 +1,7 @@
 //! What steers a run from outside its experiment: checkpoints on a cadence, an interrupt
 //! (SIGINT/SIGTERM) that ends the run with a final checkpoint, and resuming from one.
 //!
-//! An experiment drives its loop through a [`Supervisor`]:
+//! The run loop ([`super::run_loop`]) drives each run through a [`Supervisor`]:
 //! 1. [`Supervisor::open_series`] instead of creating series.csv (a resumed run reopens it cut
 //!    back to the checkpoint);
 //! 2. [`Supervisor::restore`] after setting up its world and observers as for a fresh run:
@@ -12,19 +12,19 @@
 //!    the loop would go on: it writes a checkpoint when one is due and stops the run when
 //!    interrupted.
 //!
-//! The experiment's own state (observers, instruments, curves kept for the final plots) is
-//! written and read by the experiment through [`ExperimentState`], so the supervisor knows
-//! nothing of films or bounce trackers.
+//! The state outside the world (the loop's, the experiment's, the probes') is written and
+//! read through [`ExperimentState`], so the supervisor knows nothing of films or bounce
+//! trackers.
 
 use crate::checkpoint::{scenario_difference, Checkpoint, CheckpointEvery};
 use crate::dem::world::World;
 use crate::io::binary::{Decoder, Encoder};
 use crate::io::series::SeriesWriter;
 use crate::io::vtk::write_vtu;
+use crate::run::{RunControl, RunError};
 use crate::scenario::Scenario;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 /// The part of an experiment's state that lives outside the world.
@@ -33,76 +33,6 @@ pub trait ExperimentState {
     fn save(&self, out: &mut Encoder);
     /// Replaces it with what [`ExperimentState::save`] wrote.
     fn restore(&mut self, input: &mut Decoder) -> Result<(), String>;
-}
-
-/// Why a run ended without a summary.
-#[derive(Clone, Debug, PartialEq)]
-pub enum RunError {
-    /// Bad input, or an output could not be written.
-    Failed(String),
-    /// The solver's guards stopped the run (the message says where and why).
-    Unstable(String),
-    /// An interrupt ended the run while it was still building or settling its particles,
-    /// before the first step: there is nothing to resume, and nothing half-built was cached.
-    StoppedInSetup(String),
-    /// An interrupt (or a requested stop) ended the run after writing a checkpoint.
-    Interrupted {
-        /// The step after which it stopped.
-        step: u64,
-        /// The checkpoint written.
-        checkpoint: PathBuf,
-        /// The run's output directory, to resume.
-        out_dir: PathBuf,
-    },
-}
-
-impl std::fmt::Display for RunError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            RunError::Failed(m) | RunError::Unstable(m) => f.write_str(m),
-            RunError::StoppedInSetup(m) => write!(
-                f,
-                "interrupted before the first step ({m}); run it again to start afresh"
-            ),
-            RunError::Interrupted {
-                step,
-                checkpoint,
-                out_dir,
-            } => write!(
-                f,
-                "interrupted after step {step}; the state is saved in {}; continue with: dibble resume {}",
-                checkpoint.display(),
-                out_dir.display()
-            ),
-        }
-    }
-}
-
-impl std::error::Error for RunError {}
-
-impl From<String> for RunError {
-    fn from(message: String) -> Self {
-        RunError::Failed(message)
-    }
-}
-
-impl From<RunError> for String {
-    fn from(e: RunError) -> Self {
-        e.to_string()
-    }
-}
-
-/// How a run is steered from outside (all off by default).
-#[derive(Clone, Debug, Default)]
-pub struct RunControl {
-    /// Write a checkpoint this often.
-    pub checkpoint_every: Option<CheckpointEvery>,
-    /// Set (by a signal handler) to stop after the current step with a checkpoint.
-    pub interrupt: Option<Arc<AtomicBool>>,
-    /// Stop with a checkpoint after this step, as an interrupt would (a time-sliced run).
-    pub stop_after_step: Option<u64>,
-    /// Continue from this checkpoint instead of starting afresh.
-    pub resume: Option<Arc<Checkpoint>>,
 }
 
 /// Steers one experiment's loop (see the module notes).
@@ -120,15 +50,7 @@ pub struct Supervisor {
 impl Supervisor {
     /// A supervisor for running `scenario` into `out`.
     pub fn new(scenario: &Scenario, out: &Path, control: &RunControl) -> Self {
-        let origin = Path::new(&scenario.origin);
-        // A resumed run may start from another directory: record where the file really is.
-        let scenario_origin = if origin.is_file() {
-            std::fs::canonicalize(origin)
-                .map(|p| p.display().to_string())
-                .unwrap_or_else(|_| scenario.origin.clone())
-        } else {
-            scenario.origin.clone()
-        };
+        let scenario_origin = recorded_origin(scenario);
         let now = Instant::now();
         Self {
             wall_seconds_before: control.resume.as_ref().map_or(0.0, |c| c.wall_seconds),
@@ -258,6 +180,52 @@ impl Supervisor {
     /// Wall-clock seconds of stepping, over every part of a resumed run.
     pub fn wall_seconds(&self) -> f64 {
         self.wall_seconds_before + self.started.elapsed().as_secs_f64()
+    }
+}
+
+/// Where `scenario` came from, as a checkpoint records it: a resumed run may start from
+/// another directory, so the file's absolute path.
+fn recorded_origin(scenario: &Scenario) -> String {
+    let origin = Path::new(&scenario.origin);
+    if origin.is_file() {
+        std::fs::canonicalize(origin)
+            .map(|p| p.display().to_string())
+            .unwrap_or_else(|_| scenario.origin.clone())
+    } else {
+        scenario.origin.clone()
+    }
+}
+
+/// Writes the checkpoint of a sweep of runs (a drop series) interrupted after `done` of
+/// them finished, into `out/checkpoint/`: it holds no world and no state, since every run of
+/// the sweep keeps its own result and checkpoint, only what `dibble resume` needs to run the
+/// sweep again; returns the interruption to report.
+pub fn sweep_interrupted(
+    scenario: &Scenario,
+    out: &Path,
+    control: &RunControl,
+    done: u64,
+    wall_seconds: f64,
+) -> RunError {
+    let checkpoint = Checkpoint {
+        dibble_version: env!("CARGO_PKG_VERSION").to_string(),
+        scenario_origin: recorded_origin(scenario),
+        scenario_json: scenario.resolved_json(),
+        step: done,
+        time: 0.0,
+        every: control.checkpoint_every.map(|e| e.to_string()),
+        wall_seconds,
+        series_bytes: 0,
+        world: Vec::new(),
+        experiment: Vec::new(),
+    };
+    match checkpoint.write(&out.join("checkpoint")) {
+        Ok(path) => RunError::Interrupted {
+            step: done,
+            checkpoint: path,
+            out_dir: out.to_path_buf(),
+        },
+        Err(e) => RunError::Failed(e),
     }
 }
 

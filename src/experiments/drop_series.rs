@@ -1,20 +1,95 @@
-//! A series of drops from several heights (the study's Table 4), each run as its own drop
-//! into `OUT/h<mm>/`, then set beside the measured impact forces: a table
-//! (`series_results.csv`) and a plot of force against height (`impact_force_vs_height.svg`).
+//! A series of drops from several heights (the study's Table 4), set beside the measured
+//! impact forces. The drops are one sweep through the shared batch runner
+//! ([`crate::batch::runner`]): each height is the scenario resolved as `kind = "drop"` with
+//! that `drop.height`, run in parallel (one single-threaded drop per core), its result kept
+//! as `OUT/runs/<hash>.json` and its outputs in `OUT/runs/<hash>/`, so a series run again
+//! re-runs nothing it has, and an interrupted series resumes (`dibble resume OUT`): the
+//! finished drops are kept and the interrupted ones go on from their checkpoints. Then a
+//! table (`series_results.csv`, one row per height with the run's directory) and a plot of
+//! force against height (`impact_force_vs_height.svg`).
 //!
 //! Measurements are read from a long-form CSV (`experiment,condition,observable,value,...`,
 //! see `scenarios/measurements/README.md`): the rows with experiment `drop`, a condition
 //! `height_mm=<h>` and the chosen observable.
 
-use super::control::RunControl;
-use super::drop::{self, Mode};
-use super::{RunOptions, Summary, WallReport};
+use super::control::sweep_interrupted;
+use super::drop::DropSpec;
+use crate::batch::overrides::{BaseScenario, Override, TargetPath};
+use crate::batch::results::{ResultRow, ResultsTable};
+use crate::batch::runner::{dem_executor, run_batch, BatchDir, BatchOptions, RunRequest};
+use crate::dem::timestep::TimeStepReport;
 use crate::io::plot::{line_plot, Curve};
+use crate::run::{RunControl, RunError, RunOptions, Summary, WallReport};
+use crate::scenario::kinds::{from_table, KindSchema, KindSettings};
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
+use std::collections::BTreeMap;
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
+
+/// The settings of a drop-series scenario: the drop (`[drop]`, its height replaced by each
+/// of the series') and the series (`[series]`).
+#[derive(Clone, Debug, Serialize)]
+pub struct SeriesSettings {
+    /// The `[drop]` table.
+    pub drop: DropSpec,
+    /// The `[series]` table.
+    pub series: SeriesSpec,
+}
+
+fn parse(mut tables: toml::Table, at: &str) -> Result<Arc<dyn KindSettings>, String> {
+    let table = |tables: &mut toml::Table, name: &str, what: &str| match tables.remove(name) {
+        Some(toml::Value::Table(t)) => Ok(t),
+        _ => Err(format!(
+            "{at}: key '{name}': missing; kind = \"drop_series\" needs a [{name}] table ({what})"
+        )),
+    };
+    let drop = DropSpec::parse(table(&mut tables, "drop", "the drop: pot, bed, film")?, at)?;
+    let series: SeriesSpec = from_table(table(&mut tables, "series", "'heights'")?, at, "series")?;
+    series.validate(at)?;
+    Ok(Arc::new(SeriesSettings { drop, series }))
+}
+
+inventory::submit! {
+    KindSchema {
+        name: "drop_series",
+        summary: "drops from several heights as one cached, parallel sweep, beside measured impact forces (the study's Table 4)",
+        tables: &["drop", "series"],
+        parse,
+    }
+}
+
+impl KindSettings for SeriesSettings {
+    fn resolved(&self) -> serde_json::Map<String, serde_json::Value> {
+        match serde_json::to_value(self) {
+            Ok(serde_json::Value::Object(map)) => map,
+            _ => serde_json::Map::new(),
+        }
+    }
+
+    fn describe(&self) -> Option<String> {
+        Some(format!(
+            "drops from {:?} m, each a drop run (soil bed and pot are built or read from the cache at run time)",
+            self.series.heights
+        ))
+    }
+
+    fn run(
+        &self,
+        scenario: &Scenario,
+        out: &Path,
+        options: &RunOptions,
+        control: &RunControl,
+    ) -> Result<Summary, RunError> {
+        run_series(scenario, &self.series, out, options, control)
+    }
+
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+}
 
 /// The `[series]` table of a drop-series scenario.
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -110,54 +185,90 @@ pub fn read_drop_measurements(path: &Path, observable: &str) -> Result<Vec<Measu
     Ok(out)
 }
 
-/// Runs every drop of the series and compares.
-/// Each drop runs to its end: checkpoints and resume apply to single drops, not to a series.
-pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summary, String> {
-    let series = scenario.spec.series.as_ref().ok_or_else(|| {
-        format!(
-            "{}: kind = \"drop_series\" needs a [series] table",
-            scenario.origin
-        )
-    })?;
+/// Runs every drop of the series through the batch runner and compares.
+fn run_series(
+    scenario: &Scenario,
+    series: &SeriesSpec,
+    out: &Path,
+    options: &RunOptions,
+    control: &RunControl,
+) -> Result<Summary, RunError> {
     let measured = match &series.measurements {
         Some(file) => read_drop_measurements(&scenario.base_dir.join(file), &series.observable)?,
         None => Vec::new(),
     };
     let started = Instant::now();
+    let base = BaseScenario::of_scenario(scenario)?.reshaped("series", &[("kind", "drop")]);
+    let height = TargetPath::parse("drop.height")?;
+    let mut requests = Vec::new();
+    for &h in &series.heights {
+        let resolved = base
+            .resolve(&[Override::number(height.clone(), h)])
+            .map_err(|e| e.to_string())?;
+        requests.push(RunRequest {
+            label: format!("h{:.0}", (h * 1e3).round()),
+            group: "drop".into(),
+            overrides: BTreeMap::from([("drop.height".to_string(), json!(h))]),
+            resolved,
+        });
+    }
+    let dir = BatchDir::create(out)?;
+    let table = ResultsTable {
+        factors: vec!["drop.height".into()],
+        responses: vec![
+            "impact_force_sensor_phase_mean_n".into(),
+            "impact_force_peak_n".into(),
+            "matrix_loss_pct".into(),
+            "restitution".into(),
+        ],
+        rows: requests
+            .iter()
+            .zip(&series.heights)
+            .map(|(r, &h)| ResultRow {
+                label: r.label.clone(),
+                replicate: 0,
+                coded: Vec::new(),
+                actual: vec![h],
+                hash: r.resolved.hash.clone(),
+            })
+            .collect(),
+    };
+    let batch = BatchOptions::new(None, None, options.progress).with_control(control.clone());
+    let report = run_batch(&dir, &requests, &table, &batch, &dem_executor)?;
+    if report.interrupted {
+        let done = report.results.iter().filter(|r| r.is_ok()).count() as u64;
+        return Err(sweep_interrupted(
+            scenario,
+            out,
+            control,
+            done,
+            started.elapsed().as_secs_f64(),
+        ));
+    }
+    let records = report.records()?;
     let mut rows = Vec::new();
-    let mut last = None;
     let mut csv_text = String::from(
-        "height_mm,impact_force_peak_n,impact_force_sensor_n,impact_force_sensor_phase_mean_n,matrix_loss_pct,restitution,measured_n,relative_error_pct\n",
+        "height_mm,impact_force_peak_n,impact_force_sensor_n,impact_force_sensor_phase_mean_n,matrix_loss_pct,restitution,measured_n,relative_error_pct,run_dir\n",
     );
     let (mut steps, mut particles) = (0u64, 0usize);
-    for &h in &series.heights {
-        let mut one = scenario.clone();
-        one.spec.kind = crate::scenario::Kind::Drop;
-        if let Some(d) = one.spec.drop.as_mut() {
-            d.height = h;
-        }
-        let mm = (h * 1e3).round();
-        let dir = out.join(format!("h{mm:.0}"));
-        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let summary = drop::run(&one, &dir, options, &RunControl::default(), Mode::Drop)
-            .map_err(|e| e.to_string())?;
-        let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
-        crate::io::write_atomic(&dir.join("summary.json"), json.as_bytes())?;
-        let o = &summary.observables;
-        let get = |k: &str| o.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+    let mut time_step: Option<TimeStepReport> = None;
+    for (record, &h) in records.iter().zip(&series.heights) {
+        let get = |k: &str| record.number(k).unwrap_or(f64::NAN);
         let reading = get("impact_force_sensor_phase_mean_n");
         let reading = if reading.is_finite() {
             reading
         } else {
             get("impact_force_sensor_n")
         };
+        let mm = (h * 1e3).round();
         let m = measured
             .iter()
             .find(|m| (m.height_mm - h * 1e3).abs() < 0.5)
             .map(|m| m.value);
         let error = m.map(|m| 100.0 * (reading - m) / m);
+        let run_dir = format!("runs/{}", record.hash);
         csv_text.push_str(&format!(
-            "{mm},{},{},{},{},{},{},{}\n",
+            "{mm},{},{},{},{},{},{},{},{run_dir}\n",
             get("impact_force_peak_n"),
             get("impact_force_sensor_n"),
             get("impact_force_sensor_phase_mean_n"),
@@ -175,10 +286,11 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
             "restitution": get("restitution"),
             "measured_n": m,
             "relative_error_pct": error,
+            "run_dir": run_dir,
         }));
-        steps += summary.steps;
-        particles = summary.particles;
-        last = Some(summary);
+        steps += record.steps;
+        particles = record.particles;
+        time_step = read_time_step(&dir.output_dir(&record.hash)).or(time_step);
     }
     crate::io::write_atomic(&out.join("series_results.csv"), csv_text.as_bytes())?;
     let curve = |key: &str| -> Vec<(f64, f64)> {
@@ -210,26 +322,34 @@ pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summ
         &curves,
         false,
     )?;
-    let last = last.ok_or("drop series: no heights")?;
+    let time_step = time_step.ok_or("drop series: no drop reported its time step")?;
     let wall_seconds = started.elapsed().as_secs_f64();
     let mut obs = serde_json::Map::new();
     obs.insert("drops".into(), json!(rows));
+    let label = scenario.label();
     Ok(Summary {
-        scenario: scenario.spec.name.clone(),
-        kind: scenario.spec.kind,
-        seed: scenario.spec.seed,
+        scenario: label.scenario,
+        kind: label.kind,
+        seed: label.seed,
         particles,
         steps,
-        dt: last.dt,
+        dt: time_step.dt,
         simulated_time_s: 0.0,
         wall_seconds,
         particle_steps_per_second: particles as f64 * steps as f64 / wall_seconds.max(1e-9),
         threads: rayon::current_num_threads(),
         neighbour_builds: 0,
-        time_step: last.time_step.clone(),
+        time_step,
         observables: obs,
         walls: Vec::<WallReport>::new(),
         setup_wall_seconds: 0.0,
         step_timings: None,
     })
+}
+
+/// The time step a run's summary.json in `dir` reports.
+fn read_time_step(dir: &Path) -> Option<TimeStepReport> {
+    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+    let summary: serde_json::Value = serde_json::from_str(&text).ok()?;
+    serde_json::from_value(summary.get("time_step")?.clone()).ok()
 }

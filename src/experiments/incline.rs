@@ -12,15 +12,20 @@
 //! on a narrow base tips before it slides: use a low block cut from the substrate, as
 //! `scenarios/incline.toml` does).
 
-use super::drop::{assemble, PotOnSoil};
-use super::{RunOptions, Summary};
+use super::run_loop::{self, Experiment, Finished, Flow, Stepping};
+use crate::builders::pot_on_soil::{assemble, PotOnSoil, PotOnSoilSpec};
+use crate::dem::world::World;
 use crate::dem::Vec3;
+use crate::io::binary::{Decoder, Encoder, Persist};
 use crate::io::plot::{line_plot, Curve};
-use crate::io::series::SeriesWriter;
+use crate::probes::Moment;
+use crate::run::{RunControl, RunError, RunOptions, Summary};
+use crate::scenario::kinds::{from_table, KindSchema, KindSettings};
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
 
 /// The `[incline]` table of an incline scenario.
@@ -123,200 +128,378 @@ pub enum Onset {
     None,
 }
 
-/// Runs an incline scenario.
-pub fn run(scenario: &Scenario, out: &Path, options: &RunOptions) -> Result<Summary, String> {
-    let spec = scenario.spec.drop.as_ref().ok_or_else(|| {
-        format!(
-            "{}: kind = \"incline\" needs a [drop] table (the pot, the bed, the set-down height)",
-            scenario.origin
-        )
-    })?;
-    let tilt = scenario.spec.incline.clone().unwrap_or_default();
-    let PotOnSoil {
-        mut world,
-        n_soil,
-        pot_mass,
-        ts,
-        released_at,
-        facts,
-        relax_seconds,
-        ..
-    } = assemble(scenario, spec, &|| false)?;
-    let g = world.config.gravity.length();
-    let started = Instant::now();
-    let is_pot = |id: u32| id >= n_soil;
-    let pot_centre = |w: &crate::dem::world::World| {
-        let p = &w.particles;
-        let (mut x, mut v) = (Vec3::ZERO, Vec3::ZERO);
-        for k in 0..p.len() {
-            if is_pot(p.id[k]) {
-                x += p.position[k] * p.mass[k];
-                v += p.velocity[k] * p.mass[k];
-            }
-        }
-        (x / pot_mass, v / pot_mass)
-    };
-    // Set down and come to rest on the level bed.
-    let settle_steps = (tilt.settle_time / ts.dt).ceil() as u64;
-    for _ in 0..settle_steps {
-        world
-            .step()
-            .map_err(|e| format!("{}: {e}", scenario.origin))?;
-    }
-    // The bed becomes a rigid rough surface: every soil particle sleeps for good.
-    world.put_to_sleep(|p, k| is_pot(p.id[k]));
-    world.config.wake_speed = f64::INFINITY;
-    // Turning gravity is not work the energy balance can book: the guard stays off.
-    world.config.guards.energy = None;
-    // Base and top layers of the pot as it rests.
-    let p = &world.particles;
-    let pot_z: Vec<(usize, f64)> = (0..p.len())
-        .filter(|&k| is_pot(p.id[k]))
-        .map(|k| (k, p.position[k].z))
-        .collect();
-    let lowest = pot_z.iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
-    let highest = pot_z.iter().map(|x| x.1).fold(f64::NEG_INFINITY, f64::max);
-    let layer = 2.0 * spec.pot.radius;
-    let base_ids: Vec<u32> = pot_z
-        .iter()
-        .filter(|x| x.1 < lowest + layer)
-        .map(|x| p.id[x.0])
-        .collect();
-    let top_ids: Vec<u32> = pot_z
-        .iter()
-        .filter(|x| x.1 > highest - layer)
-        .map(|x| p.id[x.0])
-        .collect();
-    let (start_centre, _) = pot_centre(&world);
+/// The settings of an incline scenario: the pot, the bed and the set-down height (`[drop]`:
+/// `height` and the pot-on-soil recipe's keys) and the tilt (`[incline]`).
+#[derive(Clone, Debug, Serialize)]
+pub struct InclineSettings {
+    /// The `[drop]` table.
+    pub drop: SetDown,
+    /// The `[incline]` table.
+    pub incline: InclineSpec,
+}
 
-    let columns: Vec<String> = [
-        "time_s",
-        "tilt_deg",
-        "pot_downslope_displacement_m",
-        "base_downslope_speed_m_s",
-        "top_downslope_speed_m_s",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    let mut series = SeriesWriter::create(&out.join("series.csv"), &columns)?;
-    let series_every = ((scenario.spec.output.series_interval / ts.dt).round() as u64).max(1);
-    let tilt_steps =
-        ((tilt.max_angle_deg - tilt.start_angle_deg) / tilt.rate_deg_s / ts.dt).ceil() as u64;
-    let bar = super::settle::progress_bar(options.progress, tilt_steps);
-    // Mean down-slope position (x) and speed of a set of pot particles.
-    let mean_along = |w: &crate::dem::world::World, ids: &[u32]| {
-        let index = w.particles.index_of_ids();
-        let (mut x, mut v, mut mass) = (0.0, 0.0, 0.0);
-        for &id in ids {
-            if let Some(k) = index.get(id as usize).copied().flatten() {
-                let k = k as usize;
-                let m = w.particles.mass[k];
-                x += m * w.particles.position[k].x;
-                v += m * w.particles.velocity[k].x;
-                mass += m;
-            }
-        }
-        if mass > 0.0 {
-            (x / mass, v / mass)
-        } else {
-            (0.0, 0.0)
+/// The `[drop]` table of an incline scenario.
+#[derive(Clone, Debug, Serialize)]
+pub struct SetDown {
+    /// Height above the bed from which the pot is set down, m.
+    pub height: f64,
+    /// The pot, the bed, their bonds and the bed's relaxation.
+    #[serde(flatten)]
+    pub assembly: PotOnSoilSpec,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SetDownKeys {
+    height: f64,
+}
+
+fn parse(mut tables: toml::Table, at: &str) -> Result<Arc<dyn KindSettings>, String> {
+    let drop = match tables.remove("drop") {
+        Some(toml::Value::Table(t)) => t,
+        _ => {
+            return Err(format!(
+                "{at}: key 'drop': missing; kind = \"incline\" needs a [drop] table (the pot, the bed, the set-down height)"
+            ))
         }
     };
-    // The soft block leans elastically before anything gives way: only a top that has gone
-    // a quarter of the block's height further than the base counts as tipping.
-    let tip_distance = (0.25 * (highest - lowest)).max(3.0 * tilt.slide_distance);
-    let (base_start, _) = mean_along(&world, &base_ids);
-    let (top_start, _) = mean_along(&world, &top_ids);
-    let mut onset = Onset::None;
-    let mut onset_angle = f64::NAN;
-    let mut curve = Vec::new();
-    let mut taken = settle_steps;
-    for step in 1..=tilt_steps {
-        let phi = (tilt.start_angle_deg + tilt.rate_deg_s * step as f64 * ts.dt).to_radians();
-        // In the bed's frame gravity turns about y; down the slope is +x of the bed.
-        world.config.gravity = Vec3::new(g * phi.sin(), 0.0, -g * phi.cos());
-        world
-            .step()
-            .map_err(|e| format!("{}: {e}", scenario.origin))?;
-        taken += 1;
-        let check = step % 20 == 0;
-        if check || step % series_every == 0 {
-            let (base_x, base) = mean_along(&world, &base_ids);
-            let (top_x, top) = mean_along(&world, &top_ids);
-            let (base_moved, top_moved) = (base_x - base_start, top_x - top_start);
-            let (centre, _) = pot_centre(&world);
-            let moved = (centre - start_centre).x;
-            if step % series_every == 0 {
-                series.row(&[world.time - released_at, phi.to_degrees(), moved, base, top])?;
-                curve.push((phi.to_degrees(), moved * 1e3));
-            }
-            if check && base_moved > tilt.slide_distance {
-                onset = Onset::Slide;
-            } else if check && top_moved > tip_distance && base_moved < 0.5 * tilt.slide_distance {
-                onset = Onset::Tip;
-            }
-            if onset != Onset::None {
-                onset_angle = phi.to_degrees();
-                break;
-            }
+    let (own, assembly) = PotOnSoilSpec::split_from(drop, at, "drop", &["height"])?;
+    let keys: SetDownKeys = from_table(own, at, "drop")?;
+    if !(keys.height > 0.0 && keys.height.is_finite()) {
+        return Err(format!(
+            "{at}: key 'drop.height': found {}, expected a height > 0 (m)",
+            keys.height
+        ));
+    }
+    let incline: InclineSpec = match tables.remove("incline") {
+        Some(toml::Value::Table(t)) => from_table(t, at, "incline")?,
+        Some(other) => {
+            return Err(format!(
+                "{at}: key 'incline': expected a table, found {}",
+                other.type_str()
+            ))
         }
-        if step % 200 == 0 {
-            bar.set_position(step);
+        None => InclineSpec::default(),
+    };
+    incline.validate(at)?;
+    Ok(Arc::new(InclineSettings {
+        drop: SetDown {
+            height: keys.height,
+            assembly,
+        },
+        incline,
+    }))
+}
+
+inventory::submit! {
+    KindSchema {
+        name: "incline",
+        summary: "the study's friction test: the pot set down on the bed, the bed tilted until the pot slides (μ = tan φ) or tips",
+        tables: &["drop", "incline"],
+        parse,
+    }
+}
+
+impl KindSettings for InclineSettings {
+    fn resolved(&self) -> serde_json::Map<String, serde_json::Value> {
+        match serde_json::to_value(self) {
+            Ok(serde_json::Value::Object(map)) => map,
+            _ => serde_json::Map::new(),
         }
     }
-    bar.finish_and_clear();
-    let wall_seconds = started.elapsed().as_secs_f64();
-    line_plot(
-        &out.join("incline.svg"),
-        &format!("{}: pot displacement down the slope", scenario.spec.name),
-        "tilt (degrees)",
-        "displacement (mm)",
-        &[Curve {
-            label: "pot centre",
-            points: curve,
-        }],
-        false,
-    )?;
-    let mut obs = serde_json::Map::new();
-    obs.insert("onset".into(), json!(onset));
-    obs.insert(
-        "slide_angle_deg".into(),
-        json!(if onset == Onset::Slide {
-            Some(onset_angle)
-        } else {
-            None
-        }),
-    );
-    obs.insert(
-        "static_friction".into(),
-        json!(if onset == Onset::Slide {
-            Some(onset_angle.to_radians().tan())
-        } else {
-            None
-        }),
-    );
-    obs.insert(
-        "tip_angle_deg".into(),
-        json!(if onset == Onset::Tip {
-            Some(onset_angle)
-        } else {
-            None
-        }),
-    );
-    obs.insert("pot_mass_kg".into(), json!(pot_mass));
-    obs.insert("tilt".into(), json!(tilt));
-    obs.extend(facts);
-    Ok(Summary::of_world(
-        scenario,
-        &world,
-        ts,
-        super::RunFacts {
-            steps: taken,
-            simulated_time_s: world.time - released_at,
-            wall_seconds,
-            setup_wall_seconds: relax_seconds,
-        },
-        obs,
-    ))
+
+    fn describe(&self) -> Option<String> {
+        Some(format!(
+            "pot set down from {} m, tilted from {}° to {}° at {}°/s (soil bed and pot are built or read from the cache at run time)",
+            self.drop.height,
+            self.incline.start_angle_deg,
+            self.incline.max_angle_deg,
+            self.incline.rate_deg_s
+        ))
+    }
+
+    fn run(
+        &self,
+        scenario: &Scenario,
+        out: &Path,
+        options: &RunOptions,
+        control: &RunControl,
+    ) -> Result<Summary, RunError> {
+        let mut tilt = Tilt {
+            scenario,
+            settings: self,
+            on: None,
+        };
+        run_loop::run(&mut tilt, scenario, out, options, control)
+    }
+
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+}
+
+/// The tilt test on the run loop.
+struct Tilt<'a> {
+    scenario: &'a Scenario,
+    settings: &'a InclineSettings,
+    on: Option<Tilting>,
+}
+
+/// What the tilt test measures with once the pot rests on the level bed.
+struct Tilting {
+    g: f64,
+    dt: f64,
+    n_soil: u32,
+    pot_mass: f64,
+    facts: serde_json::Map<String, serde_json::Value>,
+    /// Stable ids of the pot's base and top layers as it rests.
+    base_ids: Vec<u32>,
+    top_ids: Vec<u32>,
+    base_start: f64,
+    top_start: f64,
+    start_centre: Vec3,
+    tip_distance: f64,
+    /// The tilt of the last step, rad.
+    phi: f64,
+    onset: Onset,
+    onset_angle: f64,
+    /// (tilt in degrees, pot displacement in mm) at each series row, for the plot.
+    curve: Vec<(f64, f64)>,
+}
+
+impl Tilting {
+    fn pot_centre(&self, w: &World) -> Vec3 {
+        let p = &w.particles;
+        let mut x = Vec3::ZERO;
+        for k in 0..p.len() {
+            if p.id[k] >= self.n_soil {
+                x += p.position[k] * p.mass[k];
+            }
+        }
+        x / self.pot_mass
+    }
+}
+
+/// Mean down-slope position (x) and speed of a set of pot particles.
+fn mean_along(w: &World, ids: &[u32]) -> (f64, f64) {
+    let index = w.particles.index_of_ids();
+    let (mut x, mut v, mut mass) = (0.0, 0.0, 0.0);
+    for &id in ids {
+        if let Some(k) = index.get(id as usize).copied().flatten() {
+            let k = k as usize;
+            let m = w.particles.mass[k];
+            x += m * w.particles.position[k].x;
+            v += m * w.particles.velocity[k].x;
+            mass += m;
+        }
+    }
+    if mass > 0.0 {
+        (x / mass, v / mass)
+    } else {
+        (0.0, 0.0)
+    }
+}
+
+/// Steps between two looks for the onset of sliding or tipping.
+const ONSET_CHECK_EVERY: u64 = 20;
+
+impl Experiment for Tilt<'_> {
+    fn set_up(&mut self, interrupted: &dyn Fn() -> bool) -> Result<Stepping, RunError> {
+        let spec = &self.settings.drop;
+        let tilt = &self.settings.incline;
+        let started = Instant::now();
+        let in_setup = |e: String| {
+            if interrupted() {
+                RunError::StoppedInSetup(e)
+            } else {
+                RunError::Failed(e)
+            }
+        };
+        let mut assembly =
+            assemble(self.scenario, &spec.assembly, spec.height, interrupted).map_err(in_setup)?;
+        assembly.release();
+        let PotOnSoil {
+            mut world,
+            n_soil,
+            pot_mass,
+            ts,
+            released_at,
+            facts,
+            ..
+        } = assembly;
+        let g = world.config.gravity.length();
+        // Set down and come to rest on the level bed.
+        let settle_steps = (tilt.settle_time / ts.dt).ceil() as u64;
+        for k in 0..settle_steps {
+            world
+                .step()
+                .map_err(|e| RunError::Unstable(format!("{}: {e}", self.scenario.origin)))?;
+            if k % 500 == 499 && interrupted() {
+                return Err(RunError::StoppedInSetup(
+                    "the pot was coming to rest on the level bed".into(),
+                ));
+            }
+        }
+        let is_pot = |id: u32| id >= n_soil;
+        // The bed becomes a rigid rough surface: every soil particle sleeps for good.
+        world.put_to_sleep(|p, k| is_pot(p.id[k]));
+        world.config.wake_speed = f64::INFINITY;
+        // Turning gravity is not work the energy balance can book: the guard stays off.
+        world.config.guards.energy = None;
+        // Base and top layers of the pot as it rests.
+        let p = &world.particles;
+        let pot_z: Vec<(usize, f64)> = (0..p.len())
+            .filter(|&k| is_pot(p.id[k]))
+            .map(|k| (k, p.position[k].z))
+            .collect();
+        let lowest = pot_z.iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
+        let highest = pot_z.iter().map(|x| x.1).fold(f64::NEG_INFINITY, f64::max);
+        let layer = 2.0 * spec.assembly.pot.radius;
+        let base_ids: Vec<u32> = pot_z
+            .iter()
+            .filter(|x| x.1 < lowest + layer)
+            .map(|x| p.id[x.0])
+            .collect();
+        let top_ids: Vec<u32> = pot_z
+            .iter()
+            .filter(|x| x.1 > highest - layer)
+            .map(|x| p.id[x.0])
+            .collect();
+        // The soft block leans elastically before anything gives way: only a top that has
+        // gone a quarter of the block's height further than the base counts as tipping.
+        let tip_distance = (0.25 * (highest - lowest)).max(3.0 * tilt.slide_distance);
+        let (base_start, _) = mean_along(&world, &base_ids);
+        let (top_start, _) = mean_along(&world, &top_ids);
+        let mut on = Tilting {
+            g,
+            dt: ts.dt,
+            n_soil,
+            pot_mass,
+            facts,
+            base_ids,
+            top_ids,
+            base_start,
+            top_start,
+            start_centre: Vec3::ZERO,
+            tip_distance,
+            phi: tilt.start_angle_deg.to_radians(),
+            onset: Onset::None,
+            onset_angle: f64::NAN,
+            curve: Vec::new(),
+        };
+        on.start_centre = on.pot_centre(&world);
+        self.on = Some(on);
+        let tilt_steps =
+            ((tilt.max_angle_deg - tilt.start_angle_deg) / tilt.rate_deg_s / ts.dt).ceil() as u64;
+        Ok(Stepping {
+            world,
+            time_step: ts,
+            steps: tilt_steps,
+            time_origin: released_at,
+            columns: [
+                "tilt_deg",
+                "pot_downslope_displacement_m",
+                "base_downslope_speed_m_s",
+                "top_downslope_speed_m_s",
+            ]
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+            sample_ends: false,
+            steps_before: settle_steps,
+            setup_wall_seconds: started.elapsed().as_secs_f64(),
+        })
+    }
+
+    fn before_step(&mut self, world: &mut World, at: Moment) -> Result<(), RunError> {
+        let tilt = &self.settings.incline;
+        let on = self.on.as_mut().ok_or("the tilt was not set up")?;
+        on.phi = (tilt.start_angle_deg + tilt.rate_deg_s * at.step as f64 * on.dt).to_radians();
+        // In the bed's frame gravity turns about y; down the slope is +x of the bed.
+        world.config.gravity = Vec3::new(on.g * on.phi.sin(), 0.0, -on.g * on.phi.cos());
+        Ok(())
+    }
+
+    fn after_step(&mut self, world: &World, at: Moment) -> Result<Flow, RunError> {
+        let tilt = &self.settings.incline;
+        let on = self.on.as_mut().ok_or("the tilt was not set up")?;
+        if !at.step.is_multiple_of(ONSET_CHECK_EVERY) {
+            return Ok(Flow::Continue);
+        }
+        let (base_x, _) = mean_along(world, &on.base_ids);
+        let (top_x, _) = mean_along(world, &on.top_ids);
+        let (base_moved, top_moved) = (base_x - on.base_start, top_x - on.top_start);
+        if base_moved > tilt.slide_distance {
+            on.onset = Onset::Slide;
+        } else if top_moved > on.tip_distance && base_moved < 0.5 * tilt.slide_distance {
+            on.onset = Onset::Tip;
+        }
+        if on.onset == Onset::None {
+            return Ok(Flow::Continue);
+        }
+        on.onset_angle = on.phi.to_degrees();
+        Ok(Flow::Stop)
+    }
+
+    fn sample(&mut self, world: &World, _at: Moment, row: &mut Vec<f64>) -> Result<(), String> {
+        let on = self.on.as_mut().ok_or("the tilt was not set up")?;
+        let (_, base) = mean_along(world, &on.base_ids);
+        let (_, top) = mean_along(world, &on.top_ids);
+        let moved = (on.pot_centre(world) - on.start_centre).x;
+        row.extend([on.phi.to_degrees(), moved, base, top]);
+        on.curve.push((on.phi.to_degrees(), moved * 1e3));
+        Ok(())
+    }
+
+    fn finish(
+        &mut self,
+        _world: &World,
+        out: &Path,
+        _run: Finished,
+    ) -> Result<serde_json::Map<String, serde_json::Value>, RunError> {
+        let on = self.on.take().ok_or("the tilt was not set up")?;
+        line_plot(
+            &out.join("incline.svg"),
+            &format!(
+                "{}: pot displacement down the slope",
+                self.scenario.spec.name
+            ),
+            "tilt (degrees)",
+            "displacement (mm)",
+            &[Curve {
+                label: "pot centre",
+                points: on.curve,
+            }],
+            false,
+        )?;
+        let (onset, angle) = (on.onset, on.onset_angle);
+        let at_onset = |kind: Onset, value: f64| (onset == kind).then_some(value);
+        let mut obs = serde_json::Map::new();
+        obs.insert("onset".into(), json!(onset));
+        obs.insert(
+            "slide_angle_deg".into(),
+            json!(at_onset(Onset::Slide, angle)),
+        );
+        obs.insert(
+            "static_friction".into(),
+            json!(at_onset(Onset::Slide, angle.to_radians().tan())),
+        );
+        obs.insert("tip_angle_deg".into(), json!(at_onset(Onset::Tip, angle)));
+        obs.insert("pot_mass_kg".into(), json!(on.pot_mass));
+        obs.insert("tilt".into(), json!(self.settings.incline));
+        obs.extend(on.facts);
+        Ok(obs)
+    }
+
+    fn save(&self, out: &mut Encoder) {
+        if let Some(on) = &self.on {
+            on.curve.save(out);
+        }
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), String> {
+        let on = self.on.as_mut().ok_or("the tilt was not set up")?;
+        on.curve = Persist::load(input)?;
+        Ok(())
+    }
 }

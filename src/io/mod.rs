@@ -5,6 +5,7 @@
 
 pub mod atomic;
 pub mod binary;
+pub mod coordinates;
 pub mod lock;
 pub mod plot;
 pub mod series;

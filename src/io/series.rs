@@ -83,6 +83,12 @@ impl SeriesWriter {
         self.write_line(&line.join(","))
     }
 
+    /// Appends one row of fields already written as text (as many as there are columns).
+    pub fn line(&mut self, fields: &[String]) -> Result<(), String> {
+        assert_eq!(fields.len(), self.columns, "series row width");
+        self.write_line(&fields.join(","))
+    }
+
     /// Bytes written so far (every row is flushed): the file's length.
     pub fn bytes(&self) -> u64 {
         self.bytes

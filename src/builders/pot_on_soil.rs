@@ -1,0 +1,439 @@
+//! The pot-on-soil assembly that the bench tests start from: a bonded plug-seedling pot held
+//! just above a bonded soil bed at rest, ready to be released at the speed of a fall from a
+//! height. Its recipe ([`PotOnSoilSpec`]: the bed, the pot, the bonding and the bed's
+//! relaxation) is apart from what each experiment does with it; the bed and the pot are
+//! built once and cached in a directory beside the scenario, by a hash of their recipe.
+//!
+//! In a scenario file the recipe's keys sit in the `[drop]` table beside the experiment's
+//! own ([`PotOnSoilSpec::KEYS`] says which are the recipe's).
+
+use super::pot::{self, PotSpec};
+use super::snapshot;
+use super::soil::{self, SoilBedSpec};
+use crate::dem::particles::Particles;
+use crate::dem::world::World;
+use crate::dem::Vec3;
+use crate::scenario::kinds::{from_table, split_keys};
+use crate::scenario::Scenario;
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use std::path::Path;
+use std::time::Instant;
+
+/// How the pot-on-soil assembly is built: the recipe keys of a `[drop]` table.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PotOnSoilSpec {
+    /// The soil bed.
+    #[serde(default)]
+    pub soil: SoilBedSpec,
+    /// The pot.
+    #[serde(default)]
+    pub pot: PotSpec,
+    /// Pairs closer than this factor × (R_i + R_j) get a bond.
+    #[serde(default = "default_bond_factor")]
+    pub bond_radius_factor: f64,
+    /// Longest time the loaded, freshly bonded bed is given to come to rest before the pot
+    /// is released, s.
+    #[serde(default = "default_relax_time")]
+    pub soil_relax_time: f64,
+    /// The bed counts as at rest when no particle moves faster than this, m/s.
+    #[serde(default = "default_relax_speed")]
+    pub soil_relax_speed: f64,
+    /// Where built soil beds and pots are cached, relative to the scenario (default
+    /// `cache/` beside it).
+    pub cache_dir: Option<String>,
+}
+
+fn default_bond_factor() -> f64 {
+    1.05
+}
+fn default_relax_speed() -> f64 {
+    1e-3
+}
+fn default_relax_time() -> f64 {
+    0.2
+}
+
+impl Default for PotOnSoilSpec {
+    fn default() -> Self {
+        Self {
+            soil: SoilBedSpec::default(),
+            pot: PotSpec::default(),
+            bond_radius_factor: default_bond_factor(),
+            soil_relax_time: default_relax_time(),
+            soil_relax_speed: default_relax_speed(),
+            cache_dir: None,
+        }
+    }
+}
+
+impl PotOnSoilSpec {
+    /// The keys of a `[drop]` table that belong to the recipe.
+    pub const KEYS: &'static [&'static str] = &[
+        "soil",
+        "pot",
+        "bond_radius_factor",
+        "soil_relax_time",
+        "soil_relax_speed",
+        "cache_dir",
+    ];
+
+    /// Takes the recipe's keys out of the table `[name]` of the scenario `at`, whose other
+    /// keys must be among `own_keys` (the experiment's): returns those other keys and the
+    /// recipe, parsed and checked.
+    pub fn split_from(
+        table: toml::Table,
+        at: &str,
+        name: &str,
+        own_keys: &[&str],
+    ) -> Result<(toml::Table, Self), String> {
+        if let Some(key) = table
+            .keys()
+            .find(|k| !own_keys.contains(&k.as_str()) && !Self::KEYS.contains(&k.as_str()))
+        {
+            let mut known: Vec<&str> = own_keys.to_vec();
+            known.extend(Self::KEYS);
+            return Err(format!(
+                "{at}: key '{name}.{key}': unknown; [{name}] takes {known:?}"
+            ));
+        }
+        let (recipe, own) = split_keys(table, Self::KEYS);
+        let recipe: Self = from_table(recipe, at, name)?;
+        recipe.validate(at, name)?;
+        Ok((own, recipe))
+    }
+
+    /// Checks ranges; `at` names the scenario file, `table` the table the keys are in.
+    pub fn validate(&self, at: &str, table: &str) -> Result<(), String> {
+        let bad = |key: &str, found: f64, expected: &str| {
+            Err(format!(
+                "{at}: key '{table}.{key}': found {found}, expected {expected}"
+            ))
+        };
+        if !(self.bond_radius_factor > 0.0 && self.bond_radius_factor < 2.0) {
+            return bad(
+                "bond_radius_factor",
+                self.bond_radius_factor,
+                "a value in (0, 2)",
+            );
+        }
+        for (key, v) in [
+            ("soil.radius", self.soil.radius),
+            ("soil.depth", self.soil.depth),
+            ("soil.length", self.soil.length),
+            ("soil.width", self.soil.width),
+            ("pot.radius", self.pot.radius),
+            ("pot.height", self.pot.height),
+            ("pot.mass", self.pot.mass),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return bad(key, v, "a value > 0");
+            }
+        }
+        self.soil
+            .validate(&format!("{table}.soil."))
+            .map_err(|e| format!("{at}: {e}"))?;
+        if self.pot.bottom_side <= 0.0 || self.pot.top_side < self.pot.bottom_side {
+            return bad(
+                "pot.top_side",
+                self.pot.top_side,
+                "top_side ≥ bottom_side > 0",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Builds (or reads from the cache) a soil bed or pot, keyed by its recipe.
+fn cached<R: Serialize + for<'de> Deserialize<'de>>(
+    cache: &Path,
+    kind: &str,
+    recipe: &str,
+    build: impl FnOnce() -> Result<(Vec<(Vec3, f64)>, R), String>,
+) -> Result<(Vec<(Vec3, f64)>, R), String> {
+    let path = snapshot::cached_path(cache, kind, recipe);
+    let report_path = path.with_extension("json");
+    if path.exists() && report_path.exists() {
+        let report: Result<R, _> = serde_json::from_str(
+            &std::fs::read_to_string(&report_path)
+                .map_err(|e| format!("{}: {e}", report_path.display()))?,
+        );
+        if let Ok(report) = report {
+            return Ok((snapshot::load(&path)?, report));
+        }
+    }
+    let (particles, report) = build()?;
+    snapshot::save(
+        &path,
+        &[format!("dibble {kind}"), recipe.replace('\n', " ")],
+        &particles,
+    )?;
+    let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
+    crate::io::write_atomic(&report_path, json.as_bytes())?;
+    Ok((particles, report))
+}
+
+/// The model's entry of one material and of its interaction with itself, as recipe text.
+fn material_recipe(scenario: &Scenario, name: &str) -> String {
+    let mat = scenario.model.material.iter().find(|x| x.name == name);
+    let ix = scenario.model.interaction.iter().find(|t| {
+        t.get("materials")
+            .and_then(|v| v.as_array())
+            .is_some_and(|a| a.iter().all(|s| s.as_str() == Some(name)))
+    });
+    format!("{mat:?} {ix:?}")
+}
+
+/// The recipe of a scenario's soil bed: the text its cached snapshot is named by (a hash)
+/// and headed with. It holds the Debug text of the bed's spec, which leaves out a compaction
+/// that is not asked for, so beds built before compaction existed keep their snapshots.
+pub fn soil_recipe(scenario: &Scenario, soil: &SoilBedSpec) -> String {
+    format!(
+        "soil-v2 {soil:?} {}",
+        material_recipe(scenario, &soil.material)
+    )
+}
+
+/// The directory a pot-on-soil scenario caches its built beds and pots in.
+fn cache_dir(scenario: &Scenario, spec: &PotOnSoilSpec) -> std::path::PathBuf {
+    scenario
+        .base_dir
+        .join(spec.cache_dir.as_deref().unwrap_or("cache"))
+}
+
+/// Where the snapshot of a pot-on-soil scenario's soil bed is cached.
+pub fn soil_cache_path(scenario: &Scenario, spec: &PotOnSoilSpec) -> std::path::PathBuf {
+    snapshot::cached_path(
+        &cache_dir(scenario, spec),
+        "soil",
+        &soil_recipe(scenario, &spec.soil),
+    )
+}
+
+/// A bonded pot held just above a bonded, resting soil bed, to be released at the speed of a
+/// fall from the drop height: the common start of the drop, bounce and incline experiments.
+pub struct PotOnSoil {
+    /// The world: bed and pot, bonded, the pot asleep until released.
+    pub world: World,
+    /// Particles with ids below this are soil, the rest pot.
+    pub n_soil: u32,
+    /// Stable ids of the anchor (stem and root ball).
+    pub anchor: Vec<u32>,
+    /// Mass of the pot, kg.
+    pub pot_mass: f64,
+    /// Centre of the pot's footprint on the bed surface.
+    pub origin: Vec3,
+    /// Speed at release, m/s: that of a free fall from the release height.
+    pub impact_speed: f64,
+    /// Material index of the soil.
+    pub soil_m: u16,
+    /// Material index of the pot.
+    pub pot_m: u16,
+    /// The time step chosen for the pot.
+    pub ts: crate::scenario::TimeStepReport,
+    /// World time at the release (NaN until [`PotOnSoil::release`]).
+    pub released_at: f64,
+    /// Facts for summary.json: the bed, the pot, bonds formed, the relaxation.
+    pub facts: serde_json::Map<String, serde_json::Value>,
+    /// Wall-clock seconds of the bed's relaxation.
+    pub relax_seconds: f64,
+}
+
+/// Builds (or reads from the cache) the bed and the pot, bonds them and lets the bed come to
+/// rest with the pot held still above it, `release_height` over the surface as far as its
+/// release speed goes ([`PotOnSoil::release`] lets it fall). `stop` (an interrupt) ends the
+/// builds and the relaxation early with an error, before anything is cached.
+pub fn assemble(
+    scenario: &Scenario,
+    spec: &PotOnSoilSpec,
+    release_height: f64,
+    stop: &dyn Fn() -> bool,
+) -> Result<PotOnSoil, String> {
+    let table = scenario.model.build(&scenario.model_origin)?;
+    let bond_params = scenario.model.bond_params(&table, &scenario.model_origin)?;
+    let cache = cache_dir(scenario, spec);
+    let soil_m = table.index_of(&spec.soil.material).ok_or_else(|| {
+        format!(
+            "{}: drop.soil.material '{}' is not in the model",
+            scenario.origin, spec.soil.material
+        )
+    })?;
+    let pot_m = table.index_of(&spec.pot.material).ok_or_else(|| {
+        format!(
+            "{}: drop.pot.material '{}' is not in the model",
+            scenario.origin, spec.pot.material
+        )
+    })?;
+    let soil_recipe = soil_recipe(scenario, &spec.soil);
+    let (soil_particles, soil_report) = cached(&cache, "soil", &soil_recipe, || {
+        soil::build(&spec.soil, &table, stop)
+    })?;
+    let pot_recipe = format!(
+        "pot-v1 {:?} {}",
+        spec.pot,
+        material_recipe(scenario, &table.material(pot_m).name)
+    );
+    let (pot_particles, pot_report) = cached(&cache, "pot", &pot_recipe, || {
+        pot::build(&spec.pot, &table, stop)
+    })?;
+
+    // Assemble: bed as built, pot centred over the bin just above the surface, falling at the
+    // speed of a free fall from the drop height.
+    let gravity = scenario
+        .spec
+        .solver
+        .gravity
+        .map(crate::dem::vec3)
+        .unwrap_or(Vec3::new(0.0, 0.0, -9.81));
+    let g = gravity.length();
+    let gap = 2e-4;
+    let surface = soil_particles
+        .iter()
+        .map(|(c, r)| c.z + r)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let origin = Vec3::new(0.5 * spec.soil.length, 0.5 * spec.soil.width, surface + gap);
+    let impact_speed = (2.0 * g * (release_height - gap).max(0.0)).sqrt();
+    let mut particles = Particles::new();
+    let soil_density = table.material(soil_m).density;
+    for (c, r) in &soil_particles {
+        particles.push(*c, *r, soil_m, soil_density);
+    }
+    let n_soil = particles.len() as u32;
+    let mut anchor = Vec::new();
+    for (c, r) in &pot_particles {
+        let id = particles.push(*c + origin, *r, pot_m, pot_report.particle_density);
+        particles.velocity[id as usize] = Vec3::new(0.0, 0.0, -impact_speed);
+        if spec.pot.is_anchor(*c, Vec3::ZERO) {
+            anchor.push(id);
+        }
+    }
+    let pot_mass: f64 = (n_soil as usize..particles.len())
+        .map(|k| particles.mass[k])
+        .sum();
+    let walls = soil::bin_walls(
+        soil_m,
+        spec.soil.length,
+        spec.soil.width,
+        surface + release_height + 0.2,
+    );
+    let ts = scenario.time_step(&table, &particles)?;
+    for w in &ts.warnings {
+        eprintln!("warning: {}: {w}", scenario.origin);
+    }
+    let config = scenario.spec.solver.world_config(ts.dt);
+    let config = scenario
+        .spec
+        .guards
+        .apply(config, &table, &particles, &walls);
+    let mut world = World::new(particles, table.clone(), walls, config)
+        .map_err(|e| format!("{}: {e}", scenario.origin))?;
+    let lookup = |a: u16, b: u16| {
+        bond_params
+            .iter()
+            .find(|(x, y, _)| *x == a && *y == b)
+            .map(|(_, _, p)| *p)
+    };
+    let soil_bonds = world.form_bonds_where(lookup, spec.bond_radius_factor, |a, b| {
+        a < n_soil && b < n_soil
+    });
+    let pot_bonds = world.form_bonds_where(lookup, spec.bond_radius_factor, |a, b| {
+        a >= n_soil && b >= n_soil
+    });
+    // The bed as loaded has lost its contact history (tangential and rolling springs) and
+    // has just been bonded: let it find rest again, with the pot held still in the air (so
+    // the bed's own, longer time step is stable), before the pot is released.
+    let relax_started = Instant::now();
+    let pot_dt = world.config.dt;
+    let soil_mat = table.material(soil_m);
+    let soil_rmin = soil_particles
+        .iter()
+        .map(|(_, r)| *r)
+        .fold(f64::INFINITY, f64::min);
+    let soil_rayleigh = crate::dem::timestep::rayleigh_time(
+        soil_rmin,
+        soil_mat.density,
+        soil_mat.shear_modulus(),
+        soil_mat.poisson_ratio,
+    );
+    world.config.dt = (pot_dt * soil_rayleigh / ts.rayleigh_time).max(pot_dt);
+    let held_still = world.put_to_sleep(|p, k| p.id[k] < n_soil);
+    debug_assert_eq!(held_still, pot_particles.len());
+    let mut relax_steps = 0u64;
+    let wake_speed = world.config.wake_speed;
+    let calm = spec.soil_relax_speed;
+    // Nothing the settling bed does may wake the pot.
+    world.config.wake_speed = f64::INFINITY;
+    while world.time < spec.soil_relax_time {
+        for _ in 0..50 {
+            world
+                .step()
+                .map_err(|e| format!("{}: soil bed: {e}", scenario.origin))?;
+        }
+        relax_steps += 50;
+        if world.max_awake_speed() < calm {
+            break;
+        }
+        if stop() {
+            return Err(soil::STOPPED.into());
+        }
+    }
+    let relax_time = world.time;
+    let relax_speed = world.max_awake_speed();
+    world.config.dt = pot_dt;
+    world.config.wake_speed = wake_speed;
+    let relax_seconds = relax_started.elapsed().as_secs_f64();
+    let mut facts = serde_json::Map::new();
+    facts.insert("pot_particles".into(), json!(pot_report.particles));
+    facts.insert("soil_particles".into(), json!(soil_report.particles));
+    facts.insert("soil_bed".into(), json!(soil_report));
+    facts.insert("pot".into(), json!(pot_report));
+    facts.insert(
+        "bonds_formed".into(),
+        json!({"soil": soil_bonds, "pot": pot_bonds}),
+    );
+    facts.insert(
+        "soil_relaxation".into(),
+        json!({
+            "simulated_time_s": relax_time,
+            "steps": relax_steps,
+            "max_speed_after_m_s": relax_speed,
+        }),
+    );
+    Ok(PotOnSoil {
+        world,
+        n_soil,
+        anchor,
+        pot_mass,
+        origin,
+        impact_speed,
+        soil_m,
+        pot_m,
+        ts,
+        released_at: f64::NAN,
+        facts,
+        relax_seconds,
+    })
+}
+
+impl PotOnSoil {
+    /// Whether the particle at index `k` of `p` belongs to the pot.
+    pub fn is_pot(&self, p: &Particles, k: usize) -> bool {
+        p.id[k] >= self.n_soil
+    }
+
+    /// Releases the held pot: it wakes and falls at the impact speed, and the energy
+    /// account starts from here (the release sets it moving by hand). Sets `released_at`.
+    pub fn release(&mut self) {
+        let n_soil = self.n_soil;
+        let world = &mut self.world;
+        world.wake_where(|p, k| p.id[k] >= n_soil);
+        for k in 0..world.particles.len() {
+            if world.particles.id[k] >= n_soil {
+                world.particles.velocity[k] = Vec3::new(0.0, 0.0, -self.impact_speed);
+            }
+        }
+        world.restart_energy_account();
+        self.released_at = world.time;
+    }
+}

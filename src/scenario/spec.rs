@@ -1,0 +1,146 @@
+//! The common schema of a scenario file: the keys every kind shares (name, kind, seed, model,
+//! time, solver, particles, walls, outputs, guards, probes). A kind's own tables (`[drop]`,
+//! `[incline]`, …) are parsed by the kind itself (see [`super::kinds`]).
+
+use super::{GuardSpec, ParticleBlock, WallSpec};
+use crate::dem::vec3;
+use crate::dem::world::WorldConfig;
+use serde::{Deserialize, Serialize};
+
+/// Where the model comes from.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum ModelRef {
+    /// Path to a model file, relative to the scenario file.
+    File(String),
+    /// The model written inline.
+    Inline(toml::Table),
+}
+
+/// Time-step and duration settings.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    /// Simulated time, s.
+    pub duration: f64,
+    /// Time step as a fraction of the Rayleigh time (default 0.2).
+    pub rayleigh_fraction: Option<f64>,
+    /// Explicit time step, s (instead of `rayleigh_fraction`).
+    pub dt: Option<f64>,
+    /// Allows a step above 40 % of the Rayleigh time.
+    #[serde(default)]
+    pub allow_large_dt: bool,
+    /// Fastest impact speed expected, m/s, for the contact-time check (default: free fall
+    /// over the height of the particle cloud plus the fastest initial speed).
+    pub max_impact_speed: Option<f64>,
+}
+
+/// Solver settings.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSpec {
+    /// Verlet skin, m (default 0.2 × the largest diameter).
+    pub skin: Option<f64>,
+    /// Gravity vector, m/s² (default [0, 0, −9.81]).
+    pub gravity: Option<[f64; 3]>,
+    /// Reorder particles along a space-filling curve every this many list builds (0: never).
+    pub reorder_every: Option<u32>,
+    /// Speed of a neighbour that wakes a sleeping particle, m/s (default 0.05; `inf`: moving
+    /// neighbours never wake sleepers, which spares the pass over every pair and bond).
+    pub wake_speed: Option<f64>,
+}
+
+impl SolverSpec {
+    /// The world settings these solver settings give, with time step `dt`.
+    pub fn world_config(&self, dt: f64) -> WorldConfig {
+        let defaults = WorldConfig::default();
+        WorldConfig {
+            dt,
+            gravity: self.gravity.map(vec3).unwrap_or(defaults.gravity),
+            skin: self.skin.unwrap_or(0.0),
+            reorder_every: self.reorder_every.unwrap_or(defaults.reorder_every),
+            wake_speed: self.wake_speed.unwrap_or(defaults.wake_speed),
+            ..defaults
+        }
+    }
+}
+
+/// Output settings.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Simulated seconds between ParaView frames (0: none).
+    #[serde(default = "default_frame_interval")]
+    pub frame_interval: f64,
+    /// Simulated seconds between rows of the time series.
+    #[serde(default = "default_series_interval")]
+    pub series_interval: f64,
+}
+
+fn default_frame_interval() -> f64 {
+    0.05
+}
+fn default_series_interval() -> f64 {
+    0.002
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        Self {
+            frame_interval: default_frame_interval(),
+            series_interval: default_series_interval(),
+        }
+    }
+}
+
+/// The keys of a scenario file every kind shares, as written. Nested tables reject unknown
+/// keys; a top-level key that is neither one of these ([`COMMON_KEYS`]) nor a table of the
+/// scenario's kind is refused when the kind parses its tables.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+pub struct ScenarioSpec {
+    /// Name in reports.
+    pub name: String,
+    /// Experiment kind, by its registered name (`dibble kinds` lists them).
+    pub kind: String,
+    /// Seed of every random choice (jitter, radii).
+    #[serde(default)]
+    pub seed: u64,
+    /// The model.
+    pub model: ModelRef,
+    /// Time settings.
+    pub time: TimeSpec,
+    /// Solver settings.
+    #[serde(default)]
+    pub solver: SolverSpec,
+    /// Particle blocks.
+    #[serde(default)]
+    pub particles: Vec<ParticleBlock>,
+    /// Walls.
+    #[serde(default, rename = "wall")]
+    pub walls: Vec<WallSpec>,
+    /// Outputs.
+    #[serde(default)]
+    pub output: OutputSpec,
+    /// Guards against a run going wrong.
+    #[serde(default)]
+    pub guards: GuardSpec,
+    /// Probes attached to the run, whatever its kind (`[[probe]]` tables; see
+    /// [`super::probes`]).
+    #[serde(default, rename = "probe", skip_serializing_if = "Vec::is_empty")]
+    pub probes: Vec<toml::Table>,
+}
+
+/// The top-level keys of [`ScenarioSpec`], as written in a file.
+pub const COMMON_KEYS: &[&str] = &[
+    "name",
+    "kind",
+    "seed",
+    "model",
+    "time",
+    "solver",
+    "particles",
+    "wall",
+    "output",
+    "guards",
+    "probe",
+];

@@ -1,0 +1,95 @@
+//! The time step of a scenario: a fraction of the Rayleigh time of its smallest, stiffest
+//! particle (or an explicit step), refused above [`MAX_RAYLEIGH_FRACTION`] unless allowed,
+//! and the Hertz contact time at the fastest expected impact, checked against
+//! [`MIN_STEPS_PER_CONTACT`].
+
+use super::Scenario;
+use crate::dem::material::MaterialTable;
+use crate::dem::particles::Particles;
+use crate::dem::timestep::{self, TimeStepReport, MAX_RAYLEIGH_FRACTION, MIN_STEPS_PER_CONTACT};
+use crate::dem::{vec3, Vec3};
+
+impl Scenario {
+    /// Chooses and checks the time step for these particles.
+    pub fn time_step(
+        &self,
+        table: &MaterialTable,
+        particles: &Particles,
+    ) -> Result<TimeStepReport, String> {
+        let mut t_r = f64::INFINITY;
+        let mut worst = None;
+        for k in 0..particles.len() {
+            let m = table.material(particles.material[k]);
+            let tr = timestep::rayleigh_time(
+                particles.radius[k],
+                m.density,
+                m.shear_modulus(),
+                m.poisson_ratio,
+            );
+            if tr < t_r {
+                t_r = tr;
+                worst = Some(k);
+            }
+        }
+        let Some(worst) = worst else {
+            return Err(format!("{}: the scenario holds no particle", self.origin));
+        };
+        let t = &self.spec.time;
+        let dt = match t.dt {
+            Some(dt) => dt,
+            None => t.rayleigh_fraction.unwrap_or(0.2) * t_r,
+        };
+        let fraction = dt / t_r;
+        if fraction > MAX_RAYLEIGH_FRACTION && !t.allow_large_dt {
+            return Err(self.err(
+                if t.dt.is_some() { "time.dt" } else { "time.rayleigh_fraction" },
+                format!(
+                    "the step {dt:.3e} s is {:.0} % of the Rayleigh time {t_r:.3e} s; expected at most {:.0} % (set time.allow_large_dt = true to run anyway)",
+                    100.0 * fraction,
+                    100.0 * MAX_RAYLEIGH_FRACTION
+                ),
+            ));
+        }
+        let speed = t.max_impact_speed.unwrap_or_else(|| {
+            let g = self
+                .spec
+                .solver
+                .gravity
+                .map(vec3)
+                .unwrap_or(Vec3::new(0.0, 0.0, -9.81))
+                .length();
+            let (lo, hi) = crate::dem::neighbours::bounding_box(&particles.position);
+            let vmax = particles
+                .velocity
+                .iter()
+                .map(|v| v.length())
+                .fold(0.0, f64::max);
+            vmax + (2.0 * g * (hi - lo).max_element()).sqrt()
+        });
+        let m = table.material(particles.material[worst]);
+        let pe = crate::dem::material::PairElastic::of(m, m);
+        let r = particles.radius[worst];
+        let tc = timestep::hertz_contact_time(
+            0.5 * particles.mass[worst],
+            0.5 * r,
+            pe.effective_youngs,
+            speed.max(1e-6),
+        );
+        let steps = tc / dt;
+        let mut warnings = Vec::new();
+        if steps < MIN_STEPS_PER_CONTACT {
+            warnings.push(format!(
+                "a contact at {speed:.2} m/s lasts {tc:.3e} s = {steps:.1} steps, fewer than {MIN_STEPS_PER_CONTACT}: impacts are under-resolved"
+            ));
+        }
+        Ok(TimeStepReport {
+            dt,
+            rayleigh_time: t_r,
+            rayleigh_fraction: fraction,
+            impact_speed: speed,
+            contact_time: tc,
+            steps_per_contact: steps,
+            warnings,
+        })
+    }
+}

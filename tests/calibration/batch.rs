@@ -1,0 +1,371 @@
+//! The batch runner and both calibration flows, driven by a synthetic executor whose
+//! "observables" are known functions of the overridden parameters: resuming, the cache,
+//! locks, failures, and the recovery of known parameters by the response surfaces and by
+//! Nelder–Mead.
+
+use dibble::batch::overrides::{BaseScenario, Override, ResolvedScenario, TargetPath};
+use dibble::batch::results::{ResultRow, ResultsTable};
+use dibble::batch::runner::{run_batch, BatchDir, BatchOptions, RunOutput, RunRequest};
+use dibble::calibrate::flow::{run_calibration, CalibrateOptions};
+use dibble::run::{RunControl, RunError};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+fn scenarios() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("dibble-batch-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Soil–soil parameters of a resolved settle scenario.
+fn soil(resolved: &ResolvedScenario, key: &str) -> f64 {
+    let t = &resolved.scenario.model.interaction[0];
+    match &t[key] {
+        toml::Value::Float(x) => *x,
+        toml::Value::Integer(i) => *i as f64,
+        other => panic!("{key}: {other:?}"),
+    }
+}
+
+/// A synthetic experiment: y1 and y2 are smooth functions of e, μ and μ_r, with a small
+/// seed-dependent scatter standing in for packing noise.
+fn synthetic(
+    resolved: &ResolvedScenario,
+    _out: &Path,
+    _control: &RunControl,
+) -> Result<RunOutput, RunError> {
+    let e = soil(resolved, "restitution");
+    let mu = soil(resolved, "static_friction");
+    let mr = soil(resolved, "rolling_friction");
+    let noise = 1e-3 * (resolved.scenario.spec.seed % 7) as f64;
+    let mut observables = serde_json::Map::new();
+    let y1 = 10.0 * e + 4.0 * mu - 3.0 * mr + 2.0 * (e - 0.45).powi(2) + noise;
+    let y2 = 5.0 * e * mu + 6.0 * mr + noise;
+    if !(y1.is_finite() && y2.is_finite()) {
+        return Err("not finite".into());
+    }
+    observables.insert("y1".into(), serde_json::json!(y1));
+    observables.insert("y2".into(), serde_json::json!(y2));
+    observables.insert("label".into(), serde_json::json!("not a number"));
+    Ok(RunOutput {
+        observables,
+        particles: 1,
+        steps: 1,
+        simulated_time_s: 0.0,
+    })
+}
+
+fn settle_base() -> BaseScenario {
+    BaseScenario::load(&scenarios().join("settle-soil-bed.toml")).unwrap()
+}
+
+fn request(base: &BaseScenario, label: &str, e: f64) -> RunRequest {
+    let o = Override::number(
+        TargetPath::parse("interaction.soil/soil.restitution").unwrap(),
+        e,
+    );
+    let resolved = base.resolve(&[o]).unwrap();
+    RunRequest {
+        label: label.into(),
+        group: "g".into(),
+        overrides: BTreeMap::new(),
+        resolved,
+    }
+}
+
+fn table_of(requests: &[RunRequest]) -> ResultsTable {
+    ResultsTable {
+        factors: vec!["e".into()],
+        responses: vec!["y1".into()],
+        rows: requests
+            .iter()
+            .map(|r| ResultRow {
+                label: r.label.clone(),
+                replicate: 0,
+                coded: vec![0.0],
+                actual: vec![soil(&r.resolved, "restitution")],
+                hash: r.resolved.hash.clone(),
+            })
+            .collect(),
+    }
+}
+
+#[test]
+fn batch_runs_once_resumes_and_retries_failures() {
+    let root = scratch("resume");
+    let dir = BatchDir::create(&root).unwrap();
+    let base = settle_base();
+    let requests: Vec<RunRequest> = [0.2, 0.3, 0.4, 0.3, 0.5]
+        .iter()
+        .enumerate()
+        .map(|(i, e)| request(&base, &(i + 1).to_string(), *e))
+        .collect();
+    let table = table_of(&requests);
+    let calls = AtomicUsize::new(0);
+    let failing =
+        |r: &ResolvedScenario, out: &Path, control: &RunControl| -> Result<RunOutput, RunError> {
+            calls.fetch_add(1, Ordering::SeqCst);
+            if soil(r, "restitution") == 0.5 {
+                return Err("diverged".into());
+            }
+            synthetic(r, out, control)
+        };
+    let options = BatchOptions::new(Some(2), Some(1), false);
+    let first = run_batch(&dir, &requests, &table, &options, &failing).unwrap();
+    assert_eq!(first.executed, 4, "the repeated point runs once");
+    assert_eq!(first.cache_hits, 1);
+    assert_eq!(calls.load(Ordering::SeqCst), 4);
+    assert!(first.results[4].as_ref().unwrap_err().contains("diverged"));
+    let e = first.records().unwrap_err();
+    assert!(
+        e.contains("1 of 5 runs failed") && e.contains("run 5"),
+        "{e}"
+    );
+    for r in &requests[..4] {
+        assert!(root
+            .join("runs")
+            .join(format!("{}.json", r.resolved.hash))
+            .exists());
+    }
+    let csv = std::fs::read_to_string(root.join("results.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(
+        lines.len(),
+        1 + 4,
+        "header and the four rows whose runs exist:\n{csv}"
+    );
+    assert!(
+        lines[0].starts_with("run,replicate,hash,e_coded,e,y1,y2"),
+        "{}",
+        lines[0]
+    );
+    assert!(
+        !lines[0].contains("label"),
+        "non-numeric observables stay out"
+    );
+
+    // A restart runs only what is missing: the failed run.
+    let second = run_batch(&dir, &requests, &table, &options, &synthetic).unwrap();
+    assert_eq!(second.executed, 1);
+    assert_eq!(second.cache_hits, 4);
+    let records = second.records().unwrap();
+    assert_eq!(records.len(), 5);
+    assert_eq!(records[1].hash, records[3].hash);
+    assert!(records[0].resolved.contains("restitution = 0.2"));
+
+    let third = run_batch(&dir, &requests, &table, &options, &synthetic).unwrap();
+    assert_eq!((third.executed, third.cache_hits), (0, 5));
+}
+
+/// The start time of `pid` as the batch runner's locks record it.
+fn start_time(pid: u32) -> String {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap();
+    let after = &stat[stat.rfind(')').unwrap() + 1..];
+    after.split_whitespace().nth(19).unwrap().to_string()
+}
+
+#[test]
+fn locks_of_live_processes_are_waited_for_and_dead_ones_taken_over() {
+    if !Path::new("/proc/self/stat").exists() {
+        eprintln!("no /proc: lock ownership cannot be checked here");
+        return;
+    }
+    let root = scratch("locks");
+    let dir = BatchDir::create(&root).unwrap();
+    let base = settle_base();
+    let requests = vec![request(&base, "1", 0.25), request(&base, "2", 0.35)];
+    let table = table_of(&requests);
+    // Run 1 is "held" by a process that lives for a second more; run 2 by one that is gone.
+    let mut holder = std::process::Command::new("sleep")
+        .arg("1")
+        .spawn()
+        .unwrap();
+    let live = format!("{} {}\n", holder.id(), start_time(holder.id()));
+    std::fs::write(
+        root.join(format!("runs/{}.lock", requests[0].resolved.hash)),
+        live,
+    )
+    .unwrap();
+    std::fs::write(
+        root.join(format!("runs/{}.lock", requests[1].resolved.hash)),
+        "4000000000 12345\n",
+    )
+    .unwrap();
+    let started = std::time::Instant::now();
+    let report = run_batch(
+        &dir,
+        &requests,
+        &table,
+        &BatchOptions::new(Some(2), Some(1), false),
+        &synthetic,
+    )
+    .unwrap();
+    holder.wait().unwrap();
+    assert!(
+        started.elapsed().as_secs_f64() > 0.5,
+        "the live holder's run was waited for"
+    );
+    assert_eq!(
+        report.executed, 2,
+        "both taken over once their holders were gone"
+    );
+    assert_eq!(report.records().unwrap().len(), 2);
+    for r in &requests {
+        assert!(!root.join(format!("runs/{}.lock", r.resolved.hash)).exists());
+    }
+}
+
+fn write_calibration(dir: &Path, method: &str, targets: (f64, f64)) -> PathBuf {
+    let text = format!(
+        r#"
+name = "synthetic"
+scenario = "{}"
+method = "{method}"
+responses = ["y2"]
+
+[design]
+kind = "box_behnken"
+centre_points = 3
+
+[nelder_mead]
+budget = 60
+x_tolerance = 0.005
+f_tolerance = 1e-9
+
+[[factor]]
+name = "A"
+target = "interaction.soil/soil.restitution"
+low = 0.3
+high = 0.6
+
+[[factor]]
+name = "B"
+target = "interaction.soil/soil.static_friction"
+low = 0.3
+mid = 0.45
+high = 0.7
+
+[[target]]
+response = "y1"
+value = {}
+tolerance = 0.05
+
+[[target]]
+response = "y2"
+value = {}
+tolerance = 0.05
+
+[[factor]]
+name = "C"
+target = "interaction.soil/soil.rolling_friction"
+low = 0.2
+high = 0.4
+"#,
+        scenarios().join("settle-soil-bed.toml").display(),
+        targets.0,
+        targets.1
+    );
+    let path = dir.join(format!("{method}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn truth() -> (f64, f64) {
+    // The observables at e = 0.5, μ = 0.5, μ_r = 0.3 (seed 1, as the base scenario).
+    let (e, mu, mr) = (0.5, 0.5, 0.3);
+    let noise = 1e-3;
+    (
+        10.0 * e + 4.0 * mu - 3.0 * mr + 2.0 * (e - 0.45f64).powi(2) + noise,
+        5.0 * e * mu + 6.0 * mr + noise,
+    )
+}
+
+#[test]
+fn rsm_flow_reaches_the_targets_and_reports() {
+    let root = scratch("rsm");
+    let path = write_calibration(&root, "rsm", truth());
+    let out = root.join("study");
+    let options = CalibrateOptions {
+        out: Some(out.clone()),
+        jobs: Some(2),
+        ..CalibrateOptions::default()
+    };
+    let outcome = run_calibration(&path, &options, &synthetic).unwrap();
+    assert_eq!(
+        outcome.runs_requested, 16,
+        "15 design runs and the verification"
+    );
+    assert_eq!(outcome.executed, 16);
+    let v = outcome.verification.as_ref().unwrap();
+    for row in &v.rows {
+        assert!(
+            row.relative_error.abs() < 0.01,
+            "{}: {} against {}",
+            row.response,
+            row.simulated,
+            row.target
+        );
+    }
+    // Three factors, two targets: a whole curve fits, and the report says which factors the
+    // targets leave free.
+    assert_eq!(outcome.feasible.len(), 3);
+    assert!(outcome.models.len() == 2 && outcome.models[0].full.anova.pure_error.is_some());
+    let report = std::fs::read_to_string(&outcome.report).unwrap();
+    for needle in [
+        "ANOVA for y1",
+        "Lack of Fit",
+        "Feasible set",
+        "Verification run",
+        "plots/y1-A-B.svg",
+        "plots/y2-predicted-vs-actual.svg",
+    ] {
+        assert!(report.contains(needle), "report lacks {needle}");
+    }
+    for plot in [
+        "y1-A-B.svg",
+        "y1-A-C.svg",
+        "y1-B-C.svg",
+        "y2-predicted-vs-actual.svg",
+    ] {
+        let svg = std::fs::read_to_string(out.join("plots").join(plot)).unwrap();
+        assert!(svg.starts_with("<svg") && svg.len() > 2000, "{plot}");
+    }
+    for file in ["results.csv", "design.csv", "analysis.json"] {
+        assert!(out.join(file).exists(), "{file}");
+    }
+    let again = run_calibration(&path, &options, &synthetic).unwrap();
+    assert_eq!((again.executed, again.cache_hits), (0, 16));
+}
+
+#[test]
+fn nelder_mead_flow_recovers_known_parameters() {
+    let root = scratch("nm");
+    let (y1, y2) = truth();
+    let path = write_calibration(&root, "nelder_mead", (y1, y2));
+    let options = CalibrateOptions {
+        out: Some(root.join("study")),
+        jobs: Some(2),
+        ..CalibrateOptions::default()
+    };
+    let outcome = run_calibration(&path, &options, &synthetic).unwrap();
+    let search = outcome.search.as_ref().unwrap();
+    assert!(search.evaluations.len() <= 60);
+    assert_eq!(outcome.executed, search.evaluations.len());
+    let v = outcome.verification.as_ref().unwrap();
+    for row in &v.rows {
+        assert!(row.relative_error.abs() < 2e-3, "{row:?}");
+    }
+    let report = std::fs::read_to_string(&outcome.report).unwrap();
+    assert!(report.contains("Nelder–Mead") && report.contains("plots/objective.svg"));
+    let again = run_calibration(&path, &options, &synthetic).unwrap();
+    assert_eq!(
+        again.executed, 0,
+        "the same search again is answered from the cache"
+    );
+}

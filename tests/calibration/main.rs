@@ -1,0 +1,13 @@
+//! The calibration workbench and the batch machinery: designs, response surfaces and the
+//! study's ANOVA, desirability, data readers, overrides, the batch runner, the calibration
+//! flows and their command line, and a small end-to-end calibration on the DEM.
+
+mod batch;
+mod cli;
+mod data;
+mod design;
+mod desirability;
+mod e2e;
+mod overrides;
+mod paper_anova;
+mod rsm;

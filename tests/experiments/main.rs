@@ -1,0 +1,13 @@
+//! The experiments on reduced beds: drops and their physical trends, the sleeping far bed,
+//! bounce and incline trends, checkpoints and resume of every kind, the soil builders and
+//! their cache, the pressure film.
+
+mod checkpoint;
+mod drop;
+mod drop_far_bed;
+mod drop_resume;
+mod film;
+mod pot_on_soil;
+mod resume_kinds;
+mod soil_cache_recipes;
+mod soil_compaction;

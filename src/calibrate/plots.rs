@@ -2,6 +2,7 @@
 //! responses, response-surface contour maps over two factors, and the direct optimiser's
 //! objective per run.
 
+use crate::io::plot::{x_area_px, Axis, TICK_FONT_PX, TITLE_FONT_PX};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -40,17 +41,23 @@ pub fn predicted_vs_actual(
         let (lo, hi) = range_of(actual.iter().chain(predicted).copied());
         let pad = 0.06 * (hi - lo);
         let (lo, hi) = (lo - pad, hi + pad);
+        let axis = Axis::linear(lo, hi, 8);
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 20))
             .margin(14)
-            .x_label_area_size(42)
-            .y_label_area_size(64)
-            .build_cartesian_2d(lo..hi, lo..hi)
+            .margin_right(axis.x_overhang_px().max(14))
+            .x_label_area_size(x_area_px())
+            .y_label_area_size(axis.y_area_px(true))
+            .build_cartesian_2d(axis.coord(), axis.coord())
             .map_err(|e| f(e.to_string()))?;
         chart
             .configure_mesh()
             .x_desc("actual (DEM)")
             .y_desc("predicted (response surface)")
+            .x_label_formatter(&|v| axis.label(*v))
+            .y_label_formatter(&|v| axis.label(*v))
+            .label_style(("sans-serif", TICK_FONT_PX))
+            .axis_desc_style(("sans-serif", TITLE_FONT_PX))
             .draw()
             .map_err(|e| f(e.to_string()))?;
         chart
@@ -170,23 +177,32 @@ pub fn contour(
         .map(|&x| ys.iter().map(|&y| value(x, y)).collect())
         .collect();
     let (lo, hi) = range_of(grid.iter().flatten().copied());
+    let (x_axis, y_axis) = (Axis::linear(x0, x1, 8), Axis::linear(y0, y1, 8));
+    let bar_axis = Axis::linear(lo, hi, 6);
+    // The colour bar: its labels, 30 px of colour and a right margin.
+    let bar_px = bar_axis.y_area_px(false) + 30 + 8;
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (760, 600)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, (660 + bar_px, 600)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| f(e.to_string()))?;
         let (main, bar) = root.split_horizontally(660);
         let mut chart = ChartBuilder::on(&main)
             .caption(plot.title, ("sans-serif", 18))
             .margin(12)
-            .x_label_area_size(42)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, y0..y1)
+            .margin_right(x_axis.x_overhang_px().max(12))
+            .x_label_area_size(x_area_px())
+            .y_label_area_size(y_axis.y_area_px(true))
+            .build_cartesian_2d(x_axis.coord(), y_axis.coord())
             .map_err(|e| f(e.to_string()))?;
         chart
             .configure_mesh()
             .disable_mesh()
             .x_desc(plot.x_label)
             .y_desc(plot.y_label)
+            .x_label_formatter(&|v| x_axis.label(*v))
+            .y_label_formatter(&|v| y_axis.label(*v))
+            .label_style(("sans-serif", TICK_FONT_PX))
+            .axis_desc_style(("sans-serif", TITLE_FONT_PX))
             .draw()
             .map_err(|e| f(e.to_string()))?;
         let (dx, dy) = ((x1 - x0) / (n - 1) as f64, (y1 - y0) / (n - 1) as f64);
@@ -238,15 +254,15 @@ pub fn contour(
             .margin_top(40)
             .margin_bottom(54)
             .margin_right(8)
-            .y_label_area_size(58)
-            .build_cartesian_2d(0.0..1.0, lo..hi)
+            .y_label_area_size(bar_axis.y_area_px(false))
+            .build_cartesian_2d(0.0..1.0, bar_axis.coord())
             .map_err(|e| f(e.to_string()))?;
         scale
             .configure_mesh()
             .disable_mesh()
             .disable_x_axis()
-            .y_labels(6)
-            .y_label_style(("sans-serif", 13))
+            .y_label_formatter(&|v| bar_axis.label(*v))
+            .y_label_style(("sans-serif", TICK_FONT_PX))
             .draw()
             .map_err(|e| f(e.to_string()))?;
         let steps = 60;

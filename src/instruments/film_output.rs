@@ -168,10 +168,10 @@ fn write_colour_bar(
     if scale_kpa - last_tick > 0.3 * step_kpa {
         let _ = writeln!(
             svg,
-            r#"<text x="{}" y="{}" font-size="12">{:.3}</text>"#,
+            r#"<text x="{}" y="{}" font-size="12">{}</text>"#,
             bar_left + bar_width + 8.0,
             top + 4.0,
-            scale_kpa
+            crate::io::numbers::significant(scale_kpa, 4)
         );
     }
     let _ = writeln!(

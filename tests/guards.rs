@@ -52,6 +52,31 @@ max = [0.03, 0.03, 0.05]
 frame_interval = 0.0
 "#;
 
+/// One sphere set rolling at 1 m/s along a floor (an infinite plane): the default domain
+/// (its position ± 20 radii at most, with no wall bounding it sideways) is 30 mm wide on
+/// each side, so it rolls out of it in about 30 ms, passing no wall.
+const ROLLING: &str = r#"
+name = "rolling"
+kind = "settle"
+model = "model.toml"
+[time]
+duration = 0.1
+[[particles]]
+material = "soil"
+radius = 0.003
+region_min = [-0.0035, -0.0035, 0.0]
+region_max = [0.0035, 0.0035, 0.0065]
+velocity = [1.0, 0.0, 0.0]
+[[wall]]
+type = "plane"
+name = "floor"
+material = "soil"
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+[output]
+frame_interval = 0.0
+"#;
+
 /// A bed of 60 spheres falling 0.1 mm onto each other and the floor with a step of 1.5 ×
 /// the Rayleigh time: contacts last 1.5 steps and gain energy at each bounce.
 const STIFF: &str = r#"
@@ -118,10 +143,11 @@ fn a_particle_leaving_the_domain_stops_the_run() {
         code,
         &stderr,
         &[
-            "unstable at step 2, particle 0: left the domain [-0.0500, -0.0500, -0.0300]–[0.0600, 0.0600, 0.0800] m",
+            "unstable at step 2, particle 0: left the guarded domain [-0.0500, -0.0500, -0.0300]–[0.0600, 0.0600, 0.0800] m",
             "speed ",
-            "passed through a wall",
-            "time step (2.000e-3 s) is too large",
+            // Thrown up through the floor at thousands of m/s, it went through the lid too.
+            "on its way out it crossed wall \"bin.zmax\": it likely passed through the wall because the time step (2.000e-3 s) is too large",
+            "widen the domain in [guards]: domain_margin",
         ],
     );
     // An explicit box is honoured.
@@ -134,8 +160,31 @@ fn a_particle_leaving_the_domain_stops_the_run() {
         &dir,
         code,
         &stderr,
-        &["left the domain [-1.0000, -1.0000, -1.0000]–[1.0000, 1.0000, 20.0000] m"],
+        &["left the guarded domain [-1.0000, -1.0000, -1.0000]–[1.0000, 1.0000, 20.0000] m"],
     );
+}
+
+#[test]
+fn a_particle_rolling_out_of_the_domain_is_not_blamed_on_a_wall() {
+    let dir = temp_dir("rolling");
+    let (code, stderr) = run(&dir, ROLLING, "energy = false");
+    assert_stopped(
+        &dir,
+        code,
+        &stderr,
+        &[
+            "particle 0: left the guarded domain [-0.0305, -0.0305, -0.0300]–[0.0295, 0.0295, 0.0330] m: position (3.",
+            "m past its x max, speed ",
+            "widen the domain in [guards]: domain_margin (the default box, around the particles and walls at the start, grows by this fraction of its largest side on every side), domain_min and domain_max (a box of your own), or domain = false (no domain guard)",
+        ],
+    );
+    for wrong in ["crossed wall", "passed through", "time step"] {
+        let reason = stderr
+            .lines()
+            .find(|l| l.contains("left the guarded domain"))
+            .unwrap();
+        assert!(!reason.contains(wrong), "\"{wrong}\" in: {reason}");
+    }
 }
 
 #[test]

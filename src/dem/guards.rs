@@ -29,8 +29,10 @@
 //! −(F·v + T·ω) on them.
 
 use super::material::PairElastic;
+use super::walls::{Wall, WallGeometry};
 use super::world::{Instability, World};
 use super::Vec3;
+use parry3d_f64::query::Ray;
 use rayon::prelude::*;
 
 /// An axis-aligned box the particle centres must stay in.
@@ -222,7 +224,9 @@ impl World {
         self.energy.last_wall_power = power;
     }
 
-    /// Stops on the first particle outside `config.guards.domain`.
+    /// Stops on the first particle outside `config.guards.domain`, saying where it left the
+    /// box and how to widen it, and naming a wall only when its path since the last check
+    /// crossed one.
     pub fn check_domain(&self) -> Result<(), Instability> {
         let Some(domain) = self.config.guards.domain else {
             return Ok(());
@@ -235,14 +239,25 @@ impl World {
         let Some(k) = bad else {
             return Ok(());
         };
-        let (x, v) = (p.position[k], p.velocity[k]);
+        let (x, v, r) = (p.position[k], p.velocity[k], p.radius[k]);
+        // Where it was at the previous check, on a straight line back at its present speed.
+        let since_check = self.config.dt * self.config.guard_every.max(1) as f64;
+        let from = x - v * since_check;
+        let crossed = self.walls.iter().find(|w| path_meets_wall(w, from, x, r));
+        let cause = match crossed {
+            Some(wall) => format!(
+                "; on its way out it crossed wall \"{}\": it likely passed through the wall because the time step ({:.3e} s) is too large or the contact stiffness too high for it",
+                wall.name, self.config.dt
+            ),
+            None => String::new(),
+        };
         Err(Instability {
             step: self.step_count,
             particle: p.id[k],
             reason: format!(
-                "left the domain [{:.4}, {:.4}, {:.4}]–[{:.4}, {:.4}, {:.4}] m: position ({:.4e}, {:.4e}, {:.4e}) m, speed {:.3e} m/s; it likely passed through a wall or was ejected because the time step ({:.3e} s) is too large or the contact stiffness too high for it (the domain is set in [guards])",
+                "left the guarded domain [{:.4}, {:.4}, {:.4}]–[{:.4}, {:.4}, {:.4}] m: position ({:.4e}, {:.4e}, {:.4e}) m, {}, speed {:.3e} m/s{cause}; if it may go there, widen the domain in [guards]: domain_margin (the default box, around the particles and walls at the start, grows by this fraction of its largest side on every side), domain_min and domain_max (a box of your own), or domain = false (no domain guard)",
                 domain.min.x, domain.min.y, domain.min.z, domain.max.x, domain.max.y,
-                domain.max.z, x.x, x.y, x.z, v.length(), self.config.dt
+                domain.max.z, x.x, x.y, x.z, beyond(&domain, x), v.length()
             ),
         })
     }
@@ -318,5 +333,44 @@ impl World {
                 self.config.dt
             ),
         })
+    }
+}
+
+/// Which side of `domain` the point `x` is past, and by how much: the farthest one.
+fn beyond(domain: &DomainBox, x: Vec3) -> String {
+    let (lo, hi) = (domain.min - x, x - domain.max);
+    let sides = [
+        (lo.x, "x min"),
+        (hi.x, "x max"),
+        (lo.y, "y min"),
+        (hi.y, "y max"),
+        (lo.z, "z min"),
+        (hi.z, "z max"),
+    ];
+    match sides.into_iter().max_by(|a, b| a.0.total_cmp(&b.0)) {
+        Some((past, side)) if past.is_finite() => format!("{past:.4e} m past its {side}"),
+        _ => "not a finite point".into(),
+    }
+}
+
+/// Whether a sphere of radius `r` whose centre went straight from `from` to `to` crossed the
+/// surface of `wall` or came within half its radius of it. A resolved contact keeps the
+/// centre about a radius off the surface, so either is the mark of a sphere that tunnelled
+/// through, unlike one rolling on a floor past the edge of the domain.
+fn path_meets_wall(wall: &Wall, from: Vec3, to: Vec3, r: f64) -> bool {
+    let close = 0.5 * r;
+    // The centre's distance to the surface (negative behind a plane or inside a solid).
+    let clearance = |c: Vec3| wall.hit(c, r, f64::INFINITY).map(|h| r - h.overlap);
+    let near = |c: Vec3| clearance(c).is_some_and(|d| d < close);
+    if !(from.is_finite() && to.is_finite()) {
+        return false;
+    }
+    match &wall.geometry {
+        // The distance to a plane is linear along the path: least at an end.
+        WallGeometry::Plane { .. } => near(from) || near(to),
+        WallGeometry::Shape { shape, .. } => {
+            let ray = Ray::new(from, to - from);
+            near(from) || near(to) || shape.cast_ray(&wall.pose, &ray, 1.0, false).is_some()
+        }
     }
 }

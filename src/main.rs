@@ -274,12 +274,12 @@ fn dispatch(cli: Cli) -> Result<(), RunError> {
             }
             let (world, ts) = s.build_world()?;
             println!(
-                "{}: valid; {} particles, {} walls, dt {:.3e} s ({:.0} % of Rayleigh), {:.1} steps per contact at {:.2} m/s",
+                "{}: valid; {} particles, {} walls, dt {:.3e} s ({} % of Rayleigh), {:.1} steps per contact at {:.2} m/s",
                 scenario.display(),
                 world.particles.len(),
                 world.walls.len(),
                 ts.dt,
-                100.0 * ts.rayleigh_fraction,
+                dibble::io::numbers::significant(100.0 * ts.rayleigh_fraction, 3),
                 ts.steps_per_contact,
                 ts.impact_speed
             );

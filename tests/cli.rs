@@ -284,6 +284,30 @@ soil_sleeps_beyond = -0.01
 }
 
 #[test]
+fn check_prints_the_step_as_a_share_of_the_rayleigh_time() {
+    let dir = temp_dir("rayleigh-share");
+    for (fraction, share) in [("0.0026", "0.26 %"), ("0.125", "12.5 %"), ("0.2", "20 %")] {
+        let text = scenario(
+            &format!("duration = 0.01\nrayleigh_fraction = {fraction}"),
+            "radius = 0.003",
+            "",
+        );
+        let case = write_case(&dir, &text, MODEL);
+        let out = dibble().arg("check").arg(&case).output().unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(
+            stdout.contains(&format!("s ({share} of Rayleigh)")),
+            "{fraction}: {stdout}"
+        );
+    }
+}
+
+#[test]
 fn too_large_time_step_is_refused_unless_allowed() {
     let text = scenario(
         "duration = 0.01\nrayleigh_fraction = 0.5",

@@ -88,15 +88,22 @@ impl Axis {
         } else {
             (0.1, 1.0)
         };
-        // The tolerance keeps a noisy decade (9.999999999998e-5) from adding one.
-        let mut e0 = (lo.log10() + 1e-9).floor() as i32;
-        let mut e1 = (hi.log10() - 1e-9).ceil() as i32;
+        // The tolerance keeps a noisy decade (9.999999999998e-5) from adding one; the bounds
+        // keep every decade drawn a finite positive number.
+        let mut e0 = ((lo.log10() + 1e-9).floor() as i32).clamp(-307, 307);
+        let mut e1 = ((hi.log10() - 1e-9).ceil() as i32).clamp(-307, 308);
         if e1 <= e0 {
             e1 = e0 + 1;
         }
         let stride = ((e1 - e0) as usize).div_ceil(max_ticks.max(2) - 1).max(1) as i32;
         e0 = e0.div_euclid(stride) * stride;
         e1 = (e1 + stride - 1).div_euclid(stride) * stride;
+        while e0 < -307 {
+            e0 += stride;
+        }
+        while e1 > 308 {
+            e1 -= stride;
+        }
         // Parsed from text, so each decade is the double nearest to it.
         let decade = |e: i32| -> f64 { format!("1e{e}").parse().unwrap_or(0.0) };
         let ticks: Vec<f64> = (e0..=e1).step_by(stride as usize).map(decade).collect();
@@ -495,5 +502,8 @@ mod tests {
         let axis = Axis::log(1e-30, 1.0, 12);
         assert_eq!(axis.labels.len(), 11);
         assert_eq!(axis.labels[0], "1e-30");
+        // Subnormal data still give a drawable axis.
+        let axis = Axis::log(5e-324, 1.0, 12);
+        assert!(axis.range.0 > 0.0 && axis.ticks.iter().all(|&t| t > 0.0));
     }
 }

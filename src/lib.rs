@@ -7,11 +7,12 @@
 //! - [`dem`] — the solver. [`dem::particles`] (struct-of-arrays spheres with stable ids),
 //!   [`dem::material`] (materials and the per-pair interaction table),
 //!   [`dem::neighbours`] (cell list + Verlet skin, Morton reordering, contact history handed
-//!   over by id), [`dem::contact`] (contact laws behind traits, registered by name:
-//!   Hertz–Mindlin, Hertz–Mindlin with JKR cohesion, elasto-plastic Hertz–Mindlin (Thornton),
-//!   hysteretic Hertz–Mindlin (Walton–Braun), constant-torque, epsd2 and epsd rolling
-//!   resistance), [`dem::bonds`] (parallel bonds keyed by stable ids, breaking in tension or
-//!   shear, with optional dashpots and hysteresis in compression), [`dem::walls`] (planes and
+//!   over by id), [`dem::contact`] (contact laws composed of one sub-model per role, each
+//!   registered by name: normal curve Hertz, elasto-plastic (Thornton) or hysteretic
+//!   (Walton–Braun); JKR adhesion; viscoelastic damping; Mindlin tangential spring;
+//!   constant-torque, epsd2 and epsd rolling resistance; presets by the names of the single-piece laws),
+//!   [`dem::bonds`] (parallel bonds keyed by stable ids, breaking in tension or shear, with
+//!   optional dashpots and hysteresis in compression), [`dem::walls`] (planes and
 //!   parry shapes with poses and velocities),
 //!   [`dem::timestep`] (Rayleigh and Hertz times), [`dem::world`] (the step, its guards,
 //!   sleeping particles, timings and checkpointable state), [`dem::guards`] (domain and

@@ -1,6 +1,7 @@
 //! Model files: what the world is made of. Materials (density, elastic constants) and, per
-//! pair of materials, the contact law and rolling law by registered name with their
-//! parameters. A model is a TOML file (models/*.toml) or a `[model]` table inside a scenario.
+//! pair of materials, the contact law composed by role and the rolling law, each sub-model
+//! named as registered with its parameters (see [`crate::dem::contact`]). A model is a TOML
+//! file (models/*.toml) or a `[model]` table inside a scenario.
 //!
 //! ```toml
 //! [[material]]
@@ -11,17 +12,19 @@
 //!
 //! [[interaction]]
 //! materials = ["soil", "soil"]
-//! law = "hertz_mindlin"      # the default
+//! law = "hertz_mindlin"      # a preset (the default); or the roles:
+//! # normal = "hertz"         # "hertz" (default), "plastic", "hysteretic"
+//! # adhesion = "none"        # "none" (default), "jkr"
+//! # damping = "viscoelastic" # the default
+//! # tangential = "mindlin"   # the default
 //! restitution = 0.45
 //! static_friction = 0.4
-//! rolling = "epsd2"          # "none" (default), "constant_torque", "epsd2"
+//! rolling = "epsd2"          # "none" (default), "constant_torque", "epsd", "epsd2"
 //! rolling_friction = 0.3
 //! ```
 
-use crate::dem::contact::{
-    contact_law_factory, contact_law_names, rolling_law_factory, rolling_law_names, LawContext,
-    ParamReader,
-};
+use crate::dem::contact::registry::read_rolling;
+use crate::dem::contact::{LawContext, ParamReader, RoleChoice};
 use crate::dem::material::{Interaction, Material, MaterialTable, PairElastic};
 use serde::Deserialize;
 use std::path::Path;
@@ -202,51 +205,20 @@ impl ModelSpec {
                 table.material(a).name,
                 table.material(b).name
             );
-            let mut reader = ParamReader::new(raw.clone(), at.clone());
+            let mut reader = ParamReader::new(raw.clone(), at);
             reader.mark_used("materials");
-            let law_name = string_or(raw, "law", "hertz_mindlin", &at)?;
-            reader.mark_used("law");
-            let rolling_name = string_or(raw, "rolling", "none", &at)?;
-            reader.mark_used("rolling");
             let ctx = LawContext {
                 material_a: table.material(a),
                 material_b: table.material(b),
                 elastic: PairElastic::of(table.material(a), table.material(b)),
             };
-            let factory = contact_law_factory(&law_name).ok_or_else(|| {
-                format!(
-                    "{at}: key 'law': found \"{law_name}\", expected one of {:?}",
-                    contact_law_names()
-                )
-            })?;
-            let contact: Arc<_> = (factory.build)(&ctx, &mut reader)?.into();
-            let rolling = if rolling_name == "none" {
-                None
-            } else {
-                let f = rolling_law_factory(&rolling_name).ok_or_else(|| {
-                    let mut names = rolling_law_names();
-                    names.insert(0, "none");
-                    format!(
-                        "{at}: key 'rolling': found \"{rolling_name}\", expected one of {names:?}"
-                    )
-                })?;
-                Some(Arc::from((f.build)(&ctx, &mut reader)?))
-            };
+            let contact: Arc<_> =
+                Arc::new(RoleChoice::read(&mut reader)?.build(&ctx, &mut reader)?);
+            let rolling = read_rolling(&ctx, &mut reader)?.map(Arc::from);
             reader.finish()?;
             table.set_interaction(a, b, Interaction { contact, rolling });
         }
         Ok(table)
-    }
-}
-
-fn string_or(raw: &toml::Table, key: &str, default: &str, at: &str) -> Result<String, String> {
-    match raw.get(key) {
-        None => Ok(default.to_string()),
-        Some(toml::Value::String(s)) => Ok(s.clone()),
-        Some(v) => Err(format!(
-            "{at}: key '{key}': expected a string, found {}",
-            v.type_str()
-        )),
     }
 }
 

@@ -6,9 +6,8 @@
 mod common;
 
 use common::{contact_geometry as geometry, index, table, world};
-use dibble::dem::contact::elasto_plastic::ElastoPlastic;
-use dibble::dem::contact::hertz_mindlin::HertzMindlin;
-use dibble::dem::contact::{ContactHistory, ContactLaw};
+use dibble::dem::contact::normal::plastic::Plastic;
+use dibble::dem::contact::{Composed, ContactHistory, ContactLaw};
 use dibble::dem::particles::Particles;
 use dibble::dem::Vec3;
 use std::f64::consts::PI;
@@ -59,11 +58,7 @@ fn effective_youngs() -> f64 {
 /// Restitution from the two curves: the kinetic energy ½ m* v² is spent along the loading
 /// curve up to δ_max; what returns is the area under the unloading Hertz curve.
 fn expected_restitution(speed: f64, mass: f64) -> f64 {
-    let law = ElastoPlastic::new(
-        HertzMindlin::new(effective_youngs(), 1.0, 1.0, 0.0),
-        effective_youngs(),
-        YIELD_PRESSURE,
-    );
+    let law = Plastic::new(effective_youngs(), YIELD_PRESSURE);
     let r = 0.5 * RADIUS;
     let m = 0.5 * mass;
     let energy = 0.5 * m * speed * speed;
@@ -111,8 +106,10 @@ fn slow_impact_below_yield_is_elastic() {
 
 #[test]
 fn infinite_yield_pressure_is_hertz_mindlin_bit_for_bit() {
-    let hertz = HertzMindlin::new(1.0e6, 4.0e5, 0.4, 0.5);
-    let plastic = ElastoPlastic::new(hertz.clone(), 1.0e6, f64::INFINITY);
+    let hertz = Composed::hertz_mindlin(1.0e6, 4.0e5, 0.4, 0.5);
+    let plastic = hertz
+        .clone()
+        .with_normal(Plastic::new(1.0e6, f64::INFINITY));
     let (mut h1, mut h2) = (ContactHistory::default(), ContactHistory::default());
     for k in 0..200 {
         let s = (k as f64 * 0.05).sin();
@@ -131,14 +128,15 @@ fn infinite_yield_pressure_is_hertz_mindlin_bit_for_bit() {
 #[test]
 fn unloaded_contact_remembers_its_indentation() {
     let e = 1.0e6;
-    let law = ElastoPlastic::new(HertzMindlin::new(e, 4e5, 1.0, 0.5), e, 1.0e5);
+    let curve = Plastic::new(e, 1.0e5);
+    let law = Composed::hertz_mindlin(e, 4e5, 1.0, 0.5).with_normal(curve.clone());
     let r = 1e-3;
-    let dy = law.yield_overlap(r);
+    let dy = curve.yield_overlap(r);
     let geometry = |overlap: f64| geometry(overlap, r, Vec3::ZERO);
     let mut h = ContactHistory::default();
     let loaded = law.force(&geometry(5.0 * dy), &mut h).normal_force;
     assert_eq!(h.max_overlap, 5.0 * dy);
-    let dp = law.plastic_overlap(5.0 * dy, r);
+    let dp = curve.plastic_overlap(5.0 * dy, r);
     // Below δ_p the surfaces have parted: no force, but the history stays.
     let parted = law.force(&geometry(0.9 * dp), &mut h);
     assert!(!parted.active && parted.normal_force == 0.0 && h.max_overlap == 5.0 * dy);

@@ -6,9 +6,8 @@
 mod common;
 
 use common::{contact_geometry, index, table, world};
-use dibble::dem::contact::hertz_mindlin::HertzMindlin;
-use dibble::dem::contact::hysteretic::Hysteretic;
-use dibble::dem::contact::{ContactGeometry, ContactHistory, ContactLaw};
+use dibble::dem::contact::normal::hysteretic::Hysteretic;
+use dibble::dem::contact::{Composed, ContactGeometry, ContactHistory, ContactLaw};
 use dibble::dem::particles::Particles;
 use dibble::dem::Vec3;
 
@@ -53,7 +52,7 @@ fn impact(speed: f64, e_p: f64) -> (f64, usize) {
 }
 
 /// Work of the law's normal force along the overlaps `path` (trapezoids), history carried.
-fn work_along(law: &Hysteretic, path: &[f64], r: f64, h: &mut ContactHistory) -> f64 {
+fn work_along(law: &Composed, path: &[f64], r: f64, h: &mut ContactHistory) -> f64 {
     let mut work = 0.0;
     let mut last: Option<(f64, f64)> = None;
     for &d in path {
@@ -91,7 +90,8 @@ fn a_load_cycle_returns_the_square_of_the_plastic_restitution() {
     let e_star = 1.0e6;
     let r = 1e-3;
     for e_p in [0.9, 0.6, 0.3] {
-        let law = Hysteretic::new(HertzMindlin::new(e_star, 4e5, 1.0, 0.5), e_star, e_p);
+        let law = Composed::hertz_mindlin(e_star, 4e5, 1.0, 0.5)
+            .with_normal(Hysteretic::new(e_star, e_p));
         for depth in [1e-6, 2e-5, 1e-4] {
             let mut h = ContactHistory::default();
             let put_in = work_along(&law, &ramp(0.0, depth, 20_000), r, &mut h);
@@ -115,7 +115,8 @@ fn a_load_cycle_returns_the_square_of_the_plastic_restitution() {
 fn reloading_below_the_largest_overlap_is_elastic() {
     let e_star = 1.0e6;
     let r = 1e-3;
-    let law = Hysteretic::new(HertzMindlin::new(e_star, 4e5, 1.0, 0.5), e_star, 0.5);
+    let law =
+        Composed::hertz_mindlin(e_star, 4e5, 1.0, 0.5).with_normal(Hysteretic::new(e_star, 0.5));
     let mut h = ContactHistory::default();
     work_along(&law, &ramp(0.0, 5e-5, 1000), r, &mut h);
     assert_eq!(h.max_overlap, 5e-5);
@@ -138,8 +139,8 @@ fn reloading_below_the_largest_overlap_is_elastic() {
 
 #[test]
 fn plastic_restitution_one_is_hertz_mindlin_bit_for_bit() {
-    let hertz = HertzMindlin::new(1.0e6, 4.0e5, 0.4, 0.5);
-    let law = Hysteretic::new(hertz.clone(), 1.0e6, 1.0);
+    let hertz = Composed::hertz_mindlin(1.0e6, 4.0e5, 0.4, 0.5);
+    let law = hertz.clone().with_normal(Hysteretic::new(1.0e6, 1.0));
     let (mut h1, mut h2) = (ContactHistory::default(), ContactHistory::default());
     for k in 0..200 {
         let s = (k as f64 * 0.05).sin();

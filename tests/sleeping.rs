@@ -2,7 +2,7 @@
 //! a disturbance wakes only what it reaches, and sleeping keeps runs bitwise identical on any
 //! number of threads.
 
-use dibble::dem::contact::hertz_mindlin::HertzMindlin;
+use dibble::dem::contact::Composed;
 use dibble::dem::material::{Interaction, Material, MaterialTable, PairElastic};
 use dibble::dem::particles::Particles;
 use dibble::dem::walls::Wall;
@@ -23,7 +23,7 @@ fn layer_and_projectile(wake_speed: f64) -> World {
         soil,
         soil,
         Interaction {
-            contact: Arc::new(HertzMindlin::new(
+            contact: Arc::new(Composed::hertz_mindlin(
                 pe.effective_youngs,
                 pe.effective_shear,
                 0.5,

@@ -9,8 +9,9 @@
 
 pub mod soak;
 
-use crate::dem::contact::epsd2::Epsd2;
-use crate::dem::contact::hertz_mindlin::{FrictionCap, HertzMindlin, TangentialSpring};
+use crate::dem::contact::rolling::epsd2::Epsd2;
+use crate::dem::contact::tangential::mindlin::{FrictionCap, Mindlin, TangentialSpring};
+use crate::dem::contact::Composed;
 use crate::dem::material::{Interaction, Material, MaterialTable, PairElastic};
 use crate::dem::particles::Particles;
 use crate::dem::walls::Wall;
@@ -93,13 +94,16 @@ impl BoxBench {
         let mut table = MaterialTable::new();
         let soil = table.add_material(Material::from_youngs("soil", RHO, 2.84e6, 0.42))?;
         let pe = PairElastic::of(table.material(soil), table.material(soil));
-        let law = HertzMindlin::new(pe.effective_youngs, pe.effective_shear, 0.45, 0.4)
-            .with_friction_cap(FrictionCap::SpringOnly)
-            .with_tangential_spring(if self.displacement_spring {
-                TangentialSpring::Displacement
-            } else {
-                TangentialSpring::Incremental
-            });
+        let law = Composed::hertz_mindlin(pe.effective_youngs, pe.effective_shear, 0.45, 0.4)
+            .with_tangential(
+                Mindlin::new(pe.effective_shear, 0.4)
+                    .with_friction_cap(FrictionCap::SpringOnly)
+                    .with_tangential_spring(if self.displacement_spring {
+                        TangentialSpring::Displacement
+                    } else {
+                        TangentialSpring::Incremental
+                    }),
+            );
         table.set_interaction(
             soil,
             soil,

@@ -108,14 +108,14 @@
 //!
 //! ```
 //! use dibble::dem::bonds::BondParams;
-//! use dibble::dem::contact::hertz_mindlin::HertzMindlin;
+//! use dibble::dem::contact::Composed;
 //! use dibble::dem::{material::*, particles::Particles, world::*, Vec3};
 //! use std::sync::Arc;
 //! let mut table = MaterialTable::new();
 //! let m = table.add_material(Material::from_shear("m", 1000.0, 1e6, 0.3)).unwrap();
 //! let pe = PairElastic::of(table.material(m), table.material(m));
 //! table.set_interaction(m, m, Interaction {
-//!     contact: Arc::new(HertzMindlin::new(pe.effective_youngs, pe.effective_shear, 0.5, 0.4)),
+//!     contact: Arc::new(Composed::hertz_mindlin(pe.effective_youngs, pe.effective_shear, 0.5, 0.4)),
 //!     rolling: None,
 //! });
 //! let mut particles = Particles::new();

@@ -8,13 +8,13 @@
 //!
 //! ```
 //! use dibble::dem::{material::*, particles::Particles, walls::Wall, world::*, Vec3};
-//! use dibble::dem::contact::hertz_mindlin::HertzMindlin;
+//! use dibble::dem::contact::Composed;
 //! use std::sync::Arc;
 //! let mut table = MaterialTable::new();
 //! let soil = table.add_material(Material::from_shear("soil", 1452.0, 1e6, 0.42)).unwrap();
 //! let pe = PairElastic::of(table.material(soil), table.material(soil));
 //! table.set_interaction(soil, soil, Interaction {
-//!     contact: Arc::new(HertzMindlin::new(pe.effective_youngs, pe.effective_shear, 0.5, 0.4)),
+//!     contact: Arc::new(Composed::hertz_mindlin(pe.effective_youngs, pe.effective_shear, 0.5, 0.4)),
 //!     rolling: None,
 //! });
 //! let mut particles = Particles::new();

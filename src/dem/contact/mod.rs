@@ -1,29 +1,101 @@
-//! Contact laws behind two traits, and the registry through which input files name them.
+//! Contact laws composed by role, and the registry through which model files name them.
 //!
-//! A [`ContactLaw`] gives the normal and tangential force of one contact from its geometry and
-//! its history; a [`RollingLaw`] gives the rolling-resistance torques. Each law lives in its own
-//! file and registers a [`ContactLawFactory`] or [`RollingLawFactory`] with `inventory`, so a
-//! new law is one new file: the model loader finds it by name, and the law reads its own
-//! parameters from the model file through a [`ParamReader`], which rejects keys nobody read.
+//! A contact between two materials is a [`ContactLaw`]: the normal and tangential force of
+//! one contact from its geometry and its history. The built-in law is [`Composed`], made of
+//! one sub-model per role, each chosen by name in the model file's `[[interaction]]`:
+//!
+//! | role | key | sub-models | gives |
+//! | --- | --- | --- | --- |
+//! | normal curve | `normal` | `hertz` (default), `plastic`, `hysteretic` | elastic normal force and contact radius at an overlap, and what the curve keeps (the largest overlap) |
+//! | adhesion | `adhesion` | `none` (default), `jkr` | whether the pair interacts, the overlap the normal curve sees, the attraction, the interaction range |
+//! | damping | `damping` | `viscoelastic` (default) | the normal and tangential dampers from `restitution`, the clamp of the normal force |
+//! | tangential | `tangential` | `mindlin` (default) | the tangential spring and its Coulomb cap (`static_friction`, `friction_cap`) |
+//! | rolling | `rolling` | `none` (default), `constant_torque`, `epsd`, `epsd2` | rolling torques, a [`RollingLaw`] of its own |
+//!
+//! One evaluation of [`Composed`] runs the roles in this order: the adhesion decides whether
+//! the pair interacts and maps the overlap to the one the normal curve sees (itself without
+//! adhesion, the Hertz-equivalent overlap a²/R* with JKR); the normal curve gives the elastic
+//! force and the contact radius a there; the damping adds the normal damper scaled by
+//! √(2E*a m*) (and clamps); the tangential sub-model updates its spring with the tangential
+//! damper and caps it by the repulsive normal force; last the adhesion's attraction is added.
+//! The world then hands the resulting force to the rolling law, if any. Twisting has no role
+//! of its own: `epsd` resists twist about the normal with its rolling spring and dashpot
+//! (`rolling_torsion`, on by default); the other rolling laws and the contact leave twist free.
+//!
+//! The model-file laws `law = "hertz_mindlin"`, `"hertz_mindlin_jkr"`,
+//! `"hertz_mindlin_plastic"` and `"hertz_mindlin_hysteretic"` are [`Preset`]s: names for one
+//! choice of the four contact roles ([`presets`]), bitwise equal to the single-piece laws of
+//! those names (the reference the tests keep). `law` and the four role keys exclude each
+//! other; `rolling` goes with either. Without both, the roles' defaults make `hertz_mindlin`.
+//!
+//! Every sub-model reads its own parameters from the model file through a [`ParamReader`],
+//! which rejects keys that no sub-model read.
+//!
+//! # Adding a sub-model
+//! One new file in the role's folder ([`normal`], [`adhesion`], [`damping`], [`tangential`],
+//! [`rolling`]): a type implementing the role's trait ([`normal::NormalCurve`],
+//! [`adhesion::Adhesion`], [`damping::Damping`], [`tangential::Tangential`], [`RollingLaw`]),
+//! a builder that reads its parameters, and an `inventory::submit!` of a [`SubModel`] whose
+//! [`Builder`] variant names the role. Its builder returns the role's `Other` variant
+//! (e.g. [`normal::NormalModel::Other`]), which dispatches through the trait object; the
+//! built-in sub-models are variants of their role's enum, dispatched by `match`, so that the
+//! contact loop makes no indirect call per role. A new sub-model that matters for speed
+//! becomes a variant as well. A new preset is one `inventory::submit!` of a [`Preset`].
+//!
+//! # Example: JKR adhesion on an elasto-plastic normal curve
+//! ```
+//! let model = r#"
+//! [[material]]
+//! name = "pot"
+//! density = 627.0
+//! youngs_modulus = 1.25e6
+//! poisson_ratio = 0.43
+//!
+//! [[material]]
+//! name = "soil"
+//! density = 1452.0
+//! shear_modulus = 1.0e6
+//! poisson_ratio = 0.42
+//!
+//! [[interaction]]
+//! materials = ["pot", "soil"]
+//! normal = "plastic"          # Thornton: yields at a mean contact pressure
+//! yield_pressure = 2.0e5      # Pa
+//! adhesion = "jkr"
+//! surface_energy = 1.07       # J/m²
+//! restitution = 0.31          # the viscoelastic damper (damping = "viscoelastic")
+//! static_friction = 0.88      # the Mindlin spring's cap (tangential = "mindlin")
+//! rolling = "constant_torque"
+//! rolling_friction = 0.35
+//! "#;
+//! let spec: dibble::model::ModelSpec = toml::from_str(model).unwrap();
+//! let table = spec.build("example").unwrap();
+//! let law = &table.interaction(0, 1).unwrap().contact;
+//! assert_eq!(law.name(), "composed");
+//! assert!(law.max_gap(0.003) > 0.0); // JKR's attraction reaches across a gap
+//! ```
 //!
 //! Sign conventions: the unit normal `n` points from particle i to particle j (or from the
 //! particle to the wall); forces and torques are those acting on i. The relative velocity at
 //! the contact point is that of i minus that of j, so a positive normal component means the
 //! pair is approaching.
 
-pub mod constant_torque;
-pub mod elasto_plastic;
-pub mod epsd;
-pub mod epsd2;
-pub mod hertz_mindlin;
-pub mod hysteretic;
-pub mod jkr;
+pub mod adhesion;
+pub mod composed;
+pub mod damping;
+pub mod normal;
 pub mod params;
+pub mod presets;
+pub mod registry;
 pub mod restitution;
+pub mod rolling;
+pub mod tangential;
 
 use super::material::{Material, PairElastic};
 use super::Vec3;
+pub use composed::Composed;
 pub use params::ParamReader;
+pub use registry::{Builder, Preset, Role, RoleChoice, SubModel};
 
 /// Geometry and kinematics of one contact, computed by the solver for the law.
 #[derive(Clone, Copy, Debug)]
@@ -164,7 +236,7 @@ pub trait RollingLaw: Send + Sync {
     ) -> RollingTorques;
 }
 
-/// Everything a law's constructor may use.
+/// Everything a sub-model's builder may use.
 pub struct LawContext<'a> {
     /// The first material of the pair.
     pub material_a: &'a Material,
@@ -172,64 +244,6 @@ pub struct LawContext<'a> {
     pub material_b: &'a Material,
     /// Their effective elastic constants.
     pub elastic: PairElastic,
-}
-
-/// Builds a contact law from its context and parameters.
-pub type ContactLawBuilder =
-    fn(&LawContext, &mut ParamReader) -> Result<Box<dyn ContactLaw>, String>;
-/// Builds a rolling law from its context and parameters.
-pub type RollingLawBuilder =
-    fn(&LawContext, &mut ParamReader) -> Result<Box<dyn RollingLaw>, String>;
-
-/// Registers a contact law under a name.
-pub struct ContactLawFactory {
-    /// Name used in model files (`law = "..."`).
-    pub name: &'static str,
-    /// One line that says what the law is.
-    pub summary: &'static str,
-    /// Builds the law, reading its own parameters.
-    pub build: ContactLawBuilder,
-}
-
-/// Registers a rolling-resistance law under a name.
-pub struct RollingLawFactory {
-    /// Name used in model files (`rolling = "..."`).
-    pub name: &'static str,
-    /// One line that says what the law is.
-    pub summary: &'static str,
-    /// Builds the law, reading its own parameters.
-    pub build: RollingLawBuilder,
-}
-
-inventory::collect!(ContactLawFactory);
-inventory::collect!(RollingLawFactory);
-
-/// The registered contact law called `name`.
-pub fn contact_law_factory(name: &str) -> Option<&'static ContactLawFactory> {
-    inventory::iter::<ContactLawFactory>().find(|f| f.name == name)
-}
-
-/// The registered rolling law called `name`.
-pub fn rolling_law_factory(name: &str) -> Option<&'static RollingLawFactory> {
-    inventory::iter::<RollingLawFactory>().find(|f| f.name == name)
-}
-
-/// Names of all registered contact laws, sorted.
-pub fn contact_law_names() -> Vec<&'static str> {
-    let mut v: Vec<_> = inventory::iter::<ContactLawFactory>()
-        .map(|f| f.name)
-        .collect();
-    v.sort_unstable();
-    v
-}
-
-/// Names of all registered rolling laws, sorted.
-pub fn rolling_law_names() -> Vec<&'static str> {
-    let mut v: Vec<_> = inventory::iter::<RollingLawFactory>()
-        .map(|f| f.name)
-        .collect();
-    v.sort_unstable();
-    v
 }
 
 /// Rotates a history vector onto the tangent plane of `normal`, keeping its magnitude, so

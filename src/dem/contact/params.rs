@@ -1,9 +1,9 @@
-//! Reading a law's parameters from a model-file table, with errors that name where the
-//! value came from and rejection of keys that no law read.
+//! Reading a sub-model's parameters from a model-file table, with errors that name where the
+//! value came from and rejection of keys that no sub-model read.
 
 use std::collections::BTreeSet;
 
-/// A TOML table handed to a law's constructor. Every read marks its key as used;
+/// A TOML table handed to the sub-models' builders. Every read marks its key as used;
 /// [`ParamReader::finish`] fails on keys nobody asked for, so a misspelt parameter is an
 /// error instead of a silently ignored line.
 pub struct ParamReader {
@@ -134,6 +134,19 @@ impl ParamReader {
         }
     }
 
+    /// An optional string.
+    pub fn string(&mut self, key: &str) -> Result<Option<String>, String> {
+        self.used.insert(key.to_string());
+        match self.table.get(key) {
+            None => Ok(None),
+            Some(toml::Value::String(s)) => Ok(Some(s.clone())),
+            Some(other) => Err(self.error(
+                key,
+                format!("expected a string, found {}", other.type_str()),
+            )),
+        }
+    }
+
     /// Marks `key` as read by the caller (for keys handled outside the law).
     pub fn mark_used(&mut self, key: &str) {
         self.used.insert(key.to_string());
@@ -149,7 +162,7 @@ impl ParamReader {
         if let Some(k) = unknown.first() {
             let known: Vec<&String> = self.used.iter().collect();
             return Err(format!(
-                "{}: unknown key '{}'; the laws chosen here read {:?}",
+                "{}: unknown key '{}'; the sub-models chosen here read {:?}",
                 self.location, k, known
             ));
         }

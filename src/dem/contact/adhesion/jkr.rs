@@ -1,12 +1,14 @@
-//! Hertz–Mindlin with JKR cohesion (physics.md, "JKR cohesion"), in the form of the
-//! commercial code of the study.
+//! JKR adhesion (physics.md, "JKR cohesion"), `adhesion = "jkr"` with `surface_energy`
+//! (J/m²), in the form of the commercial code of the study. The preset
+//! `law = "hertz_mindlin_jkr"` is JKR on the Hertz curve with the default damping and
+//! tangential spring.
 //!
-//! The normal elastic force follows the Johnson–Kendall–Roberts curve, parametrised by the
-//! contact radius a (γ: surface energy, J/m²):
+//! On the Hertz curve the normal elastic force follows the Johnson–Kendall–Roberts curve,
+//! parametrised by the contact radius a (γ: surface energy, J/m²):
 //!
 //! δ = a²/R* − √(4πγa/E*),   F = 4E*a³/(3R*) − 4√(πγE*) a^{3/2}  (repulsive positive).
 //!
-//! For a given overlap δ the law solves for a on the stable branch of the curve (the branch
+//! For a given overlap δ the adhesion solves for a on the stable branch of the curve (the branch
 //! that joins the Hertz solution as δ grows, a ≥ a_m with dδ/da = 0 at a_m³ = πγR*²/(4E*)).
 //! In x = √a the equation is x⁴/R* − √(4πγ/E*) x = δ, convex and increasing on that branch,
 //! so Newton's method started above the root converges monotonically; it is kept inside a
@@ -18,7 +20,7 @@
 //! separates, down to the critical overlap
 //! δ_c = a_c²/R* − √(4πγa_c/E*) with a_c = [9πγR*²/(2E*) · (3/4 − 1/√2)]^{1/3};
 //! beyond δ_c the contact ends: the force is zero and the history (with the flag) is reset.
-//! [`ContactLaw::max_gap`] reports |δ_c| for the largest effective radius so that the
+//! [`Adhesion::max_gap`] reports |δ_c| for the largest effective radius so that the
 //! neighbour search keeps such pairs.
 //!
 //! What the curve gives, for checking: F is most attractive at a³ = 9πγR*²/(4E*), where
@@ -27,28 +29,37 @@
 //! The radius a_c lies below a_m, on the unstable branch, where F(a_c) = −(3/2)πγR*; on the
 //! stable branch the force at δ = δ_c is ≈ −1.83πγR*, and drops to zero past it.
 //!
-//! Damping, tangential force and friction are those of
-//! [`HertzMindlin`](super::hertz_mindlin::HertzMindlin), evaluated at the Hertz-equivalent
-//! overlap δ_H = a²/R* (computed as δ + √(4πγa/E*)): the normal stiffness is S_n = 2E*a (the
-//! JKR contact stiffness; for γ = 0 it is Hertz's 2E*√(R*δ)), the tangential stiffness
-//! S_t = 8G*a, and the damper scales with √(S_n m*). The adhesive term −4√(πγE*) a^{3/2} is
-//! then added to the normal force. Consequences, chosen deliberately:
+//! The normal curve, the damping, the tangential force and the friction of the other roles
+//! are evaluated at the Hertz-equivalent overlap δ_H = a²/R* (computed as δ + √(4πγa/E*)):
+//! on the Hertz curve the normal stiffness is S_n = 2E*a (the JKR contact stiffness; for
+//! γ = 0 it is Hertz's 2E*√(R*δ)), the tangential stiffness S_t = 8G*a, and the damper scales
+//! with √(S_n m*). The adhesive term −4√(πγE*) a^{3/2} is then added to the normal force.
+//! Consequences, chosen deliberately:
 //! - the Coulomb cap bounds the tangential force by μ_s times the repulsive part
 //!   4E*a³/(3R*) (with its damping), not by the net force, which vanishes or turns tensile
 //!   while the contact still holds;
 //! - `normal_force = "clamped"` clamps that repulsive part (elastic + damping) at zero; the
 //!   adhesion is added after the clamp.
 //!
-//! With γ = 0 the law is exactly Hertz–Mindlin: δ_H = δ, no adhesive term, δ_c = 0, and the
-//! results are bitwise those of `hertz_mindlin`.
+//! On a plastic curve (`normal = "plastic"` or `"hysteretic"`) the same holds with that
+//! curve at δ_H: below yield the contact is JKR's, and its pull-off −3πγR*. After a yield the
+//! repulsion unloads along the curve's stiffer branch and parts at its permanent
+//! indentation, while the attraction goes on as a function of δ alone down to δ_c: the
+//! adhesion then takes back on the way out the work it gave on the way in, plus JKR's own
+//! loss over the gap. This keeps the two losses additive; it is not the adhesive–plastic
+//! unloading of Thornton and Ning (1998), whose pull-off grows with the flattened radius.
+//!
+//! With γ = 0 the adhesion changes nothing: δ_H = δ, no adhesive term, δ_c = 0, and the
+//! results are bitwise those of the normal curve without adhesion.
 //!
 //! ```
-//! use dibble::dem::contact::{ContactGeometry, ContactHistory, ContactLaw};
-//! use dibble::dem::contact::hertz_mindlin::HertzMindlin;
-//! use dibble::dem::contact::jkr::HertzMindlinJkr;
+//! use dibble::dem::contact::{Composed, ContactGeometry, ContactHistory, ContactLaw};
+//! use dibble::dem::contact::adhesion::jkr::Jkr;
 //! use dibble::dem::Vec3;
 //! let (e_star, g_star, gamma) = (1.0e6, 4.0e5, 0.05);
-//! let law = HertzMindlinJkr::new(HertzMindlin::new(e_star, g_star, 0.5, 0.4), e_star, gamma);
+//! let jkr = Jkr::new(e_star, gamma);
+//! let law = Composed::hertz_mindlin(e_star, g_star, 0.5, 0.4).with_adhesion(jkr.clone());
+//! assert_eq!(law.name(), "hertz_mindlin_jkr");
 //! let mut g = ContactGeometry {
 //!     normal: Vec3::Z, overlap: 0.0, effective_radius: 1e-3, effective_mass: 1e-3,
 //!     lever_i: 1e-3, lever_j: 1e-3, relative_velocity: Vec3::ZERO, omega_i: Vec3::ZERO,
@@ -62,7 +73,7 @@
 //! assert!((f.normal_force / expected - 1.0).abs() < 1e-9);
 //! assert!(f.force.z > 0.0);
 //! // Having touched, the pair stays attracted across a small gap, and lets go past δ_c.
-//! let critical = law.critical_overlap(1e-3);
+//! let critical = jkr.critical_overlap(1e-3);
 //! g.overlap = 0.5 * critical;
 //! assert!(law.force(&g, &mut history).normal_force < 0.0);
 //! g.overlap = 1.01 * critical;
@@ -70,17 +81,15 @@
 //! assert_eq!(history, ContactHistory::default());
 //! ```
 
-use super::hertz_mindlin::HertzMindlin;
-use super::{
-    ContactForce, ContactGeometry, ContactHistory, ContactLaw, ContactLawFactory, LawContext,
-    ParamReader,
-};
+use super::{Adhesion, AdhesionModel, Engaged};
+use crate::dem::contact::normal::NormalModel;
+use crate::dem::contact::registry::{Builder, SubModel};
+use crate::dem::contact::{ContactHistory, LawContext, ParamReader};
 use std::f64::consts::PI;
 
-/// Hertz–Mindlin with JKR cohesion between one pair of materials.
-#[derive(Clone, Debug)]
-pub struct HertzMindlinJkr {
-    hertz: HertzMindlin,
+/// JKR adhesion between one pair of materials.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Jkr {
     effective_youngs: f64,
     surface_energy: f64,
     /// √(4πγ/E*): δ = a²/R* − this · √a.
@@ -89,12 +98,11 @@ pub struct HertzMindlinJkr {
     adhesion_coefficient: f64,
 }
 
-impl HertzMindlinJkr {
-    /// JKR cohesion of surface energy γ (J/m², ≥ 0) on top of `hertz`, whose effective
-    /// Young's modulus is `effective_youngs`.
-    pub fn new(hertz: HertzMindlin, effective_youngs: f64, surface_energy: f64) -> Self {
+impl Jkr {
+    /// JKR adhesion of surface energy γ (J/m², ≥ 0) between materials of effective Young's
+    /// modulus E* (Pa).
+    pub fn new(effective_youngs: f64, surface_energy: f64) -> Self {
         Self {
-            hertz,
             effective_youngs,
             surface_energy,
             gap_coefficient: (4.0 * PI * surface_energy / effective_youngs).sqrt(),
@@ -175,67 +183,107 @@ impl HertzMindlinJkr {
     }
 }
 
-impl ContactLaw for HertzMindlinJkr {
-    fn name(&self) -> &'static str {
-        "hertz_mindlin_jkr"
-    }
-
-    #[inline]
-    fn force(&self, g: &ContactGeometry, history: &mut ContactHistory) -> ContactForce {
-        let overlap = g.overlap;
-        let touched = overlap >= 0.0 || history.flags & ContactHistory::TOUCHED != 0;
-        if !touched || overlap < self.critical_overlap(g.effective_radius) {
-            *history = ContactHistory::default();
-            return ContactForce::default();
-        }
-        history.flags |= ContactHistory::TOUCHED;
-        let a = self.contact_radius(overlap, g.effective_radius);
-        // δ_H = a²/R*, written so that γ = 0 gives δ_H = δ exactly.
-        let mut hertz_geometry = *g;
-        hertz_geometry.overlap = overlap + self.gap_coefficient * a.sqrt();
-        let mut contact = self.hertz.force(&hertz_geometry, history);
-        if !contact.active {
-            return contact;
-        }
-        if self.adhesion_coefficient > 0.0 {
-            let adhesion = self.adhesion_coefficient * a * a.sqrt();
-            contact.normal_force -= adhesion;
-            // The force on i is −n F_n: attraction pulls i along n.
-            contact.force += g.normal * adhesion;
-        }
-        contact
-    }
-
-    fn max_gap(&self, max_radius: f64) -> f64 {
-        -self.critical_overlap(max_radius)
-    }
-
-    /// The most attractive force 3πγR* acting over the whole attractive range, from the
-    /// critical overlap δ_c up to the zero-force overlap δ₀ = a₀²/(3R*), with R* the largest
-    /// radius (a wall contact): more than any contact can take from adhesion.
-    fn adhesion_energy_bound(&self, max_radius: f64) -> f64 {
+impl Jkr {
+    /// The bound of [`Adhesion::energy_bound`] on the Hertz curve: the most attractive force
+    /// 3πγR* acting over the whole attractive range, from the critical overlap δ_c up to the
+    /// zero-force overlap δ₀ = a₀²/(3R*), with R* the largest radius (a wall contact): more
+    /// than any contact can take from adhesion.
+    pub fn hertz_energy_bound(&self, max_radius: f64) -> f64 {
         let r = max_radius;
         let a0 = (1.5 * r * self.gap_coefficient).powf(2.0 / 3.0);
         let zero_force_overlap = a0 * a0 / (3.0 * r);
         3.0 * PI * self.surface_energy * r * (zero_force_overlap - self.critical_overlap(r))
     }
 
-    fn restitution(&self) -> Option<f64> {
-        self.hertz.restitution()
+    /// The net force on first loading at overlap δ ≥ 0 on `normal`'s loading curve.
+    fn loading_force(&self, normal: &NormalModel, overlap: f64, r: f64) -> f64 {
+        let a = self.contact_radius(overlap, r);
+        normal.loading_force(overlap + self.gap_coefficient * a.sqrt(), r)
+            - self.adhesion_coefficient * a * a.sqrt()
+    }
+
+    /// A bound on the energy adhesion can give on `normal`'s loading curve, scanned from
+    /// touch (δ = 0) to where the net force turns repulsive: 1.05 × the most attractive
+    /// force met × (that overlap − δ_c). The energy a contact can take is at most the area
+    /// of the attractive part of its loading curve (unloading and reloading return less);
+    /// the loading curves built in are single-crossing, so the scan stops at the first
+    /// repulsive point.
+    fn scanned_energy_bound(&self, normal: &NormalModel, r: f64) -> f64 {
+        let a0 = (1.5 * r * self.gap_coefficient).powf(2.0 / 3.0);
+        let step = a0 * a0 / (3.0 * r) / 200.0;
+        let (mut overlap, mut most) = (0.0f64, 0.0f64);
+        for _ in 0..100_000 {
+            let f = self.loading_force(normal, overlap, r);
+            if f >= 0.0 {
+                break;
+            }
+            most = most.max(-f);
+            overlap += step.max(0.01 * overlap);
+        }
+        1.05 * most * (overlap - self.critical_overlap(r))
     }
 }
 
-fn build(ctx: &LawContext, p: &mut ParamReader) -> Result<Box<dyn ContactLaw>, String> {
-    let hertz = HertzMindlin::from_params(ctx, p)?;
+impl Adhesion for Jkr {
+    fn name(&self) -> &'static str {
+        "jkr"
+    }
+
+    #[inline(always)]
+    fn engage(
+        &self,
+        overlap: f64,
+        effective_radius: f64,
+        history: &mut ContactHistory,
+    ) -> Option<Engaged> {
+        let touched = overlap >= 0.0 || history.flags & ContactHistory::TOUCHED != 0;
+        if !touched || overlap < self.critical_overlap(effective_radius) {
+            return None;
+        }
+        history.flags |= ContactHistory::TOUCHED;
+        let a = self.contact_radius(overlap, effective_radius);
+        // δ_H = a²/R*, written so that γ = 0 gives δ_H = δ exactly.
+        Some(Engaged {
+            overlap: overlap + self.gap_coefficient * a.sqrt(),
+            contact_radius: a,
+        })
+    }
+
+    #[inline(always)]
+    fn attracts(&self) -> bool {
+        self.adhesion_coefficient > 0.0
+    }
+
+    #[inline(always)]
+    fn attraction(&self, engaged: &Engaged) -> f64 {
+        let a = engaged.contact_radius;
+        self.adhesion_coefficient * a * a.sqrt()
+    }
+
+    fn max_gap(&self, max_radius: f64) -> f64 {
+        -self.critical_overlap(max_radius)
+    }
+
+    /// On the Hertz curve, [`Jkr::hertz_energy_bound`]; on a curve that loads more softly
+    /// (a plastic one past yield), the larger of that and a scan of its loading curve.
+    fn energy_bound(&self, normal: &NormalModel, max_radius: f64) -> f64 {
+        let hertz = self.hertz_energy_bound(max_radius);
+        if !self.attracts() || matches!(normal, NormalModel::Hertz(_)) {
+            return hertz;
+        }
+        hertz.max(self.scanned_energy_bound(normal, max_radius))
+    }
+}
+
+fn build(ctx: &LawContext, p: &mut ParamReader) -> Result<AdhesionModel, String> {
     let gamma = p.number_in("surface_energy", 0.0, false, f64::INFINITY)?;
-    let e_star = ctx.elastic.effective_youngs;
-    Ok(Box::new(HertzMindlinJkr::new(hertz, e_star, gamma)))
+    Ok(Jkr::new(ctx.elastic.effective_youngs, gamma).into())
 }
 
 inventory::submit! {
-    ContactLawFactory {
-        name: "hertz_mindlin_jkr",
-        summary: "Hertz-Mindlin with JKR cohesion (surface_energy, J/m²): attraction after touching, down to the critical gap",
-        build,
+    SubModel {
+        name: "jkr",
+        summary: "JKR adhesion (surface_energy, J/m²): attraction after touching, down to the critical gap",
+        build: Builder::Adhesion(build),
     }
 }

@@ -1,5 +1,5 @@
-//! Hysteretic Hertz–Mindlin: a Hertz loading curve with a stiffer unloading curve that leaves
-//! a permanent indentation, so that a contact loses a fixed fraction of the work done on it
+//! Hysteretic normal curve, `normal = "hysteretic"` with `plastic_restitution`: a Hertz
+//! loading curve with a stiffer unloading curve that leaves a permanent indentation, so that a contact loses a fixed fraction of the work done on it
 //! however slowly it is loaded. It stands for a compressible body (a wet peat plug, a loose
 //! soil) that compacts where it is pressed: in the nonlinear form of Walton and Braun's
 //! hysteretic spring.
@@ -26,19 +26,20 @@
 //! e_p, and λ = 1 − e_p². Reloading below δ_max retraces the unloading curve without loss, so
 //! a contact vibrating under a steady load is elastic; loading past δ_max yields again.
 //!
-//! The viscous damper (from `restitution`), the tangential spring and the Coulomb cap are those
-//! of [`HertzMindlin`], at the contact radius of the current curve (√(R*δ) while loading,
-//! √(R_u (δ − δ_p)) after), so that the damper follows the local normal stiffness 2E*a. With
-//! `plastic_restitution = 1` the law is Hertz–Mindlin bit for bit.
+//! Below δ_p the curve answers [`NormalState::Parted`]. The damper, the tangential spring and
+//! the Coulomb cap of the other roles act at the contact radius of the current curve (√(R*δ)
+//! while loading, √(R_u (δ − δ_p)) after), so that the damper follows the local normal
+//! stiffness 2E*a. With `plastic_restitution = 1` the curve is Hertz's bit for bit and keeps
+//! no history. The preset `law = "hertz_mindlin_hysteretic"` is this curve with the default
+//! damping and tangential spring.
 //!
 //! The unloading stiffness is 1/(1 − λ) times the loading one: a small e_p makes stiff
 //! contacts, and the time step must resolve them (the run's contact-time check uses Hertz).
 //!
 //! ```
-//! use dibble::dem::contact::hertz_mindlin::HertzMindlin;
-//! use dibble::dem::contact::hysteretic::Hysteretic;
+//! use dibble::dem::contact::normal::hysteretic::Hysteretic;
 //! let (e_star, r): (f64, f64) = (1.0e6, 1e-3);
-//! let law = Hysteretic::new(HertzMindlin::new(e_star, 4e5, 1.0, 0.5), e_star, 0.5);
+//! let law = Hysteretic::new(e_star, 0.5);
 //! let hertz = |d: f64| 4.0 / 3.0 * e_star * r.sqrt() * d.powf(1.5);
 //! // Loading: Hertz.
 //! assert!((law.elastic_force(2e-5, 2e-5, r).0 - hertz(2e-5)).abs() < 1e-15);
@@ -47,17 +48,16 @@
 //! assert_eq!(law.elastic_force(1.5e-5, 2e-5, r).0, 0.0);
 //! ```
 
-use super::hertz_mindlin::HertzMindlin;
-use super::{
-    ContactForce, ContactGeometry, ContactHistory, ContactLaw, ContactLawFactory, LawContext,
-    ParamReader,
-};
+use super::hertz::Hertz;
+use super::{with_largest_overlap, NormalCurve, NormalModel, NormalState};
+use crate::dem::contact::registry::{Builder, SubModel};
+use crate::dem::contact::{ContactHistory, LawContext, ParamReader};
 
-/// Hertz–Mindlin whose normal contact unloads along a stiffer curve, keeping the plastic
-/// fraction λ of the largest overlap.
-#[derive(Clone, Debug)]
+/// A Hertz loading curve that unloads along a stiffer one, keeping the plastic fraction λ of
+/// the largest overlap.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Hysteretic {
-    hertz: HertzMindlin,
+    hertz: Hertz,
     effective_youngs: f64,
     /// λ = 1 − e_p².
     plastic_fraction: f64,
@@ -66,19 +66,19 @@ pub struct Hysteretic {
 }
 
 impl Hysteretic {
-    /// The law `hertz` (damping, tangential spring, friction) with its normal curve unloading
-    /// so that a load cycle returns the fraction `plastic_restitution`² of its work.
+    /// The curve of effective Young's modulus E* (Pa) unloading so that a load cycle returns
+    /// the fraction `plastic_restitution`² of its work.
     ///
     /// # Panics
     /// If `plastic_restitution` is not in (0, 1].
-    pub fn new(hertz: HertzMindlin, effective_youngs: f64, plastic_restitution: f64) -> Self {
+    pub fn new(effective_youngs: f64, plastic_restitution: f64) -> Self {
         assert!(
             plastic_restitution > 0.0 && plastic_restitution <= 1.0,
             "plastic restitution must be in (0, 1], found {plastic_restitution}"
         );
         let plastic_fraction = 1.0 - plastic_restitution * plastic_restitution;
         Self {
-            hertz,
+            hertz: Hertz::new(effective_youngs),
             effective_youngs,
             plastic_fraction,
             unloading_radius_ratio: (1.0 - plastic_fraction).powi(-3),
@@ -106,39 +106,40 @@ impl Hysteretic {
     }
 }
 
-impl ContactLaw for Hysteretic {
+impl NormalCurve for Hysteretic {
     fn name(&self) -> &'static str {
-        "hertz_mindlin_hysteretic"
+        "hysteretic"
     }
 
-    #[inline]
-    fn force(&self, g: &ContactGeometry, history: &mut ContactHistory) -> ContactForce {
+    #[inline(always)]
+    fn state(
+        &self,
+        overlap: f64,
+        effective_radius: f64,
+        history: &mut ContactHistory,
+    ) -> NormalState {
         if self.plastic_fraction == 0.0 {
-            return self.hertz.force(g, history);
+            return self.hertz.state(overlap, effective_radius, history);
         }
-        self.hertz
-            .with_largest_overlap(g, history, |d, d_max, r| self.elastic_force(d, d_max, r))
+        with_largest_overlap(overlap, history, |d, d_max| {
+            self.elastic_force(d, d_max, effective_radius)
+        })
     }
 
-    fn restitution(&self) -> Option<f64> {
-        self.hertz.restitution()
+    fn loading_force(&self, overlap: f64, effective_radius: f64) -> f64 {
+        self.hertz.loading_force(overlap, effective_radius)
     }
 }
 
-fn build(ctx: &LawContext, p: &mut ParamReader) -> Result<Box<dyn ContactLaw>, String> {
-    let hertz = HertzMindlin::from_params(ctx, p)?;
+fn build(ctx: &LawContext, p: &mut ParamReader) -> Result<NormalModel, String> {
     let plastic_restitution = p.number_in("plastic_restitution", 0.0, true, 1.0)?;
-    Ok(Box::new(Hysteretic::new(
-        hertz,
-        ctx.elastic.effective_youngs,
-        plastic_restitution,
-    )))
+    Ok(Hysteretic::new(ctx.elastic.effective_youngs, plastic_restitution).into())
 }
 
 inventory::submit! {
-    ContactLawFactory {
-        name: "hertz_mindlin_hysteretic",
-        summary: "Hertz-Mindlin loading, stiffer Hertz unloading that keeps a permanent indentation: each load cycle returns plastic_restitution^2 of its work at any rate (Walton-Braun, nonlinear)",
-        build,
+    SubModel {
+        name: "hysteretic",
+        summary: "Hertz loading, stiffer Hertz unloading that keeps a permanent indentation: each load cycle returns plastic_restitution^2 of its work at any rate (Walton-Braun, nonlinear)",
+        build: Builder::Normal(build),
     }
 }

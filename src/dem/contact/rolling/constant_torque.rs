@@ -3,9 +3,10 @@
 //! chatter, so the world limits the sum of these torques on a particle to what stops its spin
 //! within one step (see [`RollingTorques::resisting_i`]).
 
-use super::{
+use crate::dem::contact::registry::{Builder, SubModel};
+use crate::dem::contact::{
     ContactForce, ContactGeometry, ContactHistory, LawContext, ParamReader, RollingLaw,
-    RollingLawFactory, RollingTorques,
+    RollingTorques,
 };
 
 /// Constant directional rolling torque.
@@ -43,9 +44,9 @@ fn build(_ctx: &LawContext, p: &mut ParamReader) -> Result<Box<dyn RollingLaw>, 
 }
 
 inventory::submit! {
-    RollingLawFactory {
+    SubModel {
         name: "constant_torque",
         summary: "type A: constant torque mu_r |Fn| R opposing each particle's spin",
-        build,
+        build: Builder::Rolling(build),
     }
 }

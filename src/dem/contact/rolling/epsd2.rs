@@ -7,9 +7,10 @@
 //! adds increments without turning them, as LIGGGHTS does (used by the side-by-side
 //! benchmark).
 
-use super::{
+use crate::dem::contact::registry::{Builder, SubModel};
+use crate::dem::contact::{
     rotate_onto_plane, ContactForce, ContactGeometry, ContactHistory, LawContext, ParamReader,
-    RollingLaw, RollingLawFactory, RollingTorques,
+    RollingLaw, RollingTorques,
 };
 
 /// Elastic–plastic rolling spring.
@@ -74,9 +75,9 @@ fn build(_ctx: &LawContext, p: &mut ParamReader) -> Result<Box<dyn RollingLaw>, 
 }
 
 inventory::submit! {
-    RollingLawFactory {
+    SubModel {
         name: "epsd2",
         summary: "elastic-plastic rolling spring k_r = k_t R*^2, capped at mu_r R* |Fn|",
-        build,
+        build: Builder::Rolling(build),
     }
 }

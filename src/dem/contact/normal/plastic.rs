@@ -1,6 +1,8 @@
-//! Elastic–perfectly plastic normal contact (Thornton 1997) with the Hertz–Mindlin damper,
-//! tangential spring and friction: contacts that yield, so that a pot's wet substrate or a
-//! soil surface keeps part of the indentation instead of giving all the energy back.
+//! Elastic–perfectly plastic normal curve (Thornton 1997), `normal = "plastic"` with
+//! `yield_pressure` (Pa): contacts that yield, so that a pot's wet substrate or a soil surface
+//! keeps part of the indentation instead of giving all the energy back. The preset
+//! `law = "hertz_mindlin_plastic"` is this curve with the default damping and tangential
+//! spring.
 //!
 //! The contact is Hertzian until the mean contact pressure reaches the yield pressure p_y, at
 //! the yield overlap δ_y = R* (π p_y / 2E*)² and force F_y = 4/3 E* √R* δ_y^{3/2}. Beyond it the
@@ -21,16 +23,17 @@
 //! unloading; a pair that yields rebounds with a restitution that falls with impact speed
 //! (≈ v^{-1/4} well above yield), and its peak force grows as v rather than Hertz's v^{6/5}.
 //!
-//! The viscous damper (from `restitution`), the tangential spring and the Coulomb cap are
-//! those of [`HertzMindlin`], evaluated at the current contact radius a (√(R*δ) while
+//! The curve answers [`NormalState::Parted`] below δ_p. The damper, the tangential spring and
+//! the Coulomb cap of the other roles act at the current contact radius a (√(R*δ) while
 //! elastic, √(R_p (δ − δ_p)) after yield). With `restitution = 1` the plasticity alone
-//! dissipates; with `yield_pressure = inf` the law is Hertz–Mindlin bit for bit.
+//! dissipates; with `yield_pressure = inf` the curve is Hertz's bit for bit and keeps no
+//! history. With JKR adhesion the curve is evaluated at the Hertz-equivalent overlap (see
+//! [`crate::dem::contact::adhesion::jkr`]).
 //!
 //! ```
-//! use dibble::dem::contact::elasto_plastic::ElastoPlastic;
-//! use dibble::dem::contact::hertz_mindlin::HertzMindlin;
+//! use dibble::dem::contact::normal::plastic::Plastic;
 //! let (e_star, r, p_y) = (1.0e6, 1e-3, 2.0e5);
-//! let law = ElastoPlastic::new(HertzMindlin::new(e_star, 4e5, 1.0, 0.5), e_star, p_y);
+//! let law = Plastic::new(e_star, p_y);
 //! let dy = law.yield_overlap(r);
 //! // Below yield: Hertz.
 //! let (f, _) = law.elastic_force(0.5 * dy, 0.5 * dy, r);
@@ -43,30 +46,34 @@
 //! assert!(dp > 0.0 && law.elastic_force(dp, 4.0 * dy, r).0 == 0.0);
 //! ```
 
-use super::hertz_mindlin::HertzMindlin;
-use super::{
-    ContactForce, ContactGeometry, ContactHistory, ContactLaw, ContactLawFactory, LawContext,
-    ParamReader,
-};
+use super::hertz::Hertz;
+use super::{with_largest_overlap, NormalCurve, NormalModel, NormalState};
+use crate::dem::contact::registry::{Builder, SubModel};
+use crate::dem::contact::{ContactHistory, LawContext, ParamReader};
 use std::f64::consts::PI;
 
-/// Hertz–Mindlin whose normal contact yields at a mean pressure p_y.
-#[derive(Clone, Debug)]
-pub struct ElastoPlastic {
-    hertz: HertzMindlin,
+/// A normal curve that yields at a mean contact pressure p_y.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plastic {
+    hertz: Hertz,
     effective_youngs: f64,
     yield_pressure: f64,
 }
 
-impl ElastoPlastic {
-    /// The law `hertz` (damping, tangential spring, friction) with its elastic normal curve
-    /// yielding at the mean contact pressure `yield_pressure` (Pa; infinite: never).
-    pub fn new(hertz: HertzMindlin, effective_youngs: f64, yield_pressure: f64) -> Self {
+impl Plastic {
+    /// The curve of effective Young's modulus E* (Pa) yielding at the mean contact pressure
+    /// `yield_pressure` (Pa; infinite: never).
+    pub fn new(effective_youngs: f64, yield_pressure: f64) -> Self {
         Self {
-            hertz,
+            hertz: Hertz::new(effective_youngs),
             effective_youngs,
             yield_pressure,
         }
+    }
+
+    /// The yield pressure p_y, Pa.
+    pub fn yield_pressure(&self) -> f64 {
+        self.yield_pressure
     }
 
     /// δ_y = R* (π p_y / 2E*)², the overlap at which a contact of effective radius `r` yields.
@@ -80,7 +87,7 @@ impl ElastoPlastic {
     }
 
     /// Force on the loading curve at overlap δ (Hertz up to δ_y, linear beyond).
-    fn loading_force(&self, overlap: f64, r: f64) -> f64 {
+    pub fn loading_force(&self, overlap: f64, r: f64) -> f64 {
         let dy = self.yield_overlap(r);
         if overlap <= dy {
             self.hertz_force(overlap, r)
@@ -136,39 +143,40 @@ impl ElastoPlastic {
     }
 }
 
-impl ContactLaw for ElastoPlastic {
+impl NormalCurve for Plastic {
     fn name(&self) -> &'static str {
-        "hertz_mindlin_plastic"
+        "plastic"
     }
 
-    #[inline]
-    fn force(&self, g: &ContactGeometry, history: &mut ContactHistory) -> ContactForce {
+    #[inline(always)]
+    fn state(
+        &self,
+        overlap: f64,
+        effective_radius: f64,
+        history: &mut ContactHistory,
+    ) -> NormalState {
         if !self.yield_pressure.is_finite() {
-            return self.hertz.force(g, history);
+            return self.hertz.state(overlap, effective_radius, history);
         }
-        self.hertz
-            .with_largest_overlap(g, history, |d, d_max, r| self.elastic_force(d, d_max, r))
+        with_largest_overlap(overlap, history, |d, d_max| {
+            self.elastic_force(d, d_max, effective_radius)
+        })
     }
 
-    fn restitution(&self) -> Option<f64> {
-        self.hertz.restitution()
+    fn loading_force(&self, overlap: f64, effective_radius: f64) -> f64 {
+        Plastic::loading_force(self, overlap, effective_radius)
     }
 }
 
-fn build(ctx: &LawContext, p: &mut ParamReader) -> Result<Box<dyn ContactLaw>, String> {
-    let hertz = HertzMindlin::from_params(ctx, p)?;
+fn build(ctx: &LawContext, p: &mut ParamReader) -> Result<NormalModel, String> {
     let yield_pressure = p.number_in("yield_pressure", 0.0, true, f64::INFINITY)?;
-    Ok(Box::new(ElastoPlastic::new(
-        hertz,
-        ctx.elastic.effective_youngs,
-        yield_pressure,
-    )))
+    Ok(Plastic::new(ctx.elastic.effective_youngs, yield_pressure).into())
 }
 
 inventory::submit! {
-    ContactLawFactory {
-        name: "hertz_mindlin_plastic",
-        summary: "Hertz-Mindlin whose normal contact yields at a mean pressure yield_pressure (Pa), elastic unloading along a flattened Hertz curve (Thornton)",
-        build,
+    SubModel {
+        name: "plastic",
+        summary: "elastic-perfectly plastic (Thornton): yields at a mean pressure yield_pressure (Pa), unloads along a flattened Hertz curve",
+        build: Builder::Normal(build),
     }
 }

@@ -9,9 +9,10 @@
 //! twist about the normal included (LIGGGHTS' `torsionTorque`): otherwise a sphere resting on
 //! a single contact keeps spinning about the normal for ever, since nothing resists that.
 
-use super::{
+use crate::dem::contact::registry::{Builder, SubModel};
+use crate::dem::contact::{
     rotate_onto_plane, ContactForce, ContactGeometry, ContactHistory, LawContext, ParamReader,
-    RollingLaw, RollingLawFactory, RollingTorques,
+    RollingLaw, RollingTorques,
 };
 
 /// Elastic–plastic rolling spring with a viscous rolling dashpot.
@@ -83,9 +84,9 @@ fn build(_ctx: &LawContext, p: &mut ParamReader) -> Result<Box<dyn RollingLaw>, 
 }
 
 inventory::submit! {
-    RollingLawFactory {
+    SubModel {
         name: "epsd",
         summary: "elastic-plastic rolling spring k_r = k_t R*^2 with a rolling dashpot 2 eta_r sqrt(I_r k_r)",
-        build,
+        build: Builder::Rolling(build),
     }
 }

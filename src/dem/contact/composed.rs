@@ -1,0 +1,265 @@
+//! The contact law composed of one sub-model per role: a normal curve, an adhesion, a damping
+//! and a tangential spring (see the [module notes](super) for the roles).
+//!
+//! One evaluation, for a contact at geometric overlap δ:
+//! 1. the adhesion engages or not ([`Adhesion::engage`]); not engaged, the contact has ended:
+//!    no force, and its history is forgotten;
+//! 2. the normal curve gives its state at the overlap the adhesion handed over
+//!    ([`NormalModel::state`]): apart (the contact ends as in 1), parted (no repulsion and no
+//!    tangential spring, the indentation kept; the adhesion's attraction alone, if any), or
+//!    pressed, with an elastic force and a contact radius a;
+//! 3. pressed, the damping gives the normal force from the elastic one with q = √(a m*)
+//!    ([`DampingModel::normal_force`]), the tangential spring its force with the tangential
+//!    damper, capped by that normal force; the contact is marked touched;
+//! 4. the adhesion's attraction is subtracted from the normal force.
+//!
+//! The four roles are enums over the built-in sub-models, so the whole evaluation is one
+//! indirect call (the world's call of the [`ContactLaw`]) and a `match` per role.
+//!
+//! ```
+//! use dibble::dem::contact::normal::plastic::Plastic;
+//! use dibble::dem::contact::adhesion::jkr::Jkr;
+//! use dibble::dem::contact::{Composed, ContactLaw};
+//! let (e_star, g_star) = (1.0e6, 4.0e5);
+//! let hertz = Composed::hertz_mindlin(e_star, g_star, 0.5, 0.4);
+//! assert_eq!(hertz.name(), "hertz_mindlin");
+//! let plastic = hertz.clone().with_normal(Plastic::new(e_star, 2.0e5));
+//! assert_eq!(plastic.name(), "hertz_mindlin_plastic");
+//! let both = plastic.with_adhesion(Jkr::new(e_star, 0.1));
+//! assert_eq!(both.name(), "composed");
+//! assert_eq!(
+//!     both.roles(),
+//!     [("normal", "plastic"), ("adhesion", "jkr"), ("damping", "viscoelastic"), ("tangential", "mindlin")]
+//! );
+//! ```
+
+use super::adhesion::none::NoAdhesion;
+use super::adhesion::{Adhesion, AdhesionModel};
+use super::damping::viscoelastic::Viscoelastic;
+use super::damping::DampingModel;
+use super::normal::hertz::Hertz;
+use super::normal::{NormalModel, NormalState};
+use super::registry::preset_of;
+use super::tangential::mindlin::Mindlin;
+use super::tangential::TangentialModel;
+use super::{ContactForce, ContactGeometry, ContactHistory, ContactLaw, Vec3};
+
+/// A contact law made of one sub-model per role.
+#[derive(Clone, Debug)]
+pub struct Composed {
+    name: &'static str,
+    normal: NormalModel,
+    adhesion: AdhesionModel,
+    damping: DampingModel,
+    tangential: TangentialModel,
+}
+
+impl Composed {
+    /// The law of these four sub-models. Its name is the preset's that makes the same choice
+    /// (`hertz_mindlin_jkr`, …), or "composed".
+    pub fn new(
+        normal: impl Into<NormalModel>,
+        adhesion: impl Into<AdhesionModel>,
+        damping: impl Into<DampingModel>,
+        tangential: impl Into<TangentialModel>,
+    ) -> Self {
+        let mut law = Self {
+            name: "composed",
+            normal: normal.into(),
+            adhesion: adhesion.into(),
+            damping: damping.into(),
+            tangential: tangential.into(),
+        };
+        law.rename();
+        law
+    }
+
+    /// Hertz–Mindlin (the `hertz_mindlin` preset): the Hertz curve, no adhesion, the
+    /// viscoelastic dampers for restitution e with the normal force free, and Mindlin's
+    /// incremental spring under the strict Coulomb cap μ_s, for effective moduli E* and G*.
+    pub fn hertz_mindlin(
+        effective_youngs: f64,
+        effective_shear: f64,
+        restitution: f64,
+        static_friction: f64,
+    ) -> Self {
+        Self::new(
+            Hertz::new(effective_youngs),
+            NoAdhesion,
+            Viscoelastic::new(effective_youngs, effective_shear, restitution),
+            Mindlin::new(effective_shear, static_friction),
+        )
+    }
+
+    /// The same law with another normal curve.
+    pub fn with_normal(mut self, normal: impl Into<NormalModel>) -> Self {
+        self.normal = normal.into();
+        self.rename();
+        self
+    }
+
+    /// The same law with another adhesion.
+    pub fn with_adhesion(mut self, adhesion: impl Into<AdhesionModel>) -> Self {
+        self.adhesion = adhesion.into();
+        self.rename();
+        self
+    }
+
+    /// The same law with another damping.
+    pub fn with_damping(mut self, damping: impl Into<DampingModel>) -> Self {
+        self.damping = damping.into();
+        self.rename();
+        self
+    }
+
+    /// The same law with another tangential spring.
+    pub fn with_tangential(mut self, tangential: impl Into<TangentialModel>) -> Self {
+        self.tangential = tangential.into();
+        self.rename();
+        self
+    }
+
+    fn rename(&mut self) {
+        self.name = preset_of(
+            self.normal.name(),
+            self.adhesion.name(),
+            self.damping.name(),
+            self.tangential.name(),
+        )
+        .unwrap_or("composed");
+    }
+
+    /// The normal curve.
+    pub fn normal(&self) -> &NormalModel {
+        &self.normal
+    }
+
+    /// The adhesion.
+    pub fn adhesion(&self) -> &AdhesionModel {
+        &self.adhesion
+    }
+
+    /// The damping.
+    pub fn damping(&self) -> &DampingModel {
+        &self.damping
+    }
+
+    /// The tangential spring.
+    pub fn tangential(&self) -> &TangentialModel {
+        &self.tangential
+    }
+
+    /// The model-file key and sub-model name of each role.
+    pub fn roles(&self) -> [(&'static str, &'static str); 4] {
+        [
+            ("normal", self.normal.name()),
+            ("adhesion", self.adhesion.name()),
+            ("damping", self.damping.name()),
+            ("tangential", self.tangential.name()),
+        ]
+    }
+
+    #[inline(always)]
+    fn compose<A: Adhesion + ?Sized>(
+        &self,
+        adhesion: &A,
+        g: &ContactGeometry,
+        history: &mut ContactHistory,
+    ) -> ContactForce {
+        let Some(engaged) = adhesion.engage(g.overlap, g.effective_radius, history) else {
+            *history = ContactHistory::default();
+            return ContactForce::default();
+        };
+        match self
+            .normal
+            .state(engaged.overlap, g.effective_radius, history)
+        {
+            NormalState::Apart => {
+                *history = ContactHistory::default();
+                ContactForce::default()
+            }
+            NormalState::Parted => {
+                history.tangential = Vec3::ZERO;
+                history.rolling = Vec3::ZERO;
+                history.flags |= ContactHistory::TOUCHED;
+                if !adhesion.attracts() {
+                    return ContactForce::default();
+                }
+                let attraction = adhesion.attraction(&engaged);
+                ContactForce {
+                    force: g.normal * attraction,
+                    normal_force: -attraction,
+                    tangential_stiffness: 0.0,
+                    active: true,
+                }
+            }
+            NormalState::Pressed {
+                elastic,
+                contact_radius,
+            } => {
+                let mut contact = self.pressed(g, elastic, contact_radius, history);
+                if adhesion.attracts() {
+                    let attraction = adhesion.attraction(&engaged);
+                    contact.normal_force -= attraction;
+                    // The force on i is −n F_n: attraction pulls i along n.
+                    contact.force += g.normal * attraction;
+                }
+                contact
+            }
+        }
+    }
+
+    /// Damping and tangential spring of a pressed contact of elastic force `elastic` at
+    /// contact radius `contact_radius`.
+    #[inline(always)]
+    fn pressed(
+        &self,
+        g: &ContactGeometry,
+        elastic: f64,
+        contact_radius: f64,
+        history: &mut ContactHistory,
+    ) -> ContactForce {
+        let n = g.normal;
+        let q = (contact_radius * g.effective_mass).sqrt();
+        let approach = g.relative_velocity.dot(n);
+        let fnorm = self.damping.normal_force(elastic, q, approach);
+        let damping = self.damping.tangential_factor(q);
+        let (ft, st) = self
+            .tangential
+            .force(g, contact_radius, damping, fnorm, history);
+        history.flags |= ContactHistory::TOUCHED;
+        ContactForce {
+            force: ft - n * fnorm,
+            normal_force: fnorm,
+            tangential_stiffness: st,
+            active: true,
+        }
+    }
+}
+
+impl ContactLaw for Composed {
+    fn name(&self) -> &'static str {
+        self.name
+    }
+
+    #[inline]
+    fn force(&self, g: &ContactGeometry, history: &mut ContactHistory) -> ContactForce {
+        match &self.adhesion {
+            AdhesionModel::None(a) => self.compose(a, g, history),
+            AdhesionModel::Jkr(a) => self.compose(a, g, history),
+            AdhesionModel::Other(a) => self.compose(a.as_ref(), g, history),
+        }
+    }
+
+    fn max_gap(&self, max_radius: f64) -> f64 {
+        self.adhesion.max_gap(max_radius)
+    }
+
+    fn restitution(&self) -> Option<f64> {
+        self.damping.restitution()
+    }
+
+    fn adhesion_energy_bound(&self, max_radius: f64) -> f64 {
+        self.adhesion.energy_bound(&self.normal, max_radius)
+    }
+}

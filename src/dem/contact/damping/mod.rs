@@ -1,0 +1,83 @@
+//! The damping role: the normal damper added to the elastic normal force (and what may clamp
+//! their sum), and the tangential damper the tangential spring adds to its force.
+//!
+//! Both dampers scale with q = √(a m*), a the contact radius the normal curve gave and m* the
+//! effective mass: the normal stiffness of a Hertzian contact is S_n = 2E*a and the tangential
+//! S_t = 8G*a, so √(S m*) is √(2E*) q and √(8G*) q.
+//!
+//! Built in: [`viscoelastic`] (default).
+
+pub mod viscoelastic;
+
+use std::sync::Arc;
+
+/// Normal and tangential dampers.
+pub trait Damping: Send + Sync + std::fmt::Debug {
+    /// The name model files use (`damping = "..."`).
+    fn name(&self) -> &'static str;
+    /// The normal force (repulsive positive) from the elastic force `elastic`, q = √(a m*)
+    /// and the approach speed (relative normal velocity, positive approaching).
+    fn normal_force(&self, elastic: f64, q: f64, approach: f64) -> f64;
+    /// The tangential damping force on i per unit relative tangential velocity, for
+    /// q = √(a m*).
+    fn tangential_factor(&self, q: f64) -> f64;
+    /// The coefficient of restitution asked for, if the damping has one.
+    fn restitution(&self) -> Option<f64>;
+}
+
+/// The damping of one interaction: the built-in one dispatched by `match`, any other through
+/// its trait object.
+#[derive(Clone, Debug)]
+pub enum DampingModel {
+    /// The viscoelastic damper from a coefficient of restitution.
+    Viscoelastic(viscoelastic::Viscoelastic),
+    /// A damping registered elsewhere.
+    Other(Arc<dyn Damping>),
+}
+
+impl DampingModel {
+    /// A damping that is not built in.
+    pub fn other(damping: impl Damping + 'static) -> Self {
+        Self::Other(Arc::new(damping))
+    }
+
+    /// The name model files use.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Viscoelastic(d) => d.name(),
+            Self::Other(d) => d.name(),
+        }
+    }
+
+    /// See [`Damping::normal_force`].
+    #[inline(always)]
+    pub fn normal_force(&self, elastic: f64, q: f64, approach: f64) -> f64 {
+        match self {
+            Self::Viscoelastic(d) => d.normal_force(elastic, q, approach),
+            Self::Other(d) => d.normal_force(elastic, q, approach),
+        }
+    }
+
+    /// See [`Damping::tangential_factor`].
+    #[inline(always)]
+    pub fn tangential_factor(&self, q: f64) -> f64 {
+        match self {
+            Self::Viscoelastic(d) => d.tangential_factor(q),
+            Self::Other(d) => d.tangential_factor(q),
+        }
+    }
+
+    /// See [`Damping::restitution`].
+    pub fn restitution(&self) -> Option<f64> {
+        match self {
+            Self::Viscoelastic(d) => d.restitution(),
+            Self::Other(d) => d.restitution(),
+        }
+    }
+}
+
+impl From<viscoelastic::Viscoelastic> for DampingModel {
+    fn from(d: viscoelastic::Viscoelastic) -> Self {
+        Self::Viscoelastic(d)
+    }
+}

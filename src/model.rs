@@ -21,7 +21,14 @@
 //! static_friction = 0.4
 //! rolling = "epsd2"          # "none" (default), "constant_torque", "epsd", "epsd2"
 //! rolling_friction = 0.3
+//!
+//! [[interaction]]            # one entry may serve several pairs
+//! materials = [["pot", "soil"], ["pot", "steel"]]
+//! # ...
 //! ```
+//!
+//! Each unordered pair of materials is given by at most one `[[interaction]]`; a pair given
+//! twice is an error naming both entries.
 
 use crate::dem::contact::registry::read_rolling;
 use crate::dem::contact::{LawContext, ParamReader, RoleChoice};
@@ -197,46 +204,80 @@ impl ModelSpec {
                 .add_material(material)
                 .map_err(|e| format!("{at}: {e}"))?;
         }
+        // Which entry gave each unordered pair, to refuse a pair given twice.
+        let mut given: std::collections::BTreeMap<(u16, u16), usize> = Default::default();
         for (k, raw) in self.interaction.iter().enumerate() {
-            let (a, b) = interaction_pair(raw, &table, origin, k)?;
-            let at = format!(
-                "{origin}: [[interaction]] #{} ({}–{})",
-                k + 1,
-                table.material(a).name,
-                table.material(b).name
-            );
-            let mut reader = ParamReader::new(raw.clone(), at);
-            reader.mark_used("materials");
-            let ctx = LawContext {
-                material_a: table.material(a),
-                material_b: table.material(b),
-                elastic: PairElastic::of(table.material(a), table.material(b)),
-            };
-            let contact: Arc<_> =
-                Arc::new(RoleChoice::read(&mut reader)?.build(&ctx, &mut reader)?);
-            let rolling = read_rolling(&ctx, &mut reader)?.map(Arc::from);
-            reader.finish()?;
-            table.set_interaction(a, b, Interaction { contact, rolling });
+            let pairs = interaction_pairs(raw, &table, origin, k)?;
+            for &(a, b) in &pairs {
+                let at = format!(
+                    "{origin}: [[interaction]] #{} ({}–{})",
+                    k + 1,
+                    table.material(a).name,
+                    table.material(b).name
+                );
+                if let Some(first) = given.insert((a.min(b), a.max(b)), k) {
+                    let by = if first == k {
+                        "twice in this entry".to_string()
+                    } else {
+                        format!("already by [[interaction]] #{}", first + 1)
+                    };
+                    return Err(format!(
+                        "{at}: key 'materials': the pair {}–{} is given {by}; expected each pair of materials in one [[interaction]] only",
+                        table.material(a).name,
+                        table.material(b).name
+                    ));
+                }
+                let mut reader = ParamReader::new(raw.clone(), at);
+                reader.mark_used("materials");
+                let ctx = LawContext {
+                    material_a: table.material(a),
+                    material_b: table.material(b),
+                    elastic: PairElastic::of(table.material(a), table.material(b)),
+                };
+                let contact: Arc<_> =
+                    Arc::new(RoleChoice::read(&mut reader)?.build(&ctx, &mut reader)?);
+                let rolling = read_rolling(&ctx, &mut reader)?.map(Arc::from);
+                reader.finish()?;
+                table.set_interaction(a, b, Interaction { contact, rolling });
+            }
         }
         Ok(table)
     }
 }
 
-fn interaction_pair(
+/// The pairs an `[[interaction]]` names: `materials = ["a", "b"]` or
+/// `materials = [["a", "b"], ["a", "c"], …]`.
+fn interaction_pairs(
     raw: &toml::Table,
     table: &MaterialTable,
     origin: &str,
     k: usize,
-) -> Result<(u16, u16), String> {
+) -> Result<Vec<(u16, u16)>, String> {
     let at = format!("{origin}: [[interaction]] #{}", k + 1);
-    let names: Vec<&str> = match raw.get("materials") {
-        Some(toml::Value::Array(a)) => a.iter().filter_map(|v| v.as_str()).collect(),
+    let expected = "expected two material names, e.g. [\"pot\", \"soil\"], or a list of such pairs, e.g. [[\"pot\", \"soil\"], [\"pot\", \"steel\"]]";
+    let pair_of = |v: &toml::Value| -> Option<[String; 2]> {
+        match v.as_array()?.as_slice() {
+            [a, b] => Some([a.as_str()?.to_string(), b.as_str()?.to_string()]),
+            _ => None,
+        }
+    };
+    let names: Vec<[String; 2]> = match raw.get("materials") {
+        Some(v @ toml::Value::Array(a)) if a.iter().all(|x| x.is_str()) => {
+            pair_of(v).into_iter().collect()
+        }
+        Some(toml::Value::Array(a)) if a.iter().all(|x| x.is_array()) => a
+            .iter()
+            .map(pair_of)
+            .collect::<Option<Vec<_>>>()
+            .unwrap_or_default(),
         _ => Vec::new(),
     };
-    if names.len() != 2 {
-        return Err(format!(
-            "{at}: key 'materials': expected two material names, e.g. [\"soil\", \"pot\"]"
-        ));
+    let found = match raw.get("materials") {
+        None => "missing".to_string(),
+        Some(v) => format!("found {v}"),
+    };
+    if names.is_empty() {
+        return Err(format!("{at}: key 'materials': {found}, {expected}"));
     }
     let find = |name: &str| {
         table.index_of(name).ok_or_else(|| {
@@ -244,5 +285,8 @@ fn interaction_pair(
             format!("{at}: key 'materials': unknown material \"{name}\", expected one of {known:?}")
         })
     };
-    Ok((find(names[0])?, find(names[1])?))
+    names
+        .iter()
+        .map(|[a, b]| Ok((find(a)?, find(b)?)))
+        .collect()
 }

@@ -1,7 +1,7 @@
 //! Contact laws composed by role: the presets against the single-piece laws of their names (bit for
 //! bit, on random load–unload sequences and in a world), JKR on the plastic curves (γ = 0 identity,
 //! pull-off after a sub-yield loading, energy bookkeeping of impacts above yield), and the model
-//! file's role names and presets.
+//! file: role names, presets, several pairs per `[[interaction]]` and a pair given twice.
 
 mod common;
 mod reference;
@@ -763,6 +763,121 @@ fn role_keys_choose_sub_models_and_errors_list_the_registered_names() {
             assert!(err.contains(needle), "[{keys}]: {err}\nlacks: {needle}");
         }
     }
+}
+
+const THREE: &str = "[[material]]\nname = \"pot\"\ndensity = 627.0\nyoungs_modulus = 1.25e6\npoisson_ratio = 0.43\n\n\
+                     [[material]]\nname = \"soil\"\ndensity = 1452.0\nshear_modulus = 1.0e6\npoisson_ratio = 0.42\n\n\
+                     [[material]]\nname = \"steel\"\ndensity = 7800.0\nyoungs_modulus = 2.0e11\npoisson_ratio = 0.3\n";
+
+#[test]
+fn one_interaction_may_name_several_pairs() {
+    let keys = "law = \"hertz_mindlin_jkr\"\nrestitution = 0.31\nstatic_friction = 0.88\nsurface_energy = 1.07\nrolling = \"constant_torque\"\nrolling_friction = 0.35";
+    let both = build(
+        &format!("{THREE}\n[[interaction]]\nmaterials = [[\"pot\", \"soil\"], [\"steel\", \"pot\"]]\n{keys}\n"),
+        "pairs.toml",
+    )
+    .expect("two pairs in one entry");
+    for (a, b) in [(0, 1), (0, 2)] {
+        let names = [both.material(a).name.clone(), both.material(b).name.clone()];
+        let single = build(
+            &format!(
+                "{THREE}\n[[interaction]]\nmaterials = [\"{}\", \"{}\"]\n{keys}\n",
+                names[0], names[1]
+            ),
+            "pair.toml",
+        )
+        .unwrap();
+        // Each pair's law has its own effective moduli, as if given alone.
+        let g = at(1e-5, 1e-3);
+        let (x, y) = (
+            both.interaction(a, b)
+                .unwrap()
+                .contact
+                .force(&g, &mut ContactHistory::default()),
+            single
+                .interaction(a, b)
+                .unwrap()
+                .contact
+                .force(&g, &mut ContactHistory::default()),
+        );
+        assert!(same_force(&x, &y), "{names:?}");
+        assert!(both.interaction(b, a).unwrap().rolling.is_some());
+    }
+    assert!(both.interaction(1, 2).is_none() && both.interaction(0, 0).is_none());
+    // Different moduli, different forces.
+    let g = at(1e-5, 1e-3);
+    let pot_soil = both
+        .interaction(0, 1)
+        .unwrap()
+        .contact
+        .force(&g, &mut ContactHistory::default());
+    let pot_steel = both
+        .interaction(0, 2)
+        .unwrap()
+        .contact
+        .force(&g, &mut ContactHistory::default());
+    assert!(pot_steel.normal_force > pot_soil.normal_force);
+    // A parameter error names the pair it was building.
+    let err = build(
+        &format!("{THREE}\n[[interaction]]\nmaterials = [[\"pot\", \"soil\"], [\"pot\", \"steel\"]]\nrestitution = 0.3\n"),
+        "pairs.toml",
+    )
+    .map(|_| ())
+    .unwrap_err();
+    assert!(
+        err.contains("pairs.toml: [[interaction]] #1 (pot–soil): key 'static_friction': missing"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_pair_given_twice_is_an_error_naming_both_entries() {
+    let keys = "restitution = 0.5\nstatic_friction = 0.5";
+    for (entries, needles) in [
+        (
+            format!("[[interaction]]\nmaterials = [\"pot\", \"soil\"]\n{keys}\n\n[[interaction]]\nmaterials = [\"soil\", \"soil\"]\n{keys}\n\n[[interaction]]\nmaterials = [[\"pot\", \"steel\"], [\"soil\", \"pot\"]]\n{keys}\n"),
+            vec!["dup.toml: [[interaction]] #3 (soil–pot): key 'materials': the pair soil–pot is given already by [[interaction]] #1; expected each pair of materials in one [[interaction]] only"],
+        ),
+        (
+            format!("[[interaction]]\nmaterials = [[\"pot\", \"steel\"], [\"steel\", \"pot\"]]\n{keys}\n"),
+            vec!["dup.toml: [[interaction]] #1 (steel–pot)", "given twice in this entry"],
+        ),
+    ] {
+        let err = build(&format!("{THREE}\n{entries}"), "dup.toml").map(|_| ()).unwrap_err();
+        for needle in needles {
+            assert!(err.contains(needle), "{err}\nlacks: {needle}");
+        }
+    }
+    for (materials, found) in [
+        ("[\"pot\"]", "found [\"pot\"]"),
+        (
+            "[[\"pot\", \"soil\"], \"steel\"]",
+            "found [[\"pot\", \"soil\"], \"steel\"]",
+        ),
+        (
+            "[[\"pot\", \"soil\", \"steel\"]]",
+            "found [[\"pot\", \"soil\", \"steel\"]]",
+        ),
+        ("3", "found 3"),
+    ] {
+        let err = build(
+            &format!("{THREE}\n[[interaction]]\nmaterials = {materials}\n{keys}\n"),
+            "shape.toml",
+        )
+        .map(|_| ())
+        .unwrap_err();
+        assert!(
+            err.contains(&format!("shape.toml: [[interaction]] #1: key 'materials': {found}, expected two material names, e.g. [\"pot\", \"soil\"], or a list of such pairs")),
+            "{materials}: {err}"
+        );
+    }
+    let err = build(
+        &format!("{THREE}\n[[interaction]]\nmaterials = [[\"pot\", \"sand\"]]\n{keys}\n"),
+        "names.toml",
+    )
+    .map(|_| ())
+    .unwrap_err();
+    assert!(err.contains("names.toml: [[interaction]] #1: key 'materials': unknown material \"sand\", expected one of [\"pot\", \"soil\", \"steel\"]"), "{err}");
 }
 
 #[test]

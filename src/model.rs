@@ -28,7 +28,8 @@
 //! ```
 //!
 //! Each unordered pair of materials is given by at most one `[[interaction]]`; a pair given
-//! twice is an error naming both entries.
+//! twice is an error naming both entries. A pair given by none is allowed: the world stops
+//! with an error if two particles (or a particle and a wall) of that pair ever touch.
 
 use crate::dem::contact::registry::read_rolling;
 use crate::dem::contact::{LawContext, ParamReader, RoleChoice};

@@ -1,7 +1,8 @@
 //! Contact laws composed by role: the presets against the single-piece laws of their names (bit for
 //! bit, on random load–unload sequences and in a world), JKR on the plastic curves (γ = 0 identity,
 //! pull-off after a sub-yield loading, energy bookkeeping of impacts above yield), and the model
-//! file: role names, presets, several pairs per `[[interaction]]` and a pair given twice.
+//! file: role names, presets, several pairs per `[[interaction]]`, a pair given twice, and a pair
+//! given none.
 
 mod common;
 mod reference;
@@ -878,6 +879,95 @@ fn a_pair_given_twice_is_an_error_naming_both_entries() {
     .map(|_| ())
     .unwrap_err();
     assert!(err.contains("names.toml: [[interaction]] #1: key 'materials': unknown material \"sand\", expected one of [\"pot\", \"soil\", \"steel\"]"), "{err}");
+}
+
+/// Pot and steel have no interaction: a world of both runs while they stay apart, and stops
+/// with an error naming the pair, the step and the particle once they touch.
+fn pot_and_steel(towards: f64, wall: bool) -> (World, Result<u64, String>) {
+    let keys = "restitution = 0.5\nstatic_friction = 0.5";
+    let t = build(
+        &format!("{THREE}\n[[interaction]]\nmaterials = [[\"pot\", \"pot\"], [\"steel\", \"steel\"], [\"pot\", \"soil\"]]\n{keys}\n"),
+        "missing.toml",
+    )
+    .unwrap();
+    let (pot, steel) = (t.index_of("pot").unwrap(), t.index_of("steel").unwrap());
+    let mut p = Particles::new();
+    let r = 0.001;
+    let a = p.push(Vec3::new(0.0, 0.0, 0.01), r, pot, 627.0);
+    p.velocity[a as usize] = Vec3::new(0.0, 0.0, -towards);
+    let walls = if wall {
+        vec![Wall::plane("plate", steel, Vec3::ZERO, Vec3::Z)]
+    } else {
+        let b = p.push(Vec3::new(0.0, 0.0, 0.0), r, steel, 7800.0);
+        p.velocity[b as usize] = Vec3::new(0.0, 0.0, towards);
+        vec![Wall::plane(
+            "floor",
+            pot,
+            Vec3::new(0.0, 0.0, -0.05),
+            Vec3::Z,
+        )]
+    };
+    let config = WorldConfig {
+        dt: 1e-6,
+        gravity: Vec3::ZERO,
+        ..WorldConfig::default()
+    };
+    let mut w = World::new(p, t, walls, config).expect("a world with an unused pair builds");
+    let mut result = Ok(0);
+    for _ in 0..20_000 {
+        if let Err(e) = w.step() {
+            result = Err(e.to_string());
+            break;
+        }
+        result = Ok(w.step_count);
+    }
+    (w, result)
+}
+
+#[test]
+fn a_pair_without_interaction_may_exist_but_must_not_touch() {
+    // Apart, moving away: no error.
+    for wall in [false, true] {
+        let (_, r) = pot_and_steel(-0.5, wall);
+        assert_eq!(r, Ok(20_000));
+    }
+    // Towards each other at 0.5 m/s each (1 m/s closing), 8 mm apart: they touch after
+    // 8 ms = 8000 steps; a sphere falling on the plate at 0.5 m/s from 9 mm after 18 000.
+    let (w, r) = pot_and_steel(0.5, false);
+    let err = r.unwrap_err();
+    eprintln!("{err}");
+    let step = w.step_count;
+    assert!((7990..=8010).contains(&step), "stopped at step {step}");
+    // Named in the order of the pair list, which reordering may turn.
+    let p = &w.particles;
+    let first = if p.material[0] == 0 {
+        ("pot", "steel")
+    } else {
+        ("steel", "pot")
+    };
+    let (i, j) = (p.id[0], p.id[1]);
+    assert!(
+        err.contains(&format!(
+            "at step {step}, particle {i}: particle {i} ({}) touches particle {j} ({}), but the model has no [[interaction]] between materials '{}' and '{}': add an [[interaction]] with materials = [\"{}\", \"{}\"]",
+            first.0, first.1, first.0, first.1, first.0, first.1
+        )),
+        "{err}"
+    );
+    let p = &w.particles;
+    let gap = (p.position[1] - p.position[0]).length() - 0.002;
+    assert!(
+        gap < 0.0 && gap > -2e-6,
+        "stopped on the step of the touch: gap {gap}"
+    );
+    let (w, r) = pot_and_steel(0.5, true);
+    let err = r.unwrap_err();
+    eprintln!("{err}");
+    assert!(
+        (17_990..=18_010).contains(&w.step_count),
+        "stopped at step {}",
+        w.step_count
+    );
+    assert!(err.contains("particle 0 (pot) touches wall 'plate' (steel), but the model has no [[interaction]] between materials 'pot' and 'steel'"), "{err}");
 }
 
 #[test]

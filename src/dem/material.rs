@@ -1,8 +1,10 @@
 //! Materials (elastic constants and density) and the per-material-pair interaction table.
 //!
 //! A material is what a particle or a wall is made of. An interaction is what happens when two
-//! materials touch: the contact law, its coefficients (restitution, friction, …) and an
-//! optional rolling-resistance law, chosen per unordered pair of materials.
+//! materials touch: the contact law (composed by role, see [`super::contact`]) with its
+//! coefficients (restitution, friction, …) and an optional rolling-resistance law, chosen per
+//! unordered pair of materials. A pair may have none, as long as its particles never touch:
+//! the world stops with an error when they do.
 
 use super::contact::{ContactLaw, RollingLaw};
 use std::sync::Arc;
@@ -134,7 +136,8 @@ impl MaterialTable {
         self.interactions[b as usize * n + a as usize] = Some(interaction);
     }
 
-    /// The interaction between materials `a` and `b`, if one was defined.
+    /// The interaction between materials `a` and `b`, if one was defined (none: the pair must
+    /// never touch).
     #[inline]
     pub fn interaction(&self, a: u16, b: u16) -> Option<&Interaction> {
         self.interactions[a as usize * self.materials.len() + b as usize].as_ref()

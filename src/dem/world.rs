@@ -39,6 +39,7 @@ use super::particles::Particles;
 use super::walls::{update_plane_extents, Wall, WallContactLoad, WallContacts};
 use super::Vec3;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 mod sleep;
@@ -192,6 +193,11 @@ pub struct World {
     pair_active: Vec<bool>,
     /// Interaction gap per material pair (row-major), for the early distance test.
     gap_table: Vec<f64>,
+    /// The first touching pair (i << 32 | j) and particle–wall contact (k << 32 | wall)
+    /// whose materials have no interaction, found by the last force evaluation (u64::MAX:
+    /// none).
+    missing_pair: u64,
+    missing_wall: u64,
     reach: f64,
     ready: bool,
     builds_at_last_reorder: u64,
@@ -200,7 +206,9 @@ pub struct World {
 }
 
 impl World {
-    /// A world; fails if some material pair that can meet has no interaction.
+    /// A world. Pairs of materials without an interaction are allowed as long as their
+    /// particles (or a particle and a wall) never touch: the step that finds them touching
+    /// stops with an error naming the pair.
     pub fn new(
         particles: Particles,
         materials: MaterialTable,
@@ -211,31 +219,6 @@ impl World {
             return Err(format!("time step must be > 0, found {}", config.dt));
         }
         let nmat = materials.materials().len();
-        let mut used = vec![false; nmat];
-        for &m in &particles.material {
-            used[m as usize] = true;
-        }
-        for a in 0..nmat {
-            for b in a..nmat {
-                if used[a] && used[b] && materials.interaction(a as u16, b as u16).is_none() {
-                    return Err(format!(
-                        "no interaction defined between materials '{}' and '{}'",
-                        materials.material(a as u16).name,
-                        materials.material(b as u16).name
-                    ));
-                }
-            }
-            for w in &walls {
-                if used[a] && materials.interaction(a as u16, w.material).is_none() {
-                    return Err(format!(
-                        "no interaction defined between materials '{}' and '{}' (wall '{}')",
-                        materials.material(a as u16).name,
-                        materials.material(w.material).name,
-                        w.name
-                    ));
-                }
-            }
-        }
         let rmax = particles.max_radius();
         if config.skin <= 0.0 {
             config.skin = 0.4 * rmax;
@@ -264,6 +247,8 @@ impl World {
             pair_loads: Vec::new(),
             pair_active: Vec::new(),
             gap_table,
+            missing_pair: u64::MAX,
+            missing_wall: u64::MAX,
             reach,
             ready: false,
             builds_at_last_reorder: 0,
@@ -315,6 +300,7 @@ impl World {
         if !self.ready {
             self.refresh_lists();
             self.compute_forces();
+            self.check_interactions()?;
             self.ready = true;
             self.start_energy_ledger();
         }
@@ -368,6 +354,7 @@ impl World {
         self.evaluate(half);
         self.time += dt;
         self.step_count += 1;
+        self.check_interactions()?;
         self.track_energy(dt);
         if self.config.guard_every > 0 && self.step_count.is_multiple_of(self.config.guard_every) {
             self.check_finite()?;
@@ -376,6 +363,54 @@ impl World {
             self.check_energy()?;
         }
         Ok(())
+    }
+
+    /// Stops if the last force evaluation found two particles, or a particle and a wall,
+    /// touching whose materials have no interaction: the model does not say what happens.
+    fn check_interactions(&self) -> Result<(), Instability> {
+        if self.missing_pair == u64::MAX && self.missing_wall == u64::MAX {
+            return Ok(());
+        }
+        let p = &self.particles;
+        let name = |m: u16| self.materials.material(m).name.as_str();
+        let advice = |a: &str, b: &str| {
+            format!(
+                "the model has no [[interaction]] between materials '{a}' and '{b}': add an [[interaction]] with materials = [\"{a}\", \"{b}\"], or add the pair to the materials of one"
+            )
+        };
+        if self.missing_pair != u64::MAX {
+            let (i, j) = (
+                (self.missing_pair >> 32) as usize,
+                (self.missing_pair & 0xffff_ffff) as usize,
+            );
+            let (a, b) = (name(p.material[i]), name(p.material[j]));
+            return Err(Instability {
+                step: self.step_count,
+                particle: p.id[i],
+                reason: format!(
+                    "particle {} ({a}) touches particle {} ({b}), but {}",
+                    p.id[i],
+                    p.id[j],
+                    advice(a, b)
+                ),
+            });
+        }
+        let (k, w) = (
+            (self.missing_wall >> 32) as usize,
+            (self.missing_wall & 0xffff_ffff) as usize,
+        );
+        let wall = &self.walls[w];
+        let (a, b) = (name(p.material[k]), name(wall.material));
+        Err(Instability {
+            step: self.step_count,
+            particle: p.id[k],
+            reason: format!(
+                "particle {} ({a}) touches wall '{}' ({b}), but {}",
+                p.id[k],
+                wall.name,
+                advice(a, b)
+            ),
+        })
     }
 
     /// Stops on the first pair overlapping by more than `config.max_overlap_ratio` of the
@@ -472,6 +507,7 @@ impl World {
         self.pair_loads
             .resize(self.neighbours.pairs.len(), PairLoad::default());
         self.pair_active.resize(self.neighbours.pairs.len(), false);
+        let missing = AtomicU64::new(u64::MAX);
         // Every slot the gather reads is written (zero for pairs out of range), so it reads
         // loads without a test; only pairs of two sleepers, which it never reads, are left
         // as they are. The flags tell instruments which pairs were in contact.
@@ -505,6 +541,9 @@ impl World {
                     return;
                 }
                 let Some(ix) = table.interaction(mi, mj) else {
+                    // In reach means touching here (a pair without interaction has no gap):
+                    // the step stops on the lowest such pair, whatever the threads.
+                    missing.fetch_min((i as u64) << 32 | j as u64, Ordering::Relaxed);
                     *load = PairLoad::default();
                     return;
                 };
@@ -559,6 +598,7 @@ impl World {
                     resisting_j,
                 };
             });
+        self.missing_pair = missing.into_inner();
     }
 
     fn compute_wall_loads(&mut self) {
@@ -568,6 +608,7 @@ impl World {
         let dt = self.config.dt;
         let reach = self.reach;
         let wc = &mut self.wall_contacts;
+        let missing = AtomicU64::new(u64::MAX);
         wc.entries
             .par_iter()
             .zip(wc.history.par_iter_mut())
@@ -581,6 +622,11 @@ impl World {
                 let hit = wall.hit(c, r, reach);
                 let ix = table.interaction(p.material[k], wall.material);
                 let (Some(hit), Some(ix)) = (hit, ix) else {
+                    if let Some(hit) = hit {
+                        if hit.overlap > 0.0 {
+                            missing.fetch_min((k as u64) << 32 | w as u64, Ordering::Relaxed);
+                        }
+                    }
                     *history = Default::default();
                     *load = WallContactLoad::default();
                     return;
@@ -627,6 +673,7 @@ impl World {
                         + wall_rolling,
                 };
             });
+        self.missing_wall = missing.into_inner();
         for wall in &mut self.walls {
             wall.force = Vec3::ZERO;
             wall.torque = Vec3::ZERO;

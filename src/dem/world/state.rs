@@ -156,6 +156,8 @@ impl World {
             pair_loads: _,
             pair_active: _,
             gap_table: _,
+            missing_pair: _,
+            missing_wall: _,
             reach,
             ready,
             builds_at_last_reorder,

@@ -235,8 +235,9 @@ impl ModelSpec {
                     material_b: table.material(b),
                     elastic: PairElastic::of(table.material(a), table.material(b)),
                 };
-                let contact: Arc<_> =
-                    Arc::new(RoleChoice::read(&mut reader)?.build(&ctx, &mut reader)?);
+                let contact = RoleChoice::read(&mut reader)?
+                    .build(&ctx, &mut reader)?
+                    .into_law();
                 let rolling = read_rolling(&ctx, &mut reader)?.map(Arc::from);
                 reader.finish()?;
                 table.set_interaction(a, b, Interaction { contact, rolling });

@@ -987,3 +987,76 @@ fn every_model_file_loads() {
     }
     assert!(count >= 3);
 }
+
+/// A normal curve that is not built in: the linear spring F = k δ, contact radius √(R*δ).
+#[derive(Debug)]
+struct Linear(f64);
+
+impl dibble::dem::contact::normal::NormalCurve for Linear {
+    fn name(&self) -> &'static str {
+        "linear"
+    }
+    fn state(
+        &self,
+        overlap: f64,
+        r: f64,
+        _: &mut ContactHistory,
+    ) -> dibble::dem::contact::normal::NormalState {
+        use dibble::dem::contact::normal::NormalState;
+        if overlap <= 0.0 {
+            return NormalState::Apart;
+        }
+        NormalState::Pressed {
+            elastic: self.0 * overlap,
+            contact_radius: (r * overlap).sqrt(),
+        }
+    }
+    fn loading_force(&self, overlap: f64, _: f64) -> f64 {
+        self.0 * overlap
+    }
+}
+
+/// A sub-model from outside the built-ins goes through the roles' trait objects: the Hertz
+/// curve wrapped as such evaluates bitwise as the built-in one, and a linear spring acts as
+/// itself, with JKR on top too.
+#[test]
+fn sub_models_that_are_not_built_in_evaluate_through_their_trait_objects() {
+    use dibble::dem::contact::adhesion::jkr::Jkr;
+    use dibble::dem::contact::normal::hertz::Hertz;
+    use dibble::dem::contact::normal::NormalModel;
+    use dibble::dem::contact::Composed;
+    let (e, g_star) = (1.0e6, 4.0e5);
+    let built_in = Composed::hertz_mindlin(e, g_star, 0.4, 0.5).into_law();
+    let outside = Composed::hertz_mindlin(e, g_star, 0.4, 0.5)
+        .with_normal(NormalModel::other(Hertz::new(e)))
+        .into_law();
+    assert_eq!(outside.name(), "hertz_mindlin");
+    let mut rng = Rng(11);
+    let (mut h1, mut h2) = (ContactHistory::default(), ContactHistory::default());
+    for _ in 0..5000 {
+        let mut g = at(rng.range(-2e-6, 2e-5), 1e-3);
+        g.relative_velocity = rng.vector(0.1);
+        let (a, b) = (built_in.force(&g, &mut h1), outside.force(&g, &mut h2));
+        assert!(same_force(&a, &b) && same_history(&h1, &h2));
+    }
+    let linear =
+        Composed::hertz_mindlin(e, g_star, 1.0, 0.5).with_normal(NormalModel::other(Linear(500.0)));
+    assert_eq!(linear.name(), "composed");
+    let f = linear
+        .into_law()
+        .force(&at(1e-5, 1e-3), &mut ContactHistory::default());
+    assert!(f.active && (f.normal_force - 500.0 * 1e-5).abs() < 1e-15);
+    let sticky = Composed::hertz_mindlin(e, g_star, 1.0, 0.5)
+        .with_normal(NormalModel::other(Linear(500.0)))
+        .with_adhesion(Jkr::new(e, 0.1))
+        .into_law();
+    assert!(sticky.max_gap(1e-3) > 0.0);
+    // At touch: the spring at the Hertz-equivalent overlap a²/R*, less the JKR attraction.
+    let f = sticky.force(&at(0.0, 1e-3), &mut ContactHistory::default());
+    let a = Jkr::new(e, 0.1).contact_radius(0.0, 1e-3);
+    let expected = 500.0 * a * a / 1e-3 - 4.0 * (PI * 0.1 * e).sqrt() * a.powf(1.5);
+    assert!(
+        f.active && (f.normal_force / expected - 1.0).abs() < 1e-9,
+        "{f:?} vs {expected}"
+    );
+}

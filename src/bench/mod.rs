@@ -108,7 +108,7 @@ impl BoxBench {
             soil,
             soil,
             Interaction {
-                contact: Arc::new(law),
+                contact: law.into_law(),
                 rolling: if self.rolling {
                     Some(Arc::new(Epsd2 {
                         coefficient: 0.3,

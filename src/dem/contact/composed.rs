@@ -13,8 +13,12 @@
 //!    damper, capped by that normal force; the contact is marked touched;
 //! 4. the adhesion's attraction is subtracted from the normal force.
 //!
-//! The four roles are enums over the built-in sub-models, so the whole evaluation is one
-//! indirect call (the world's call of the [`ContactLaw`]) and a `match` per role.
+//! The roles are enums over the built-in sub-models, and [`Composed`] itself evaluates
+//! through the roles' trait objects. [`Composed::into_law`], which the model loader calls,
+//! compiles every combination of built-in sub-models into a law of its own (their concrete
+//! types in one straight-line evaluation, as a law written in one piece): a contact then costs
+//! the world's one indirect call and nothing per role. Both run the same code, so they agree
+//! bit for bit.
 //!
 //! ```
 //! use dibble::dem::contact::normal::plastic::Plastic;
@@ -36,13 +40,14 @@
 use super::adhesion::none::NoAdhesion;
 use super::adhesion::{Adhesion, AdhesionModel};
 use super::damping::viscoelastic::Viscoelastic;
-use super::damping::DampingModel;
+use super::damping::{Damping, DampingModel};
 use super::normal::hertz::Hertz;
-use super::normal::{NormalModel, NormalState};
+use super::normal::{NormalCurve, NormalModel, NormalState};
 use super::registry::preset_of;
 use super::tangential::mindlin::Mindlin;
-use super::tangential::TangentialModel;
+use super::tangential::{Tangential, TangentialModel};
 use super::{ContactForce, ContactGeometry, ContactHistory, ContactLaw, Vec3};
+use std::sync::Arc;
 
 /// A contact law made of one sub-model per role.
 #[derive(Clone, Debug)]
@@ -158,81 +163,74 @@ impl Composed {
             ("tangential", self.tangential.name()),
         ]
     }
+}
 
-    #[inline(always)]
-    fn compose<A: Adhesion + ?Sized>(
-        &self,
-        adhesion: &A,
-        g: &ContactGeometry,
-        history: &mut ContactHistory,
-    ) -> ContactForce {
-        let Some(engaged) = adhesion.engage(g.overlap, g.effective_radius, history) else {
+/// One evaluation with the four sub-models as given: concrete types for the combinations of
+/// built-in sub-models (each its own straight-line copy), trait objects otherwise.
+#[inline(always)]
+fn evaluate<A, N, D, T>(
+    adhesion: &A,
+    normal: &N,
+    damping: &D,
+    tangential: &T,
+    g: &ContactGeometry,
+    history: &mut ContactHistory,
+) -> ContactForce
+where
+    A: Adhesion + ?Sized,
+    N: NormalCurve + ?Sized,
+    D: Damping + ?Sized,
+    T: Tangential + ?Sized,
+{
+    let Some(engaged) = adhesion.engage(g.overlap, g.effective_radius, history) else {
+        *history = ContactHistory::default();
+        return ContactForce::default();
+    };
+    match normal.state(engaged.overlap, g.effective_radius, history) {
+        NormalState::Apart => {
             *history = ContactHistory::default();
-            return ContactForce::default();
-        };
-        match self
-            .normal
-            .state(engaged.overlap, g.effective_radius, history)
-        {
-            NormalState::Apart => {
-                *history = ContactHistory::default();
-                ContactForce::default()
+            ContactForce::default()
+        }
+        NormalState::Parted => {
+            history.tangential = Vec3::ZERO;
+            history.rolling = Vec3::ZERO;
+            history.flags |= ContactHistory::TOUCHED;
+            if !adhesion.attracts() {
+                return ContactForce::default();
             }
-            NormalState::Parted => {
-                history.tangential = Vec3::ZERO;
-                history.rolling = Vec3::ZERO;
-                history.flags |= ContactHistory::TOUCHED;
-                if !adhesion.attracts() {
-                    return ContactForce::default();
-                }
-                let attraction = adhesion.attraction(&engaged);
-                ContactForce {
-                    force: g.normal * attraction,
-                    normal_force: -attraction,
-                    tangential_stiffness: 0.0,
-                    active: true,
-                }
-            }
-            NormalState::Pressed {
-                elastic,
-                contact_radius,
-            } => {
-                let mut contact = self.pressed(g, elastic, contact_radius, history);
-                if adhesion.attracts() {
-                    let attraction = adhesion.attraction(&engaged);
-                    contact.normal_force -= attraction;
-                    // The force on i is −n F_n: attraction pulls i along n.
-                    contact.force += g.normal * attraction;
-                }
-                contact
+            let attraction = adhesion.attraction(&engaged);
+            ContactForce {
+                force: g.normal * attraction,
+                normal_force: -attraction,
+                tangential_stiffness: 0.0,
+                active: true,
             }
         }
-    }
-
-    /// Damping and tangential spring of a pressed contact of elastic force `elastic` at
-    /// contact radius `contact_radius`.
-    #[inline(always)]
-    fn pressed(
-        &self,
-        g: &ContactGeometry,
-        elastic: f64,
-        contact_radius: f64,
-        history: &mut ContactHistory,
-    ) -> ContactForce {
-        let n = g.normal;
-        let q = (contact_radius * g.effective_mass).sqrt();
-        let approach = g.relative_velocity.dot(n);
-        let fnorm = self.damping.normal_force(elastic, q, approach);
-        let damping = self.damping.tangential_factor(q);
-        let (ft, st) = self
-            .tangential
-            .force(g, contact_radius, damping, fnorm, history);
-        history.flags |= ContactHistory::TOUCHED;
-        ContactForce {
-            force: ft - n * fnorm,
-            normal_force: fnorm,
-            tangential_stiffness: st,
-            active: true,
+        NormalState::Pressed {
+            elastic,
+            contact_radius,
+        } => {
+            // The damping and the tangential spring of a pressed contact.
+            let n = g.normal;
+            let q = (contact_radius * g.effective_mass).sqrt();
+            let approach = g.relative_velocity.dot(n);
+            let fnorm = damping.normal_force(elastic, q, approach);
+            let factor = damping.tangential_factor(q);
+            let (ft, st) = tangential.force(g, contact_radius, factor, fnorm, history);
+            history.flags |= ContactHistory::TOUCHED;
+            let mut contact = ContactForce {
+                force: ft - n * fnorm,
+                normal_force: fnorm,
+                tangential_stiffness: st,
+                active: true,
+            };
+            if adhesion.attracts() {
+                let attraction = adhesion.attraction(&engaged);
+                contact.normal_force -= attraction;
+                // The force on i is −n F_n: attraction pulls i along n.
+                contact.force += n * attraction;
+            }
+            contact
         }
     }
 }
@@ -242,13 +240,15 @@ impl ContactLaw for Composed {
         self.name
     }
 
-    #[inline]
     fn force(&self, g: &ContactGeometry, history: &mut ContactHistory) -> ContactForce {
-        match &self.adhesion {
-            AdhesionModel::None(a) => self.compose(a, g, history),
-            AdhesionModel::Jkr(a) => self.compose(a, g, history),
-            AdhesionModel::Other(a) => self.compose(a.as_ref(), g, history),
-        }
+        evaluate(
+            self.adhesion.get(),
+            self.normal.get(),
+            self.damping.get(),
+            self.tangential.get(),
+            g,
+            history,
+        )
     }
 
     fn max_gap(&self, max_radius: f64) -> f64 {
@@ -261,5 +261,94 @@ impl ContactLaw for Composed {
 
     fn adhesion_energy_bound(&self, max_radius: f64) -> f64 {
         self.adhesion.energy_bound(&self.normal, max_radius)
+    }
+}
+
+impl Composed {
+    /// The law for the world's interaction table: a combination of built-in sub-models with
+    /// their concrete types compiled into its evaluation (no dispatch per role), any other
+    /// combination as it is (through the roles' trait objects). Both evaluate the same code.
+    pub fn into_law(self) -> Arc<dyn ContactLaw> {
+        use AdhesionModel as A;
+        use DampingModel as D;
+        use NormalModel as N;
+        use TangentialModel as T;
+        fn compiled<A, N, D, T>(parts: (&A, &N, &D, &T), law: &Composed) -> Arc<dyn ContactLaw>
+        where
+            A: Adhesion + Clone + 'static,
+            N: NormalCurve + Clone + 'static,
+            D: Damping + Clone + 'static,
+            T: Tangential + Clone + 'static,
+        {
+            let (a, n, d, t) = parts;
+            Arc::new(Compiled {
+                parts: (a.clone(), n.clone(), d.clone(), t.clone()),
+                law: law.clone(),
+            })
+        }
+        match (
+            &self.adhesion,
+            &self.normal,
+            &self.damping,
+            &self.tangential,
+        ) {
+            (A::None(a), N::Hertz(n), D::Viscoelastic(d), T::Mindlin(t)) => {
+                compiled((a, n, d, t), &self)
+            }
+            (A::None(a), N::Plastic(n), D::Viscoelastic(d), T::Mindlin(t)) => {
+                compiled((a, n, d, t), &self)
+            }
+            (A::None(a), N::Hysteretic(n), D::Viscoelastic(d), T::Mindlin(t)) => {
+                compiled((a, n, d, t), &self)
+            }
+            (A::Jkr(a), N::Hertz(n), D::Viscoelastic(d), T::Mindlin(t)) => {
+                compiled((a, n, d, t), &self)
+            }
+            (A::Jkr(a), N::Plastic(n), D::Viscoelastic(d), T::Mindlin(t)) => {
+                compiled((a, n, d, t), &self)
+            }
+            (A::Jkr(a), N::Hysteretic(n), D::Viscoelastic(d), T::Mindlin(t)) => {
+                compiled((a, n, d, t), &self)
+            }
+            _ => Arc::new(self),
+        }
+    }
+}
+
+/// A [`Composed`] law whose sub-models' concrete types are compiled into its evaluation.
+#[derive(Debug)]
+struct Compiled<A, N, D, T> {
+    parts: (A, N, D, T),
+    /// The same law by role: its name, range, restitution and energy bound.
+    law: Composed,
+}
+
+impl<A, N, D, T> ContactLaw for Compiled<A, N, D, T>
+where
+    A: Adhesion,
+    N: NormalCurve,
+    D: Damping,
+    T: Tangential,
+{
+    fn name(&self) -> &'static str {
+        self.law.name()
+    }
+
+    #[inline]
+    fn force(&self, g: &ContactGeometry, history: &mut ContactHistory) -> ContactForce {
+        let (a, n, d, t) = &self.parts;
+        evaluate(a, n, d, t, g, history)
+    }
+
+    fn max_gap(&self, max_radius: f64) -> f64 {
+        self.law.max_gap(max_radius)
+    }
+
+    fn restitution(&self) -> Option<f64> {
+        self.law.restitution()
+    }
+
+    fn adhesion_energy_bound(&self, max_radius: f64) -> f64 {
+        self.law.adhesion_energy_bound(max_radius)
     }
 }

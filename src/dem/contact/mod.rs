@@ -37,10 +37,13 @@
 //! [`adhesion::Adhesion`], [`damping::Damping`], [`tangential::Tangential`], [`RollingLaw`]),
 //! a builder that reads its parameters, and an `inventory::submit!` of a [`SubModel`] whose
 //! [`Builder`] variant names the role. Its builder returns the role's `Other` variant
-//! (e.g. [`normal::NormalModel::Other`]), which dispatches through the trait object; the
-//! built-in sub-models are variants of their role's enum, dispatched by `match`, so that the
-//! contact loop makes no indirect call per role. A new sub-model that matters for speed
-//! becomes a variant as well. A new preset is one `inventory::submit!` of a [`Preset`].
+//! (e.g. [`normal::NormalModel::Other`]), and a law with it evaluates through the roles' trait
+//! objects. The built-in sub-models are variants of their role's enum: for every combination
+//! of them, [`Composed::into_law`] (which the model loader calls) gives a law with their
+//! concrete types compiled in, so that a contact costs one indirect call (the world's call of
+//! the [`ContactLaw`]) and no dispatch per role. A new sub-model that matters for speed
+//! becomes a variant, with an arm in `into_law`. A new preset is one `inventory::submit!` of
+//! a [`Preset`].
 //!
 //! # Example: JKR adhesion on an elasto-plastic normal curve
 //! ```

@@ -54,8 +54,7 @@ pub trait Adhesion: Send + Sync + std::fmt::Debug {
     fn energy_bound(&self, normal: &NormalModel, max_radius: f64) -> f64;
 }
 
-/// The adhesion of one interaction: the built-in ones dispatched by `match`, any other
-/// through its trait object.
+/// The adhesion of one interaction: a built-in one, or one registered elsewhere.
 #[derive(Clone, Debug)]
 pub enum AdhesionModel {
     /// No adhesion.
@@ -72,7 +71,8 @@ impl AdhesionModel {
         Self::Other(Arc::new(adhesion))
     }
 
-    fn get(&self) -> &dyn Adhesion {
+    /// The adhesion as a trait object.
+    pub fn get(&self) -> &dyn Adhesion {
         match self {
             Self::None(a) => a,
             Self::Jkr(a) => a,

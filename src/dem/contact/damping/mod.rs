@@ -25,8 +25,7 @@ pub trait Damping: Send + Sync + std::fmt::Debug {
     fn restitution(&self) -> Option<f64>;
 }
 
-/// The damping of one interaction: the built-in one dispatched by `match`, any other through
-/// its trait object.
+/// The damping of one interaction: the built-in one, or one registered elsewhere.
 #[derive(Clone, Debug)]
 pub enum DampingModel {
     /// The viscoelastic damper from a coefficient of restitution.
@@ -41,38 +40,22 @@ impl DampingModel {
         Self::Other(Arc::new(damping))
     }
 
+    /// The damping as a trait object.
+    pub fn get(&self) -> &dyn Damping {
+        match self {
+            Self::Viscoelastic(d) => d,
+            Self::Other(d) => d.as_ref(),
+        }
+    }
+
     /// The name model files use.
     pub fn name(&self) -> &'static str {
-        match self {
-            Self::Viscoelastic(d) => d.name(),
-            Self::Other(d) => d.name(),
-        }
-    }
-
-    /// See [`Damping::normal_force`].
-    #[inline(always)]
-    pub fn normal_force(&self, elastic: f64, q: f64, approach: f64) -> f64 {
-        match self {
-            Self::Viscoelastic(d) => d.normal_force(elastic, q, approach),
-            Self::Other(d) => d.normal_force(elastic, q, approach),
-        }
-    }
-
-    /// See [`Damping::tangential_factor`].
-    #[inline(always)]
-    pub fn tangential_factor(&self, q: f64) -> f64 {
-        match self {
-            Self::Viscoelastic(d) => d.tangential_factor(q),
-            Self::Other(d) => d.tangential_factor(q),
-        }
+        self.get().name()
     }
 
     /// See [`Damping::restitution`].
     pub fn restitution(&self) -> Option<f64> {
-        match self {
-            Self::Viscoelastic(d) => d.restitution(),
-            Self::Other(d) => d.restitution(),
-        }
+        self.get().restitution()
     }
 }
 

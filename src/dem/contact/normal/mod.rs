@@ -52,8 +52,7 @@ pub trait NormalCurve: Send + Sync + std::fmt::Debug {
     fn loading_force(&self, overlap: f64, effective_radius: f64) -> f64;
 }
 
-/// The normal curve of one interaction: the built-in curves dispatched by `match`, any other
-/// through its trait object.
+/// The normal curve of one interaction: a built-in curve, or one registered elsewhere.
 #[derive(Clone, Debug)]
 pub enum NormalModel {
     /// Hertz.
@@ -72,40 +71,24 @@ impl NormalModel {
         Self::Other(Arc::new(curve))
     }
 
-    /// The name model files use.
-    pub fn name(&self) -> &'static str {
+    /// The curve as a trait object.
+    pub fn get(&self) -> &dyn NormalCurve {
         match self {
-            Self::Hertz(c) => c.name(),
-            Self::Plastic(c) => c.name(),
-            Self::Hysteretic(c) => c.name(),
-            Self::Other(c) => c.name(),
+            Self::Hertz(c) => c,
+            Self::Plastic(c) => c,
+            Self::Hysteretic(c) => c,
+            Self::Other(c) => c.as_ref(),
         }
     }
 
-    /// See [`NormalCurve::state`].
-    #[inline(always)]
-    pub fn state(
-        &self,
-        overlap: f64,
-        effective_radius: f64,
-        history: &mut ContactHistory,
-    ) -> NormalState {
-        match self {
-            Self::Hertz(c) => c.state(overlap, effective_radius, history),
-            Self::Plastic(c) => c.state(overlap, effective_radius, history),
-            Self::Hysteretic(c) => c.state(overlap, effective_radius, history),
-            Self::Other(c) => c.state(overlap, effective_radius, history),
-        }
+    /// The name model files use.
+    pub fn name(&self) -> &'static str {
+        self.get().name()
     }
 
     /// See [`NormalCurve::loading_force`].
     pub fn loading_force(&self, overlap: f64, effective_radius: f64) -> f64 {
-        match self {
-            Self::Hertz(c) => c.loading_force(overlap, effective_radius),
-            Self::Plastic(c) => c.loading_force(overlap, effective_radius),
-            Self::Hysteretic(c) => c.loading_force(overlap, effective_radius),
-            Self::Other(c) => c.loading_force(overlap, effective_radius),
-        }
+        self.get().loading_force(overlap, effective_radius)
     }
 }
 

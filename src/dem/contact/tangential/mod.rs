@@ -26,8 +26,7 @@ pub trait Tangential: Send + Sync + std::fmt::Debug {
     ) -> (Vec3, f64);
 }
 
-/// The tangential spring of one interaction: the built-in one dispatched by `match`, any
-/// other through its trait object.
+/// The tangential spring of one interaction: the built-in one, or one registered elsewhere.
 #[derive(Clone, Debug)]
 pub enum TangentialModel {
     /// Mindlin's spring with a Coulomb cap.
@@ -42,28 +41,17 @@ impl TangentialModel {
         Self::Other(Arc::new(tangential))
     }
 
-    /// The name model files use.
-    pub fn name(&self) -> &'static str {
+    /// The tangential spring as a trait object.
+    pub fn get(&self) -> &dyn Tangential {
         match self {
-            Self::Mindlin(t) => t.name(),
-            Self::Other(t) => t.name(),
+            Self::Mindlin(t) => t,
+            Self::Other(t) => t.as_ref(),
         }
     }
 
-    /// See [`Tangential::force`].
-    #[inline(always)]
-    pub fn force(
-        &self,
-        g: &ContactGeometry,
-        contact_radius: f64,
-        damping_factor: f64,
-        normal_force: f64,
-        history: &mut ContactHistory,
-    ) -> (Vec3, f64) {
-        match self {
-            Self::Mindlin(t) => t.force(g, contact_radius, damping_factor, normal_force, history),
-            Self::Other(t) => t.force(g, contact_radius, damping_factor, normal_force, history),
-        }
+    /// The name model files use.
+    pub fn name(&self) -> &'static str {
+        self.get().name()
     }
 }
 

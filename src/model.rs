@@ -1,6 +1,7 @@
 //! Model files: what the world is made of. Materials (density, elastic constants) and, per
-//! pair of materials, the contact law and rolling law by registered name with their
-//! parameters. A model is a TOML file (models/*.toml) or a `[model]` table inside a scenario.
+//! pair of materials, the contact law composed by role and the rolling law, each sub-model
+//! named as registered with its parameters (see [`crate::dem::contact`]). A model is a TOML
+//! file (models/*.toml) or a `[model]` table inside a scenario.
 //!
 //! ```toml
 //! [[material]]
@@ -11,17 +12,27 @@
 //!
 //! [[interaction]]
 //! materials = ["soil", "soil"]
-//! law = "hertz_mindlin"      # the default
+//! law = "hertz_mindlin"      # a preset (the default); or the roles:
+//! # normal = "hertz"         # "hertz" (default), "plastic", "hysteretic"
+//! # adhesion = "none"        # "none" (default), "jkr"
+//! # damping = "viscoelastic" # the default
+//! # tangential = "mindlin"   # the default
 //! restitution = 0.45
 //! static_friction = 0.4
-//! rolling = "epsd2"          # "none" (default), "constant_torque", "epsd2"
+//! rolling = "epsd2"          # "none" (default), "constant_torque", "epsd", "epsd2"
 //! rolling_friction = 0.3
+//!
+//! [[interaction]]            # one entry may serve several pairs
+//! materials = [["pot", "soil"], ["pot", "steel"]]
+//! # ...
 //! ```
+//!
+//! Each unordered pair of materials is given by at most one `[[interaction]]`; a pair given
+//! twice is an error naming both entries. A pair given by none is allowed: the world stops
+//! with an error if two particles (or a particle and a wall) of that pair ever touch.
 
-use crate::dem::contact::{
-    contact_law_factory, contact_law_names, rolling_law_factory, rolling_law_names, LawContext,
-    ParamReader,
-};
+use crate::dem::contact::registry::read_rolling;
+use crate::dem::contact::{LawContext, ParamReader, RoleChoice};
 use crate::dem::material::{Interaction, Material, MaterialTable, PairElastic};
 use serde::Deserialize;
 use std::path::Path;
@@ -194,77 +205,81 @@ impl ModelSpec {
                 .add_material(material)
                 .map_err(|e| format!("{at}: {e}"))?;
         }
+        // Which entry gave each unordered pair, to refuse a pair given twice.
+        let mut given: std::collections::BTreeMap<(u16, u16), usize> = Default::default();
         for (k, raw) in self.interaction.iter().enumerate() {
-            let (a, b) = interaction_pair(raw, &table, origin, k)?;
-            let at = format!(
-                "{origin}: [[interaction]] #{} ({}–{})",
-                k + 1,
-                table.material(a).name,
-                table.material(b).name
-            );
-            let mut reader = ParamReader::new(raw.clone(), at.clone());
-            reader.mark_used("materials");
-            let law_name = string_or(raw, "law", "hertz_mindlin", &at)?;
-            reader.mark_used("law");
-            let rolling_name = string_or(raw, "rolling", "none", &at)?;
-            reader.mark_used("rolling");
-            let ctx = LawContext {
-                material_a: table.material(a),
-                material_b: table.material(b),
-                elastic: PairElastic::of(table.material(a), table.material(b)),
-            };
-            let factory = contact_law_factory(&law_name).ok_or_else(|| {
-                format!(
-                    "{at}: key 'law': found \"{law_name}\", expected one of {:?}",
-                    contact_law_names()
-                )
-            })?;
-            let contact: Arc<_> = (factory.build)(&ctx, &mut reader)?.into();
-            let rolling = if rolling_name == "none" {
-                None
-            } else {
-                let f = rolling_law_factory(&rolling_name).ok_or_else(|| {
-                    let mut names = rolling_law_names();
-                    names.insert(0, "none");
-                    format!(
-                        "{at}: key 'rolling': found \"{rolling_name}\", expected one of {names:?}"
-                    )
-                })?;
-                Some(Arc::from((f.build)(&ctx, &mut reader)?))
-            };
-            reader.finish()?;
-            table.set_interaction(a, b, Interaction { contact, rolling });
+            let pairs = interaction_pairs(raw, &table, origin, k)?;
+            for &(a, b) in &pairs {
+                let at = format!(
+                    "{origin}: [[interaction]] #{} ({}–{})",
+                    k + 1,
+                    table.material(a).name,
+                    table.material(b).name
+                );
+                if let Some(first) = given.insert((a.min(b), a.max(b)), k) {
+                    let by = if first == k {
+                        "twice in this entry".to_string()
+                    } else {
+                        format!("already by [[interaction]] #{}", first + 1)
+                    };
+                    return Err(format!(
+                        "{at}: key 'materials': the pair {}–{} is given {by}; expected each pair of materials in one [[interaction]] only",
+                        table.material(a).name,
+                        table.material(b).name
+                    ));
+                }
+                let mut reader = ParamReader::new(raw.clone(), at);
+                reader.mark_used("materials");
+                let ctx = LawContext {
+                    material_a: table.material(a),
+                    material_b: table.material(b),
+                    elastic: PairElastic::of(table.material(a), table.material(b)),
+                };
+                let contact = RoleChoice::read(&mut reader)?
+                    .build(&ctx, &mut reader)?
+                    .into_law();
+                let rolling = read_rolling(&ctx, &mut reader)?.map(Arc::from);
+                reader.finish()?;
+                table.set_interaction(a, b, Interaction { contact, rolling });
+            }
         }
         Ok(table)
     }
 }
 
-fn string_or(raw: &toml::Table, key: &str, default: &str, at: &str) -> Result<String, String> {
-    match raw.get(key) {
-        None => Ok(default.to_string()),
-        Some(toml::Value::String(s)) => Ok(s.clone()),
-        Some(v) => Err(format!(
-            "{at}: key '{key}': expected a string, found {}",
-            v.type_str()
-        )),
-    }
-}
-
-fn interaction_pair(
+/// The pairs an `[[interaction]]` names: `materials = ["a", "b"]` or
+/// `materials = [["a", "b"], ["a", "c"], …]`.
+fn interaction_pairs(
     raw: &toml::Table,
     table: &MaterialTable,
     origin: &str,
     k: usize,
-) -> Result<(u16, u16), String> {
+) -> Result<Vec<(u16, u16)>, String> {
     let at = format!("{origin}: [[interaction]] #{}", k + 1);
-    let names: Vec<&str> = match raw.get("materials") {
-        Some(toml::Value::Array(a)) => a.iter().filter_map(|v| v.as_str()).collect(),
+    let expected = "expected two material names, e.g. [\"pot\", \"soil\"], or a list of such pairs, e.g. [[\"pot\", \"soil\"], [\"pot\", \"steel\"]]";
+    let pair_of = |v: &toml::Value| -> Option<[String; 2]> {
+        match v.as_array()?.as_slice() {
+            [a, b] => Some([a.as_str()?.to_string(), b.as_str()?.to_string()]),
+            _ => None,
+        }
+    };
+    let names: Vec<[String; 2]> = match raw.get("materials") {
+        Some(v @ toml::Value::Array(a)) if a.iter().all(|x| x.is_str()) => {
+            pair_of(v).into_iter().collect()
+        }
+        Some(toml::Value::Array(a)) if a.iter().all(|x| x.is_array()) => a
+            .iter()
+            .map(pair_of)
+            .collect::<Option<Vec<_>>>()
+            .unwrap_or_default(),
         _ => Vec::new(),
     };
-    if names.len() != 2 {
-        return Err(format!(
-            "{at}: key 'materials': expected two material names, e.g. [\"soil\", \"pot\"]"
-        ));
+    let found = match raw.get("materials") {
+        None => "missing".to_string(),
+        Some(v) => format!("found {v}"),
+    };
+    if names.is_empty() {
+        return Err(format!("{at}: key 'materials': {found}, {expected}"));
     }
     let find = |name: &str| {
         table.index_of(name).ok_or_else(|| {
@@ -272,5 +287,8 @@ fn interaction_pair(
             format!("{at}: key 'materials': unknown material \"{name}\", expected one of {known:?}")
         })
     };
-    Ok((find(names[0])?, find(names[1])?))
+    names
+        .iter()
+        .map(|[a, b]| Ok((find(a)?, find(b)?)))
+        .collect()
 }

@@ -65,8 +65,8 @@ enum Command {
         /// Scenario file (TOML).
         scenario: PathBuf,
     },
-    /// List what scenario and model files can name: experiment kinds, probe types, and
-    /// contact and rolling laws.
+    /// List what scenario and model files can name: experiment kinds, probe types, and the
+    /// sub-models of each contact role.
     Kinds,
     /// Fit response surfaces (full quadratic + ANOVA, reduced models) to a table of runs.
     Rsm(dibble::calibrate::cli::RsmArgs),
@@ -277,14 +277,21 @@ fn dispatch(cli: Cli) -> Result<(), RunError> {
             for p in dibble::probes::probe_types() {
                 println!("  {:<12} {}", p.name, p.summary);
             }
-            println!("contact laws (law = \"...\"):");
-            for name in dibble::dem::contact::contact_law_names() {
-                println!("  {name}");
+            use dibble::dem::contact::registry::{preset_names, sub_model_names, Role};
+            println!("contact roles of an [[interaction]] (key = \"...\"):");
+            for role in [
+                Role::Normal,
+                Role::Adhesion,
+                Role::Damping,
+                Role::Tangential,
+                Role::Rolling,
+            ] {
+                println!("  {:<12} {}", role.key(), sub_model_names(role).join(", "));
             }
-            println!("rolling laws (rolling = \"...\"):");
-            for name in dibble::dem::contact::rolling_law_names() {
-                println!("  {name}");
-            }
+            println!(
+                "  law          {} (presets of the roles)",
+                preset_names().join(", ")
+            );
             Ok(())
         }
         Command::Check { scenario } => {

@@ -1,15 +1,17 @@
 //! The solver's physics against analytic results: contact laws (Hertz–Mindlin, restitution,
-//! JKR, elasto-plastic, hysteretic, rolling), bonds, the step (energy, determinism, walls,
-//! history), the guards and sleeping particles.
+//! JKR, elasto-plastic, hysteretic, rolling) and their composition by role, bonds, the step
+//! (energy, determinism, walls, history), the guards and sleeping particles.
 
 #[path = "../common/mod.rs"]
 mod common;
 
 mod bonds;
 mod contact_laws;
+mod contact_roles;
 mod elasto_plastic;
 mod guards;
 mod hysteretic;
 mod jkr;
+mod reference;
 mod sleeping;
 mod solver;

@@ -4,8 +4,8 @@
 //! file: role names, presets, several pairs per `[[interaction]]`, a pair given twice, and a pair
 //! given none.
 
-mod common;
-mod reference;
+use crate::common;
+use crate::reference;
 
 use common::{index, world};
 use dibble::dem::contact::{ContactForce, ContactGeometry, ContactHistory, ContactLaw, RollingLaw};

@@ -1,62 +1,70 @@
 //! # dibble
 //!
 //! Co-simulation of transplanting machines: a discrete-element (DEM) solver of soil and
-//! plug-seedling pots, with experiments built on it.
+//! plug-seedling pots, with the bench tests of a planter study built on it (drops on a
+//! pressure film, bounces, the incline), the calibration of its contact parameters, and a
+//! results document that sets every prediction beside the study's measurements.
 //!
-//! ## Map of modules
-//! - [`dem`] — the solver. [`dem::particles`] (struct-of-arrays spheres with stable ids),
-//!   [`dem::material`] (materials and the per-pair interaction table),
-//!   [`dem::neighbours`] (cell list + Verlet skin, Morton reordering, contact history handed
-//!   over by id), [`dem::contact`] (contact laws composed of one sub-model per role, each
-//!   registered by name: normal curve Hertz, elasto-plastic (Thornton) or hysteretic
-//!   (Walton–Braun); JKR adhesion; viscoelastic damping; Mindlin tangential spring;
-//!   constant-torque, epsd2 and epsd rolling resistance; presets by the names of the single-piece laws),
-//!   [`dem::bonds`] (parallel bonds keyed by stable ids, breaking in tension or shear, with
-//!   optional dashpots and hysteresis in compression), [`dem::walls`] (planes and
-//!   parry shapes with poses and velocities),
-//!   [`dem::timestep`] (Rayleigh and Hertz times), [`dem::world`] (the step, its guards,
-//!   sleeping particles, timings and checkpointable state), [`dem::guards`] (domain and
-//!   energy-balance guards). It knows nothing of planters, pots or calibration.
+//! ## Map of modules, from the solver up
+//! - [`dem`] — the solver. It knows nothing of pots, planters or calibration.
+//!   [`dem::particles`] (struct-of-arrays spheres with stable ids), [`dem::material`]
+//!   (materials and the per-pair interaction table), [`dem::neighbours`] (cell list with a
+//!   Verlet skin, Morton reordering, contact history handed over by id), [`dem::contact`]
+//!   (a contact law composed of one sub-model per role — normal curve, adhesion, damping,
+//!   tangential, rolling — each registered by name in [`dem::contact::registry`]; the
+//!   single-piece law names are presets), [`dem::bonds`] (parallel bonds keyed by stable
+//!   ids, breaking in tension or shear, optionally damped or hysteretic in compression),
+//!   [`dem::walls`] (planes and parry shapes with poses and velocities; an outside driver may
+//!   prescribe a wall's next pose and read back the load on it), [`dem::timestep`] (Rayleigh
+//!   and Hertz times), [`dem::world`] (the step, bond forming, sleeping particles, timings,
+//!   checkpointable state, and [`dem::world::guards`]: the domain and energy-balance
+//!   guards that stop a run going unstable with the step, particle and reason).
 //! - [`model`] — reads a model file (materials, interactions, bonds) into a material table
-//!   and bond parameters, naming the laws through the registry.
-//! - [`scenario`] — the scenario schema (TOML, with its `[guards]` table), its validation,
-//!   and the particle and wall builders it describes.
-//! - [`experiments`] — runs a scenario: settle (pour a bed and let it come to rest); drop (a
-//!   bonded pot dropped on a bonded soil bed, read by the pressure film, the balance and the
-//!   bounce tracker); bounce (the same, stopped at the rebound's apex); incline (the bed
-//!   tilted until the pot slides); drop series (several heights beside measured forces).
-//!   [`experiments::control`] steers a run from outside: checkpoints, interrupts, resume.
+//!   and bond parameters, naming the contact sub-models through the registry.
+//! - [`builders`] — the assemblies experiments start from: soil beds (poured, settled,
+//!   trimmed, compacted to a bulk density) and pots (filled into the cell's frustum), cached
+//!   as snapshots keyed by a hash of their recipe; [`builders::pot_on_soil`] puts a bonded pot
+//!   over a bonded bed.
+//! - [`instruments`] — virtual measuring devices fed with simulated loads: the pressure film.
+//! - [`probes`] — measuring pieces any experiment attaches (film feed, body tracker, rebound
+//!   and rest detectors, balance, per-particle track), each registered by type for
+//!   `[[probe]]` tables.
+//! - [`scenario`] — the scenario file: the keys every kind shares, their checks, particle
+//!   blocks, walls, the time step and guards; experiment kinds register themselves by name
+//!   in [`scenario::kinds`] and parse their own tables.
+//! - [`experiments`] — the kinds (settle, drop, bounce, incline, drop series), each a set of
+//!   hooks on the one loop of [`experiments::run_loop`], which owns cadence, series, frames,
+//!   progress, checkpoints and the summary; [`experiments::control`] steers a run from
+//!   outside (checkpoints, interrupts, resume).
+//! - [`run`] — the vocabulary of a run: its options, the interrupt it watches, its errors
+//!   and its summary.
 //! - [`checkpoint`] — the checkpoint file: the complete state of a run after one step, from
 //!   which a resumed run ends bit for bit as an uninterrupted one.
-//! - [`calibrate`] — designs of experiments (Box–Behnken, central composite, factorial, Latin
-//!   hypercube), response surfaces with the ANOVA of standard DOE software, desirability
-//!   optimisation and the feasible set of an underdetermined calibration; and the simulation
-//!   side of a calibration: parameter overrides by path on the resolved scenario and model
-//!   ([`calibrate::overrides`]), the parallel, resumable batch runner whose result files are
-//!   keyed by the hash of the resolved scenario ([`calibrate::batch`]), Nelder–Mead on the DEM
-//!   itself ([`calibrate::nelder_mead`]) and the `dibble calibrate` flow from a calibration
-//!   file to report ([`calibrate::study`], [`calibrate::flow`]).
-//! - [`instruments`] — virtual measuring devices fed with simulated loads: the pressure film.
-//! - [`build`] — builders of soil beds and plug-seedling pots (pour, settle, trim; a bed can
-//!   be compacted to a target bulk density), with snapshots cached by a hash of their recipe.
-//! - [`bench`](mod@bench) — the LIGGGHTS side-by-side box benchmark, and the memory soak run.
+//! - [`batch`] — the machinery of many runs: overrides by path on the resolved scenario
+//!   ([`batch::overrides`]), the parallel, cached, resumable batch runner
+//!   ([`batch::runner`]), the results table and the checked readers of tables of runs.
+//! - [`calibrate`] — designs of experiments, response surfaces with ANOVA, desirability and
+//!   the feasible set, Nelder–Mead on the DEM itself, and the `dibble calibrate` flow from a
+//!   calibration file ([`calibrate::plan`]) to its report ([`calibrate::flow`]).
+//! - [`results`] — the results document: the shipped bench-test scenarios run through the
+//!   batch runner and set beside the study's measurements.
+//! - [`bench`](mod@bench) — the LIGGGHTS side-by-side box benchmark and the memory soak run.
 //! - [`rng`] — the one seeded generator (SplitMix64) every reproducible choice draws from.
-//! - [`io`] — outputs: summary JSON, CSV time series, ParaView frames (VTU + PVD), SVG plots,
-//!   all written atomically; the binary codec of checkpoints; file locks for results shared
-//!   by concurrent runs.
+//! - [`io`] — outputs, all written atomically: summary JSON, CSV series, ParaView frames (VTU
+//!   listed in a PVD), SVG plots; the binary codec of checkpoints; file locks.
 //!
 //! ## Path of the data in one run
-//! scenario TOML → [`scenario::Scenario::load`] (with the model file it names, resolved and
-//! validated) → particles and walls ([`scenario::Scenario::build_world`], or the cached
-//! [`build`] snapshots for the pot-on-soil kinds, bonded and relaxed by
-//! `experiments::drop::assemble`) → [`experiments::run`] steps the [`dem::world::World`]
-//! and feeds the [`instruments`] → observables → [`io`] writes summary.json, series.csv,
-//! frames/*.vtu, plots and the pressure map; on a cadence or an interrupt it writes
-//! checkpoint/step-*.ckpt, from which [`experiments::resume`] goes on. A calibration wraps
-//! this path: calibration TOML → [`calibrate::study::Study`] (factors as overrides of the
-//! resolved scenario) → one resolved scenario per design point →
-//! [`calibrate::batch::run_batch`] → run files → response surfaces, desirability and a
-//! verification run → report.
+//! scenario TOML → [`scenario::Scenario::load`] (its kind's settings parsed by the kind's
+//! registered schema, the model file resolved and validated) → particles and walls
+//! ([`scenario::Scenario::build_world`], or the cached [`builders`] snapshots for the
+//! pot-on-soil kinds) → [`experiments::run`] hands the world to the kind's hooks on the run
+//! loop, which steps the [`dem::world::World`] and feeds the [`probes`] → observables →
+//! [`io`] writes summary.json, series.csv, frames/*.vtu with particles.pvd, plots and the
+//! pressure map; on a cadence or an interrupt it writes checkpoint/step-*.ckpt, from which
+//! [`experiments::resume`] goes on. Commands over many runs (calibration, the drop series,
+//! the results document) resolve one scenario per point with [`batch::overrides`] and run
+//! them with [`batch::runner::run_batch`], which caches each run under the hash of its
+//! resolved scenario.
 
 pub mod batch;
 pub mod bench;
@@ -69,6 +77,7 @@ pub mod instruments;
 pub mod io;
 pub mod model;
 pub mod probes;
+pub mod results;
 pub mod rng;
 pub mod run;
 pub mod scenario;

@@ -77,6 +77,19 @@ enum Command {
     /// A whole calibration: design, batch of DEM runs (cached, resumable), response surfaces
     /// with ANOVA, desirability optimum and feasible set, verification run, report.
     Calibrate(dibble::calibrate::cli::CalibrateArgs),
+    /// Run the shipped bench-test scenarios (cached) and write the results document: each
+    /// scenario's observables beside the study's measurements, stamped with date and commit.
+    Results {
+        /// Plan: the measurements file and the scenarios to run.
+        #[arg(long, default_value = "scenarios/results.toml")]
+        plan: PathBuf,
+        /// Batch directory of the runs (a second call re-runs nothing).
+        #[arg(long, default_value = "out/results")]
+        out: PathBuf,
+        /// The document written.
+        #[arg(long, default_value = "docs/results.md")]
+        doc: PathBuf,
+    },
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -265,6 +278,18 @@ fn dispatch(cli: Cli) -> Result<(), RunError> {
             print!(
                 "{}",
                 dibble::calibrate::cli::run_calibrate(&args, progress, &control)?
+            );
+            Ok(())
+        }
+        Command::Results { plan, out, doc } => {
+            let progress = std::io::stderr().is_terminal();
+            let control = RunControl {
+                interrupt: Some(interrupt_flag()?),
+                ..RunControl::default()
+            };
+            print!(
+                "{}",
+                dibble::results::write_results(&plan, &out, &doc, progress, &control)?
             );
             Ok(())
         }

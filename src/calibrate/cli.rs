@@ -88,7 +88,7 @@ pub struct OptimizeArgs {
     /// Comma-separated response columns (default: the responses named by --target).
     #[arg(long)]
     pub responses: Option<String>,
-    /// Target as RESPONSE=VALUE[,TOLERANCE]; the tolerance defaults to 1 % of |VALUE|.
+    /// Target as `RESPONSE=VALUE[,TOLERANCE]`; the tolerance defaults to 1 % of |VALUE|.
     #[arg(long = "target", required = true)]
     pub targets: Vec<String>,
     /// Significance level for model reduction.
@@ -148,7 +148,7 @@ pub struct DoeArgs {
     /// `[[factor]]` tables with `name`, `low`, `high`, optional `mid` and `unit`.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Factor as NAME:LOW:HIGH[:MID[:UNIT]] (MID may be empty); repeatable.
+    /// Factor as `NAME:LOW:HIGH[:MID[:UNIT]]` (MID may be empty); repeatable.
     #[arg(long = "factor")]
     pub factors: Vec<String>,
     /// Design family.
@@ -879,7 +879,7 @@ pub fn run_doe(args: &DoeArgs) -> Result<String, String> {
 pub struct CalibrateArgs {
     /// Calibration file (TOML): base scenario, factors, targets, design or direct optimiser.
     pub calibration: PathBuf,
-    /// Output directory of the calibration (default out/<calibration name>); runs already in it are not re-run.
+    /// Output directory of the calibration (default `out/<calibration name>`); runs already in it are not re-run.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// DEM runs at a time (default: cores / threads per run).

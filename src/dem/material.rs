@@ -49,7 +49,7 @@ impl Material {
     }
 }
 
-/// Effective elastic constants of a pair of materials (physics.md, "Effective properties").
+/// Effective elastic constants of a pair of materials (Hertz theory).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PairElastic {
     /// 1/E* = (1−ν_i²)/E_i + (1−ν_j²)/E_j.

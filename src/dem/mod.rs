@@ -9,7 +9,6 @@
 
 pub mod bonds;
 pub mod contact;
-pub mod guards;
 pub mod material;
 pub mod neighbours;
 pub mod particles;

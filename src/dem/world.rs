@@ -32,16 +32,18 @@ use super::bonds::BondSet;
 #[cfg(doc)]
 use super::contact::RollingTorques;
 use super::contact::{ContactForce, ContactGeometry};
-use super::guards::{EnergyLedger, GuardConfig};
 use super::material::MaterialTable;
 use super::neighbours::{bounding_box, HistoryCarry, NeighbourList};
 use super::particles::Particles;
 use super::walls::{update_plane_extents, Wall, WallContactLoad, WallContacts};
 use super::Vec3;
+use guards::{EnergyLedger, GuardConfig};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
+mod bonding;
+pub mod guards;
 mod sleep;
 pub use sleep::Proximity;
 mod state;
@@ -64,7 +66,7 @@ pub struct WorldConfig {
     /// A sleeping particle wakes when a neighbour within the list reach (or a bonded one)
     /// moves faster than this, m/s; a moving wall wakes every particle it may touch.
     pub wake_speed: f64,
-    /// Domain and energy-balance guards, checked with the others (see [`super::guards`]).
+    /// Domain and energy-balance guards, checked with the others (see [`guards`]).
     pub guards: GuardConfig,
 }
 

@@ -4,7 +4,7 @@
 //! itself, in its own file, by submitting a [`crate::scenario::KindSchema`] whose settings
 //! run it. A new kind is one new file: nothing here or in [`crate::scenario`] names one.
 //!
-//! The kinds: [`settle`] (pour a bed and let it come to rest); [`drop`] (a bonded pot
+//! The kinds: [`settle`] (pour a bed and let it come to rest); [`drop`](mod@drop) (a bonded pot
 //! dropped on a bonded soil bed, read by the pressure film, the balance and the bounce
 //! tracker) and `bounce` (the same, stopped at the rebound's apex); [`incline`] (the bed
 //! tilted until the pot slides); [`drop_series`] (drops from several heights as one cached,

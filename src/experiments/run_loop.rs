@@ -24,7 +24,7 @@ use super::control::{ExperimentState, Supervisor};
 use crate::dem::timestep::TimeStepReport;
 use crate::dem::world::World;
 use crate::io::binary::{Decoder, Encoder, Persist};
-use crate::io::vtk::{write_pvd, write_vtu};
+use crate::io::vtk::{write_vtu, PvdWriter};
 use crate::probes::{Moment, Probe};
 use crate::run::{RunControl, RunError, RunFacts, RunOptions, Summary};
 use crate::scenario::Scenario;
@@ -145,7 +145,10 @@ impl ExperimentState for Parts<'_> {
 /// ParaView frames of a run: `frames/frame_NNNNNN.vtu`, listed in `particles.pvd`.
 struct FrameWriter {
     dir: PathBuf,
-    pvd: PathBuf,
+    pvd_path: PathBuf,
+    /// Opened at the first frame this process writes, from the frames listed so far (a
+    /// resumed run's list comes from its checkpoint), so each later frame costs one append.
+    pvd: Option<PvdWriter>,
 }
 
 impl FrameWriter {
@@ -156,20 +159,31 @@ impl FrameWriter {
         }
         Ok(Self {
             dir,
-            pvd: out.join("particles.pvd"),
+            pvd_path: out.join("particles.pvd"),
+            pvd: None,
         })
     }
 
     fn write(
-        &self,
+        &mut self,
         world: &World,
         time: f64,
         frames: &mut Vec<(f64, String)>,
     ) -> Result<(), String> {
         let name = format!("frame_{:06}.vtu", frames.len());
         write_vtu(&self.dir.join(&name), &world.particles)?;
-        frames.push((time, format!("frames/{name}")));
-        write_pvd(&self.pvd, frames)
+        let file = format!("frames/{name}");
+        let pvd = match &mut self.pvd {
+            Some(pvd) => pvd,
+            // No sync per frame: the checkpoint is what a resumed run trusts, and it
+            // rewrites the collection from its own list.
+            None => self
+                .pvd
+                .insert(PvdWriter::open(&self.pvd_path, frames)?.with_sync(false)),
+        };
+        pvd.append(time, &file)?;
+        frames.push((time, file));
+        Ok(())
     }
 }
 
@@ -224,7 +238,7 @@ pub fn run(
     all_columns.extend(columns);
     let mut supervisor = Supervisor::new(scenario, out, control);
     let mut series = supervisor.open_series(&out.join("series.csv"), &all_columns)?;
-    let frames = FrameWriter::new(out, frame_every > 0)?;
+    let mut frames = FrameWriter::new(out, frame_every > 0)?;
     let mut state = LoopState::default();
     let fresh_start = if sample_ends { 0 } else { 1 };
     let first = supervisor

@@ -1,5 +1,5 @@
 //! The `[guards]` table of a scenario: how often the solver checks itself and the limits of
-//! its guards (see [`crate::dem::guards`]). Every key is optional:
+//! its guards (see [`crate::dem::world::guards`]). Every key is optional:
 //!
 //! ```toml
 //! [guards]
@@ -14,11 +14,11 @@
 //! energy_allowance_j = 0.0    # energy stored at the start (a pre-stressed packing), J
 //! ```
 
-use crate::dem::guards::{DomainBox, EnergyGuard, GuardConfig};
 use crate::dem::material::MaterialTable;
 use crate::dem::neighbours::bounding_box;
 use crate::dem::particles::Particles;
 use crate::dem::walls::{Wall, WallGeometry};
+use crate::dem::world::guards::{DomainBox, EnergyGuard, GuardConfig};
 use crate::dem::world::WorldConfig;
 use crate::dem::{vec3, Vec3};
 use serde::{Deserialize, Serialize};

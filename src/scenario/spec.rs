@@ -125,7 +125,7 @@ pub struct ScenarioSpec {
     #[serde(default)]
     pub guards: GuardSpec,
     /// Probes attached to the run, whatever its kind (`[[probe]]` tables; see
-    /// [`super::probes`]).
+    /// [`crate::probes`]).
     #[serde(default, rename = "probe", skip_serializing_if = "Vec::is_empty")]
     pub probes: Vec<toml::Table>,
 }

@@ -44,9 +44,9 @@ impl Scenario {
             return Err(self.err(
                 if t.dt.is_some() { "time.dt" } else { "time.rayleigh_fraction" },
                 format!(
-                    "the step {dt:.3e} s is {:.0} % of the Rayleigh time {t_r:.3e} s; expected at most {:.0} % (set time.allow_large_dt = true to run anyway)",
-                    100.0 * fraction,
-                    100.0 * MAX_RAYLEIGH_FRACTION
+                    "the step {dt:.3e} s is {} % of the Rayleigh time {t_r:.3e} s; expected at most {} % (set time.allow_large_dt = true to run anyway)",
+                    crate::io::numbers::significant(100.0 * fraction, 3),
+                    crate::io::numbers::significant(100.0 * MAX_RAYLEIGH_FRACTION, 3)
                 ),
             ));
         }

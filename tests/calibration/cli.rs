@@ -22,9 +22,9 @@ struct OptimizeCommand {
     args: OptimizeArgs,
 }
 
-fn shared_data(file: &str) -> String {
+fn study_data(file: &str) -> String {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data")
+        .join("scenarios/zeng-2024")
         .join(file)
         .display()
         .to_string()
@@ -49,8 +49,8 @@ fn argument_definitions_are_consistent() {
 
 #[test]
 fn rsm_report_on_the_paper_data() {
-    let data = shared_data("paper-table3-bbd.csv");
-    let levels = shared_data("paper-factor-levels.csv");
+    let data = study_data("table3-bbd.csv");
+    let levels = study_data("factor-levels.csv");
     let command = RsmCommand::try_parse_from([
         "rsm",
         &data,
@@ -83,7 +83,7 @@ fn rsm_report_on_the_paper_data() {
 
 #[test]
 fn rsm_json_carries_the_anova() {
-    let data = shared_data("paper-table3-bbd.csv");
+    let data = study_data("table3-bbd.csv");
     let command = RsmCommand::try_parse_from([
         "rsm",
         &data,
@@ -114,7 +114,7 @@ fn rsm_json_carries_the_anova() {
 
 #[test]
 fn rsm_reports_a_missing_column_with_the_file() {
-    let data = shared_data("paper-table3-bbd.csv");
+    let data = study_data("table3-bbd.csv");
     let command = RsmCommand::try_parse_from([
         "rsm",
         &data,
@@ -131,8 +131,8 @@ fn rsm_reports_a_missing_column_with_the_file() {
 
 #[test]
 fn optimize_hits_the_paper_targets_and_reports_the_feasible_set() {
-    let data = shared_data("paper-table3-bbd.csv");
-    let levels = shared_data("paper-factor-levels.csv");
+    let data = study_data("table3-bbd.csv");
+    let levels = study_data("factor-levels.csv");
     let command = OptimizeCommand::try_parse_from([
         "optimize",
         &data,
@@ -180,7 +180,7 @@ fn optimize_hits_the_paper_targets_and_reports_the_feasible_set() {
 
 #[test]
 fn optimize_rejects_a_target_without_a_response() {
-    let data = shared_data("paper-table3-bbd.csv");
+    let data = study_data("table3-bbd.csv");
     let command = OptimizeCommand::try_parse_from([
         "optimize",
         &data,

@@ -310,7 +310,7 @@ fn shipped_calibrations_are_valid() {
             (0.35, 0.39, 0.43),
             (1.0, 1.5, 2.0)
         ],
-        "the study's levels (shared/data/paper-factor-levels.csv)"
+        "the study's levels (scenarios/zeng-2024/factor-levels.csv)"
     );
     let targets: Vec<(&str, f64)> = bbd
         .spec

@@ -11,9 +11,9 @@ use dibble::calibrate::levels::read_factor_levels;
 use dibble::calibrate::rsm::{fit_full_quadratic, Reduction, RsmFit, Term};
 use std::path::PathBuf;
 
-fn shared_data(file: &str) -> PathBuf {
+fn study_data(file: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data")
+        .join("scenarios/zeng-2024")
         .join(file)
 }
 
@@ -24,7 +24,7 @@ fn names(list: &[&str]) -> Vec<String> {
 /// Full quadratic fits of (impact force, matrix loss rate) on the study's Table 3.
 fn paper_fits() -> (RsmFit, RsmFit) {
     let dataset = read_dataset(
-        &shared_data("paper-table3-bbd.csv"),
+        &study_data("table3-bbd.csv"),
         &names(&["A_coded", "B_coded", "C_coded", "D_coded"]),
         &names(&["impact_force_N", "matrix_loss_pct"]),
     )
@@ -340,7 +340,7 @@ fn reported_optimum_predicts_the_measured_targets() {
     let (force, loss) = paper_fits();
     let (force_reduced, _) = force.reduce(Reduction::OneShot, 0.05, false).unwrap();
     let (loss_reduced, _) = loss.reduce(Reduction::OneShot, 0.05, false).unwrap();
-    let levels = read_factor_levels(&shared_data("paper-factor-levels.csv")).unwrap();
+    let levels = read_factor_levels(&study_data("factor-levels.csv")).unwrap();
     assert_eq!(levels.len(), 4);
     // Section 3.3: restitution 0.31, static friction 0.88, rolling friction 0.35,
     // surface energy 1.07 J/m²; targets 7.87 N and 5.02 %.

@@ -7,8 +7,7 @@ use dibble::calibrate::rsm::{fit_full_quadratic, Reduction, RsmFit, Term};
 use std::path::PathBuf;
 
 fn paper_force_fit() -> RsmFit {
-    let path =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/paper-table3-bbd.csv");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/zeng-2024/table3-bbd.csv");
     let factors: Vec<String> = ["A_coded", "B_coded", "C_coded", "D_coded"]
         .iter()
         .map(|s| s.to_string())
@@ -66,8 +65,7 @@ fn partial_sum_of_squares_equals_drop_one_refit() {
 fn press_equals_explicit_leave_one_out() {
     let fit = paper_force_fit();
     let names = fit.factor_names.clone();
-    let path =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/paper-table3-bbd.csv");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/zeng-2024/table3-bbd.csv");
     let factors: Vec<String> = ["A_coded", "B_coded", "C_coded", "D_coded"]
         .iter()
         .map(|s| s.to_string())

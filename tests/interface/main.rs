@@ -7,3 +7,4 @@ mod cli_interrupt;
 mod concurrent_files;
 mod fuzz_cases;
 mod parsers_never_panic;
+mod scenario_pieces;

@@ -1,4 +1,4 @@
-//! Analytic checks of the contact laws (physics.md, "Analytic checks"): head-on Hertz
+//! Analytic checks of the contact laws: head-on Hertz
 //! collisions, restitution, rolling friction and sliding onset on an incline.
 
 use crate::common;
@@ -145,7 +145,7 @@ fn restitution_is_honoured_within_2_percent() {
 
 #[test]
 fn commercial_beta_with_clamped_force_restitutes_more() {
-    // The known pitfall (physics.md): with the force clamped at zero the commercial mapping
+    // The known pitfall of the commercial mapping: with the force clamped at zero the commercial mapping
     // gives 0.31 → ≈ 0.40 and 0.45 → ≈ 0.51.
     for (asked, expected) in [(0.31, 0.40), (0.45, 0.51)] {
         let keys = format!(

@@ -1,4 +1,4 @@
-//! Checks of the Hertz–Mindlin with JKR cohesion law (physics.md, "JKR cohesion"): the
+//! Checks of the Hertz–Mindlin with JKR cohesion law (Johnson, Kendall & Roberts 1971): the
 //! force–overlap curve against the two JKR equations, the touch hysteresis and the critical
 //! gap, pull-off of a sphere from a wall and from a sphere (law sweep, displacement-controlled
 //! and load-controlled runs), identity with Hertz–Mindlin at γ = 0, and the model file.
@@ -42,7 +42,7 @@ fn jkr_force(a: f64, r: f64, e: f64, gamma: f64) -> f64 {
     4.0 * e * a.powi(3) / (3.0 * r) - 4.0 * (PI * gamma * e).sqrt() * a.powf(1.5)
 }
 
-/// a_c and δ_c of physics.md.
+/// The critical contact radius a_c and overlap δ_c at which a JKR contact lets go.
 fn critical(r: f64, e: f64, gamma: f64) -> (f64, f64) {
     let a_c = (9.0 * PI * gamma * r * r / (2.0 * e) * (0.75 - 1.0 / 2f64.sqrt())).cbrt();
     (a_c, jkr_overlap(a_c, r, e, gamma))

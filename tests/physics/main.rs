@@ -8,6 +8,7 @@ mod common;
 mod bonds;
 mod contact_laws;
 mod contact_roles;
+mod driven_walls;
 mod elasto_plastic;
 mod guards;
 mod hysteretic;

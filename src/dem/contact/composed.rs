@@ -5,11 +5,11 @@
 //! 1. the adhesion engages or not ([`Adhesion::engage`]); not engaged, the contact has ended:
 //!    no force, and its history is forgotten;
 //! 2. the normal curve gives its state at the overlap the adhesion handed over
-//!    ([`NormalModel::state`]): apart (the contact ends as in 1), parted (no repulsion and no
+//!    ([`NormalCurve::state`]): apart (the contact ends as in 1), parted (no repulsion and no
 //!    tangential spring, the indentation kept; the adhesion's attraction alone, if any), or
 //!    pressed, with an elastic force and a contact radius a;
 //! 3. pressed, the damping gives the normal force from the elastic one with q = √(a m*)
-//!    ([`DampingModel::normal_force`]), the tangential spring its force with the tangential
+//!    ([`Damping::normal_force`]), the tangential spring its force with the tangential
 //!    damper, capped by that normal force; the contact is marked touched;
 //! 4. the adhesion's attraction is subtracted from the normal force.
 //!

@@ -192,7 +192,7 @@ pub trait ContactLaw: Send + Sync {
     }
     /// Upper bound of the kinetic energy (J) one contact between particles up to
     /// `max_radius` can gain from adhesion; 0 for purely repulsive laws. The energy-balance
-    /// guard allows for it (see [`super::guards`]).
+    /// guard allows for it (see [`crate::dem::world::guards`]).
     fn adhesion_energy_bound(&self, _max_radius: f64) -> f64 {
         0.0
     }

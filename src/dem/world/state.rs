@@ -20,9 +20,9 @@
 use super::{World, WorldConfig};
 use crate::dem::bonds::{Bond, BondProperties, BreakMode, Breakage};
 use crate::dem::contact::ContactHistory;
-use crate::dem::guards::{DomainBox, EnergyGuard, GuardConfig};
 use crate::dem::particles::Particles;
 use crate::dem::walls::{WallContactLoad, WallContacts};
+use crate::dem::world::guards::{DomainBox, EnergyGuard, GuardConfig};
 use crate::io::binary::{Decoder, Encoder, Persist};
 use crate::persist_fields;
 

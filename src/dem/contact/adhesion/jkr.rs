@@ -1,4 +1,4 @@
-//! JKR adhesion (physics.md, "JKR cohesion"), `adhesion = "jkr"` with `surface_energy`
+//! JKR adhesion (Johnson, Kendall & Roberts 1971), `adhesion = "jkr"` with `surface_energy`
 //! (J/m²), in the form of the commercial code of the study. The preset
 //! `law = "hertz_mindlin_jkr"` is JKR on the Hertz curve with the default damping and
 //! tangential spring.

@@ -1,4 +1,4 @@
-//! The viscoelastic damper of the commercial code of the study (physics.md),
+//! The viscoelastic damper of the commercial code of the study (after Tsuji et al. 1992),
 //! `damping = "viscoelastic"` (the default), from the coefficient of restitution
 //! `restitution`:
 //!

@@ -1,4 +1,4 @@
-//! The Hertz normal curve (physics.md): F_n = 4/3 E* √R* δ^{3/2}, written as
+//! The Hertz normal curve (Hertz 1882): F_n = 4/3 E* √R* δ^{3/2}, written as
 //! F_n = 2/3 S_n δ with the normal stiffness S_n = 2E*a and the contact radius a = √(R*δ).
 //! No history. The default normal curve (`normal = "hertz"`).
 //!

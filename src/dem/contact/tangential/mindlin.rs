@@ -1,5 +1,5 @@
 //! The Mindlin (no slip) tangential spring with a Coulomb cap, `tangential = "mindlin"` (the
-//! default), in the form of the commercial code of the study (physics.md): stiffness
+//! default), in the form of the commercial code of the study (Mindlin 1949): stiffness
 //! S_t = 8G*a at the normal curve's contact radius a, the spring force updated incrementally
 //! (ΔF_t = −S_t v_t Δt, rotated onto the current tangent plane), the damping role's
 //! tangential damper, and friction `static_friction` = μ_s.

@@ -18,7 +18,7 @@
 //!   (8/15) E* √R* δ^{5/2} per contact: a packing built compressed springs apart), and what
 //!   adhesion may legitimately release: each contact of a cohesive
 //!   (JKR) law can gain at most its pull-off force over the overlap range of its attractive
-//!   branch ([`super::contact::ContactLaw::adhesion_energy_bound`]), for at most seven
+//!   branch ([`crate::dem::contact::ContactLaw::adhesion_energy_bound`]), for at most seven
 //!   contacts per particle of the smaller of the two materials involved; plus any energy the
 //!   user declares as stored at the start (a pre-stressed packing).
 //!
@@ -28,10 +28,10 @@
 //! frame origin, loaded by force F and torque T from the particles, does work at the rate
 //! −(F·v + T·ω) on them.
 
-use super::material::PairElastic;
-use super::walls::{Wall, WallGeometry};
-use super::world::{Instability, World};
-use super::Vec3;
+use super::{Instability, World};
+use crate::dem::material::PairElastic;
+use crate::dem::walls::{Wall, WallGeometry};
+use crate::dem::Vec3;
 use parry3d_f64::query::Ray;
 use rayon::prelude::*;
 

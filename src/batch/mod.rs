@@ -1,16 +1,20 @@
-//! The run machinery every command that asks for many runs shares (calibrations, sweeps
-//! such as the drop series, comparisons with measurements):
+//! The run machinery every command that asks for many runs shares (calibrations, studies,
+//! sweeps such as the drop series, comparisons with measurements):
 //! - [`overrides`]: a value written by dotted path into the resolved scenario (scenario and
 //!   model in one TOML text), whose hash keys the cache;
 //! - [`runner`]: the batch runner — resolved scenarios run in parallel, each result one
 //!   atomic `runs/<hash>.json`, a repeated or interrupted batch re-running nothing it
 //!   already has, and runs interrupted mid-way resumed from their checkpoints;
 //! - [`results`]: the results table (`results.csv`) regenerated from the run files;
+//! - [`replicates`]: the seeds that make the replicates of a point differ physically;
+//! - [`settings`]: the `[fixed]` and `[batch]` tables of a plan of runs;
 //! - [`data`]: the checked reader of tables of runs and factor levels.
 
 #![warn(missing_docs)]
 
 pub mod data;
 pub mod overrides;
+pub mod replicates;
 pub mod results;
 pub mod runner;
+pub mod settings;

@@ -23,8 +23,9 @@ use std::path::{Path, PathBuf};
 use std::sync::{Condvar, Mutex};
 use std::time::{Duration, Instant};
 
+use super::overrides::Override;
 use super::overrides::ResolvedScenario;
-use super::results::ResultsTable;
+use super::results::ResultsWriter;
 use crate::experiments;
 use crate::run::{RunControl, RunError, RunOptions};
 
@@ -175,6 +176,32 @@ pub struct RunRequest {
     pub overrides: BTreeMap<String, serde_json::Value>,
     /// The scenario to run.
     pub resolved: ResolvedScenario,
+}
+
+impl RunRequest {
+    /// A request of `resolved`, recording `overrides` (the values that made it) as
+    /// path → JSON value.
+    pub fn new(
+        label: &str,
+        group: &str,
+        overrides: &[Override],
+        resolved: ResolvedScenario,
+    ) -> Self {
+        Self {
+            label: label.to_string(),
+            group: group.to_string(),
+            overrides: overrides
+                .iter()
+                .map(|o| {
+                    (
+                        o.path.to_string(),
+                        serde_json::to_value(&o.value).unwrap_or(serde_json::Value::Null),
+                    )
+                })
+                .collect(),
+            resolved,
+        }
+    }
 }
 
 /// Settings of a batch.
@@ -396,7 +423,7 @@ impl Queue {
 pub fn run_batch(
     dir: &BatchDir,
     requests: &[RunRequest],
-    table: &ResultsTable,
+    table: &dyn ResultsWriter,
     options: &BatchOptions,
     executor: &Executor<'_>,
 ) -> Result<BatchReport, String> {
@@ -605,7 +632,7 @@ pub fn run_batch(
         }
     }
     bar.finish_and_clear();
-    table.write(dir)?;
+    table.write_results(dir)?;
 
     let unique_results = results.into_inner().expect("results");
     let results = of_request
@@ -628,12 +655,12 @@ pub fn run_batch(
 fn result_with_csv(
     record: Result<RunRecord, String>,
     csv_lock: &Mutex<()>,
-    table: &ResultsTable,
+    table: &dyn ResultsWriter,
     dir: &BatchDir,
 ) -> Result<RunRecord, String> {
     if record.is_ok() {
         let _guard = csv_lock.lock().expect("csv");
-        table.write(dir)?;
+        table.write_results(dir)?;
     }
     record
 }

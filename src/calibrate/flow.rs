@@ -16,7 +16,6 @@
 //! `results.csv`, `analysis.json`, `report.md` and `plots/`.
 
 use serde::Serialize;
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -32,6 +31,7 @@ use crate::batch::results::{ResultRow, ResultsTable};
 use crate::batch::runner::{
     run_batch, BatchDir, BatchOptions, BatchReport, Executor, RunRecord, RunRequest,
 };
+use crate::io::plot::file_safe;
 use crate::run::RunControl;
 
 /// Options of one calibration.
@@ -134,22 +134,12 @@ impl Counters {
 }
 
 fn request_of(run: &PlannedRun) -> RunRequest {
-    let overrides: BTreeMap<String, serde_json::Value> = run
-        .overrides
-        .iter()
-        .map(|o| {
-            (
-                o.path.to_string(),
-                serde_json::to_value(&o.value).unwrap_or(serde_json::Value::Null),
-            )
-        })
-        .collect();
-    RunRequest {
-        label: run.label.clone(),
-        group: format!("replicate {}", run.replicate),
-        overrides,
-        resolved: run.resolved.clone(),
-    }
+    RunRequest::new(
+        &run.label,
+        &format!("replicate {}", run.replicate),
+        &run.overrides,
+        run.resolved.clone(),
+    )
 }
 
 fn row_of(run: &PlannedRun) -> ResultRow {
@@ -782,6 +772,7 @@ fn report_header(out: &mut String, study: &CalibrationPlan, counters: &Counters)
     }
     let seeds: Vec<String> = study
         .replicate_seeds
+        .seeds
         .iter()
         .map(|(p, v)| format!("`{p}` (base {v})"))
         .collect();
@@ -817,18 +808,6 @@ fn report_verification(out: &mut String, study: &CalibrationPlan, v: &Verificati
         );
     }
     let _ = writeln!(out);
-}
-
-fn file_safe(name: &str) -> String {
-    name.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
 }
 
 struct PlotNames {

@@ -34,10 +34,11 @@
 //! A deterministic DEM repeated at the same point returns the same numbers, which would give
 //! zero pure error and no lack-of-fit test. Runs at the same design point are therefore told
 //! apart by seeds: the r-th repetition of a point (r = 0, 1, …, in run order) adds r to every
-//! path of `[replicates] seeds`. By default a drop varies `drop.pot.seed` (another packing of
-//! the pot) and `drop.film.seed` (another phase of the pressure film's frame clock); a settle
-//! varies the scenario's `seed`. A seed absent from the scenario counts as 0. Adding
-//! `drop.soil.seed` also gives each replicate its own soil bed (built once per seed).
+//! path of `[replicates] seeds`, by default the seeds of the scenario's kind
+//! ([`crate::batch::replicates`]: for a drop `drop.pot.seed`, another packing of the pot, and
+//! `drop.film.seed`, another phase of the pressure film's frame clock; for a settle the
+//! scenario's `seed`). A seed absent from the scenario counts as 0. Adding `drop.soil.seed`
+//! also gives each replicate its own soil bed (built once per seed).
 
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -47,6 +48,9 @@ use super::design::{
 };
 use super::rsm::Reduction;
 use crate::batch::overrides::{BaseScenario, Override, ResolvedScenario, TargetPath};
+use crate::batch::replicates::ReplicateSeeds;
+use crate::batch::settings::fixed_settings;
+pub use crate::batch::settings::BatchSpec;
 
 /// How the study looks for the parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
@@ -260,19 +264,6 @@ pub struct ReplicateSpec {
     pub seeds: Option<Vec<String>>,
 }
 
-/// The `[batch]` table.
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BatchSpec {
-    /// Runs at a time (default: cores / threads_per_run).
-    pub jobs: Option<usize>,
-    /// Worker threads of each run (default 1).
-    pub threads_per_run: Option<usize>,
-    /// Keep the ParaView frames of every run (default false: `output.frame_interval = 0`).
-    #[serde(default)]
-    pub frames: bool,
-}
-
 /// The `[nelder_mead]` table.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -407,7 +398,7 @@ pub struct CalibrationPlan {
     /// Factors.
     pub factors: Vec<StudyFactor>,
     /// Paths that replicates add their index to, with their base values.
-    pub replicate_seeds: Vec<(TargetPath, i64)>,
+    pub replicate_seeds: ReplicateSeeds,
     /// Responses fitted: the targets' first, then the extra ones.
     pub responses: Vec<String>,
 }
@@ -457,18 +448,7 @@ impl CalibrationPlan {
             .map_err(|e| format!("{origin}: key 'scenario': {e}"))?;
 
         // Fixed settings, then the batch's own: no frames unless asked for.
-        let mut fixed = Vec::new();
-        flatten_fixed(&spec.fixed, "", &mut fixed).map_err(|e| err("fixed", e))?;
-        if !spec.batch.frames
-            && !fixed
-                .iter()
-                .any(|o: &Override| o.path.as_str() == "output.frame_interval")
-        {
-            fixed.push(Override {
-                path: TargetPath::parse("output.frame_interval").expect("valid path"),
-                value: toml::Value::Float(0.0),
-            });
-        }
+        let fixed = fixed_settings(&spec.fixed, spec.batch.frames).map_err(|e| err("fixed", e))?;
         let base = raw_base
             .with_overrides(&fixed)
             .map_err(|e| err("fixed", e.to_string()))?;
@@ -572,45 +552,14 @@ impl CalibrationPlan {
             ));
         }
 
-        let seed_paths: Vec<String> = match &spec.replicates.seeds {
-            Some(list) => list.clone(),
-            None => match base.kind() {
-                Some("drop") => vec!["drop.pot.seed".into(), "drop.film.seed".into()],
-                _ => vec!["seed".into()],
-            },
-        };
-        let mut replicate_seeds = Vec::new();
-        for (k, text) in seed_paths.iter().enumerate() {
-            let key = format!("replicates.seeds[{k}]");
-            let path = TargetPath::parse(text).map_err(|e| err(&key, e))?;
-            let value = match base.get(&path) {
-                None => 0,
-                Some(toml::Value::Integer(i)) => *i,
-                Some(other) => {
-                    return Err(err(
-                        &key,
-                        format!(
-                            "\"{path}\" holds a {}, expected an integer seed",
-                            other.type_str()
-                        ),
-                    ))
-                }
-            };
-            if factors.iter().any(|f| f.path == path) {
-                return Err(err(
-                    &key,
-                    format!(
-                        "\"{path}\" is a factor's target; a replicate seed must be another key"
-                    ),
-                ));
-            }
-            base.resolve(&[Override {
-                path: path.clone(),
-                value: toml::Value::Integer(value + 1),
-            }])
-            .map_err(|e| format!("{origin}: {key}: {}", e))?;
-            replicate_seeds.push((path, value));
-        }
+        let factor_paths: Vec<&TargetPath> = factors.iter().map(|f| &f.path).collect();
+        let replicate_seeds = ReplicateSeeds::check(
+            &base,
+            spec.replicates.seeds.as_deref(),
+            &factor_paths,
+            origin,
+            "replicates.seeds",
+        )?;
 
         let nm = &spec.nelder_mead;
         if spec.method == Method::NelderMead {
@@ -704,14 +653,7 @@ impl CalibrationPlan {
             .zip(&actual)
             .map(|(f, v)| Override::number(f.path.clone(), *v))
             .collect();
-        if replicate > 0 {
-            for (path, base) in &self.replicate_seeds {
-                overrides.push(Override {
-                    path: path.clone(),
-                    value: toml::Value::Integer(base + replicate as i64),
-                });
-            }
-        }
+        overrides.extend(self.replicate_seeds.overrides(replicate));
         let resolved = self
             .base
             .resolve(&overrides)
@@ -753,23 +695,4 @@ impl CalibrationPlan {
     pub fn default_out_dir(&self) -> PathBuf {
         PathBuf::from("out").join(&self.name)
     }
-}
-
-/// Flattens the `[fixed]` table into path overrides: nested tables become dotted paths.
-fn flatten_fixed(table: &toml::Table, prefix: &str, out: &mut Vec<Override>) -> Result<(), String> {
-    for (key, value) in table {
-        let path = if prefix.is_empty() {
-            key.clone()
-        } else {
-            format!("{prefix}.{key}")
-        };
-        match value {
-            toml::Value::Table(sub) => flatten_fixed(sub, &path, out)?,
-            other => out.push(Override {
-                path: TargetPath::parse(&path)?,
-                value: other.clone(),
-            }),
-        }
-    }
-    Ok(())
 }

@@ -2,28 +2,15 @@
 //! responses, response-surface contour maps over two factors, and the direct optimiser's
 //! objective per run.
 
-use crate::io::plot::{x_area_px, Axis, TICK_FONT_PX, TITLE_FONT_PX};
+use crate::io::plot::{
+    colour_bar_px, colour_scale, draw_colour_bar, value_range, x_area_px, Axis, TICK_FONT_PX,
+    TITLE_FONT_PX,
+};
 use plotters::prelude::*;
 use std::path::Path;
 
 fn fail(path: &Path) -> impl Fn(String) -> String + '_ {
     move |e| format!("{}: plot failed: {e}", path.display())
-}
-
-fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
-    if !lo.is_finite() {
-        return (0.0, 1.0);
-    }
-    if hi - lo <= 1e-12 * lo.abs().max(1.0) {
-        let pad = 0.5 * lo.abs().max(1.0);
-        return (lo - pad, hi + pad);
-    }
-    (lo, hi)
 }
 
 /// Predicted (y) against actual (x) with the line y = x.
@@ -38,7 +25,7 @@ pub fn predicted_vs_actual(
     {
         let root = SVGBackend::with_string(&mut svg, (620, 560)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| f(e.to_string()))?;
-        let (lo, hi) = range_of(actual.iter().chain(predicted).copied());
+        let (lo, hi) = value_range(actual.iter().chain(predicted).copied());
         let pad = 0.06 * (hi - lo);
         let (lo, hi) = (lo - pad, hi + pad);
         let axis = Axis::linear(lo, hi, 8);
@@ -77,27 +64,6 @@ pub fn predicted_vs_actual(
         root.present().map_err(|e| f(e.to_string()))?;
     }
     crate::io::write_atomic(path, svg.as_bytes())
-}
-
-/// A colour for t ∈ [0, 1] on a blue → green → yellow scale.
-fn colour(t: f64) -> RGBColor {
-    let stops = [
-        (0.0, (68.0, 1.0, 84.0)),
-        (0.25, (59.0, 82.0, 139.0)),
-        (0.5, (33.0, 145.0, 140.0)),
-        (0.75, (94.0, 201.0, 98.0)),
-        (1.0, (253.0, 231.0, 37.0)),
-    ];
-    let t = t.clamp(0.0, 1.0);
-    let i = stops
-        .windows(2)
-        .position(|w| t <= w[1].0)
-        .unwrap_or(stops.len() - 2);
-    let (t0, a) = stops[i];
-    let (t1, b) = stops[i + 1];
-    let s = (t - t0) / (t1 - t0);
-    let mix = |x: f64, y: f64| (x + s * (y - x)).round() as u8;
-    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
 /// Segments of the level-`level` line of `grid` (values at nodes (x_i, y_j)), by marching
@@ -176,11 +142,10 @@ pub fn contour(
         .iter()
         .map(|&x| ys.iter().map(|&y| value(x, y)).collect())
         .collect();
-    let (lo, hi) = range_of(grid.iter().flatten().copied());
+    let (lo, hi) = value_range(grid.iter().flatten().copied());
     let (x_axis, y_axis) = (Axis::linear(x0, x1, 8), Axis::linear(y0, y1, 8));
     let bar_axis = Axis::linear(lo, hi, 6);
-    // The colour bar: its labels, 30 px of colour and a right margin.
-    let bar_px = bar_axis.y_area_px(false) + 30 + 8;
+    let bar_px = colour_bar_px(&bar_axis);
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (660 + bar_px, 600)).into_drawing_area();
@@ -212,7 +177,10 @@ pub fn contour(
                 let t = (grid[i][j] - lo) / (hi - lo);
                 let (cx0, cx1) = ((x - 0.5 * dx).max(x0), (x + 0.5 * dx).min(x1));
                 let (cy0, cy1) = ((y - 0.5 * dy).max(y0), (y + 0.5 * dy).min(y1));
-                cells.push(Rectangle::new([(cx0, cy0), (cx1, cy1)], colour(t).filled()));
+                cells.push(Rectangle::new(
+                    [(cx0, cy0), (cx1, cy1)],
+                    colour_scale(t).filled(),
+                ));
             }
         }
         chart.draw_series(cells).map_err(|e| f(e.to_string()))?;
@@ -249,41 +217,7 @@ pub fn contour(
                 .draw_series(std::iter::once(Cross::new(p, 9, RED.stroke_width(3))))
                 .map_err(|e| f(e.to_string()))?;
         }
-        // Colour bar.
-        let mut scale = ChartBuilder::on(&bar)
-            .margin_top(40)
-            .margin_bottom(54)
-            .margin_right(8)
-            .y_label_area_size(bar_axis.y_area_px(false))
-            .build_cartesian_2d(0.0..1.0, bar_axis.coord())
-            .map_err(|e| f(e.to_string()))?;
-        scale
-            .configure_mesh()
-            .disable_mesh()
-            .disable_x_axis()
-            .y_label_formatter(&|v| bar_axis.label(*v))
-            .y_label_style(("sans-serif", TICK_FONT_PX))
-            .draw()
-            .map_err(|e| f(e.to_string()))?;
-        let steps = 60;
-        scale
-            .draw_series((0..steps).map(|s| {
-                let a = lo + (hi - lo) * s as f64 / steps as f64;
-                let b = lo + (hi - lo) * (s + 1) as f64 / steps as f64;
-                Rectangle::new(
-                    [(0.0, a), (1.0, b)],
-                    colour((s as f64 + 0.5) / steps as f64).filled(),
-                )
-            }))
-            .map_err(|e| f(e.to_string()))?;
-        if let Some(target) = plot.target.filter(|t| *t >= lo && *t <= hi) {
-            scale
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![(0.0, target), (1.0, target)],
-                    RED.stroke_width(3),
-                )))
-                .map_err(|e| f(e.to_string()))?;
-        }
+        draw_colour_bar(&bar, &bar_axis, lo, hi, plot.target).map_err(&f)?;
         root.present().map_err(|e| f(e.to_string()))?;
     }
     crate::io::write_atomic(path, svg.as_bytes())
@@ -308,11 +242,5 @@ mod tests {
                 assert!((x + y - 3.5).abs() < 1e-12);
             }
         }
-    }
-
-    #[test]
-    fn colour_scale_ends() {
-        assert_eq!(colour(0.0), RGBColor(68, 1, 84));
-        assert_eq!(colour(1.0), RGBColor(253, 231, 37));
     }
 }

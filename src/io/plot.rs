@@ -123,6 +123,18 @@ impl Axis {
         }
     }
 
+    /// An axis of categories: `labels[k]` at k = 0, 1, …, each given the unit interval about
+    /// it (the rows or columns of a map).
+    pub fn categories(labels: Vec<String>) -> Self {
+        let n = labels.len().max(1);
+        Self {
+            range: (-0.5, n as f64 - 0.5),
+            ticks: (0..labels.len()).map(|k| k as f64).collect(),
+            minor: Vec::new(),
+            labels,
+        }
+    }
+
     /// The label of the tick nearest to `value` (plotters hands back the tick values).
     pub fn label(&self, value: f64) -> String {
         self.ticks
@@ -226,6 +238,114 @@ pub fn text_width_px(text: &str, font_px: u32) -> u32 {
     (em * font_px as f64).ceil() as u32
 }
 
+/// The finite range of `values`, widened about a single value so that an axis over it is
+/// never empty; (0, 1) when there is no finite value.
+pub fn value_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if hi - lo <= 1e-12 * lo.abs().max(1.0) {
+        let pad = 0.5 * lo.abs().max(1.0);
+        return (lo - pad, hi + pad);
+    }
+    (lo, hi)
+}
+
+/// A colour for t ∈ [0, 1] on a blue → green → yellow scale (the colours of maps).
+pub fn colour_scale(t: f64) -> RGBColor {
+    let stops = [
+        (0.0, (68.0, 1.0, 84.0)),
+        (0.25, (59.0, 82.0, 139.0)),
+        (0.5, (33.0, 145.0, 140.0)),
+        (0.75, (94.0, 201.0, 98.0)),
+        (1.0, (253.0, 231.0, 37.0)),
+    ];
+    let t = t.clamp(0.0, 1.0);
+    let i = stops
+        .windows(2)
+        .position(|w| t <= w[1].0)
+        .unwrap_or(stops.len() - 2);
+    let (t0, a) = stops[i];
+    let (t1, b) = stops[i + 1];
+    let s = (t - t0) / (t1 - t0);
+    let mix = |x: f64, y: f64| (x + s * (y - x)).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// Width of the colour bar of a map with the labels of `axis`: its labels, 30 px of colour
+/// and a right margin, px.
+pub fn colour_bar_px(axis: &Axis) -> u32 {
+    axis.y_area_px(false) + 30 + 8
+}
+
+/// Draws on `area` the colour bar of a map whose colours span `lo` … `hi` (see
+/// [`colour_scale`]), labelled by `axis`, with `mark` (a target level) as a red line across.
+pub fn draw_colour_bar(
+    area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    axis: &Axis,
+    lo: f64,
+    hi: f64,
+    mark: Option<f64>,
+) -> Result<(), String> {
+    let mut scale = ChartBuilder::on(area)
+        .margin_top(40)
+        .margin_bottom(54)
+        .margin_right(8)
+        .y_label_area_size(axis.y_area_px(false))
+        .build_cartesian_2d(0.0..1.0, axis.coord())
+        .map_err(|e| e.to_string())?;
+    scale
+        .configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_label_formatter(&|v| axis.label(*v))
+        .y_label_style(("sans-serif", TICK_FONT_PX))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let steps = 60;
+    scale
+        .draw_series((0..steps).map(|s| {
+            let a = lo + (hi - lo) * s as f64 / steps as f64;
+            let b = lo + (hi - lo) * (s + 1) as f64 / steps as f64;
+            Rectangle::new(
+                [(0.0, a), (1.0, b)],
+                colour_scale((s as f64 + 0.5) / steps as f64).filled(),
+            )
+        }))
+        .map_err(|e| e.to_string())?;
+    if let Some(mark) = mark.filter(|t| *t >= lo && *t <= hi) {
+        scale
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(0.0, mark), (1.0, mark)],
+                RED.stroke_width(3),
+            )))
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+/// `name` as part of a file name: ASCII letters, digits, `-` and `_` kept, anything else
+/// (dots and slashes of paths, spaces) written `_`.
+pub fn file_safe(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// The colours of the curves of a plot, in turn.
+pub const CURVE_COLOURS: [RGBColor; 6] = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
+
 /// One curve of a plot.
 pub struct Curve<'a> {
     /// Legend label.
@@ -256,7 +376,7 @@ pub fn line_plot(
         let root = SVGBackend::with_string(&mut svg, (900, 560)).into_drawing_area();
         let fail = |e: String| format!("{}: plot failed: {e}", path.display());
         root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
-        let colours = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
+        let colours = CURVE_COLOURS;
         let mut builder = ChartBuilder::on(&root);
         builder
             .caption(title, ("sans-serif", 22))
@@ -482,6 +602,20 @@ mod tests {
         for t in all.iter().filter(|t| !t.rotated) {
             assert!(span(t).0 >= 0.0, "label {:?} cut off", t.content);
         }
+    }
+
+    #[test]
+    fn colour_scale_ends() {
+        assert_eq!(colour_scale(0.0), RGBColor(68, 1, 84));
+        assert_eq!(colour_scale(1.0), RGBColor(253, 231, 37));
+    }
+
+    #[test]
+    fn category_axis_labels_each_index() {
+        let axis = Axis::categories(vec!["hertz".into(), "hysteretic".into()]);
+        assert_eq!(axis.range, (-0.5, 1.5));
+        assert_eq!(axis.label(0.1), "hertz");
+        assert_eq!(axis.label(1.0), "hysteretic");
     }
 
     #[test]

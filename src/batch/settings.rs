@@ -1,0 +1,62 @@
+//! The tables every plan of many runs shares (a calibration file, a study plan): `[fixed]`,
+//! settings written into every run by path, and `[batch]`, how the runs are spread over the
+//! cores and whether they keep ParaView frames.
+
+use super::overrides::{Override, TargetPath};
+use serde::Deserialize;
+
+/// The `[batch]` table.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BatchSpec {
+    /// Runs at a time (default: cores / threads_per_run).
+    pub jobs: Option<usize>,
+    /// Worker threads of each run (default 1).
+    pub threads_per_run: Option<usize>,
+    /// Keep the ParaView frames of every run (default false: `output.frame_interval = 0`).
+    #[serde(default)]
+    pub frames: bool,
+}
+
+/// Flattens a `[fixed]`-style table into path overrides: nested tables become dotted paths
+/// (`[fixed.drop] height = 0.2` and `"drop.height" = 0.2` are the same setting).
+pub fn flatten_table(
+    table: &toml::Table,
+    prefix: &str,
+    out: &mut Vec<Override>,
+) -> Result<(), String> {
+    for (key, value) in table {
+        let path = if prefix.is_empty() {
+            key.clone()
+        } else {
+            format!("{prefix}.{key}")
+        };
+        match value {
+            toml::Value::Table(sub) => flatten_table(sub, &path, out)?,
+            other => out.push(Override {
+                path: TargetPath::parse(&path)?,
+                value: other.clone(),
+            }),
+        }
+    }
+    Ok(())
+}
+
+/// The settings of every run of a batch: the `[fixed]` table, then — a batch of many runs
+/// would otherwise write thousands of frames nobody opens — no ParaView frames unless
+/// `frames` is set or `[fixed]` sets `output.frame_interval` itself.
+pub fn fixed_settings(fixed: &toml::Table, frames: bool) -> Result<Vec<Override>, String> {
+    let mut settings = Vec::new();
+    flatten_table(fixed, "", &mut settings)?;
+    if !frames
+        && !settings
+            .iter()
+            .any(|o| o.path.as_str() == "output.frame_interval")
+    {
+        settings.push(Override {
+            path: TargetPath::parse("output.frame_interval").expect("valid path"),
+            value: toml::Value::Float(0.0),
+        });
+    }
+    Ok(settings)
+}

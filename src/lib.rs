@@ -32,10 +32,16 @@
 //!   hypercube), response surfaces with the ANOVA of standard DOE software, desirability
 //!   optimisation and the feasible set of an underdetermined calibration; and the simulation
 //!   side of a calibration: parameter overrides by path on the resolved scenario and model
-//!   ([`calibrate::overrides`]), the parallel, resumable batch runner whose result files are
-//!   keyed by the hash of the resolved scenario ([`calibrate::batch`]), Nelder–Mead on the DEM
+//!   ([`batch::overrides`]), the parallel, resumable batch runner whose result files are
+//!   keyed by the hash of the resolved scenario ([`batch::runner`]), Nelder–Mead on the DEM
 //!   itself ([`calibrate::nelder_mead`]) and the `dibble calibrate` flow from a calibration
-//!   file to report ([`calibrate::study`], [`calibrate::flow`]).
+//!   file to report ([`calibrate::plan`], [`calibrate::flow`]).
+//! - [`batch`] — the run machinery every command of many runs shares: overrides by path,
+//!   the parallel, cached, resumable batch runner, results.csv, replicate seeds, the
+//!   `[fixed]` and `[batch]` tables.
+//! - [`studies`] — `dibble study`: a grid or list of runs over any scenario fields with
+//!   replicates, through the batch runner, to results.csv, summary.csv (mean, SD, n per
+//!   point) and plots (response against a factor with ± SD bars, heat maps of the mean).
 //! - [`instruments`] — virtual measuring devices fed with simulated loads: the pressure film.
 //! - [`build`] — builders of soil beds and plug-seedling pots (pour, settle, trim; a bed can
 //!   be compacted to a target bulk density), with snapshots cached by a hash of their recipe.
@@ -53,10 +59,12 @@
 //! and feeds the [`instruments`] → observables → [`io`] writes summary.json, series.csv,
 //! frames/*.vtu, plots and the pressure map; on a cadence or an interrupt it writes
 //! checkpoint/step-*.ckpt, from which [`experiments::resume`] goes on. A calibration wraps
-//! this path: calibration TOML → [`calibrate::study::Study`] (factors as overrides of the
+//! this path: calibration TOML → [`calibrate::plan::CalibrationPlan`] (factors as overrides of the
 //! resolved scenario) → one resolved scenario per design point →
-//! [`calibrate::batch::run_batch`] → run files → response surfaces, desirability and a
-//! verification run → report.
+//! [`batch::runner::run_batch`] → run files → response surfaces, desirability and a
+//! verification run → report. A study is the same path without the surfaces: study TOML →
+//! [`studies::plan::StudyPlan`] (a grid or points, times replicates) → the batch runner →
+//! results.csv, summary.csv and plots.
 
 pub mod batch;
 pub mod bench;
@@ -72,3 +80,4 @@ pub mod probes;
 pub mod rng;
 pub mod run;
 pub mod scenario;
+pub mod studies;

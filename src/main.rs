@@ -77,6 +77,9 @@ enum Command {
     /// A whole calibration: design, batch of DEM runs (cached, resumable), response surfaces
     /// with ANOVA, desirability optimum and feasible set, verification run, report.
     Calibrate(dibble::calibrate::cli::CalibrateArgs),
+    /// A study: a grid or list of runs over any scenario fields, with replicates, run in
+    /// parallel (cached, resumable), tabulated (results.csv, summary.csv) and plotted.
+    Study(dibble::studies::cli::StudyArgs),
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -265,6 +268,18 @@ fn dispatch(cli: Cli) -> Result<(), RunError> {
             print!(
                 "{}",
                 dibble::calibrate::cli::run_calibrate(&args, progress, &control)?
+            );
+            Ok(())
+        }
+        Command::Study(args) => {
+            let progress = std::io::stderr().is_terminal();
+            let control = RunControl {
+                interrupt: Some(interrupt_flag()?),
+                ..RunControl::default()
+            };
+            print!(
+                "{}",
+                dibble::studies::cli::run_study_command(&args, progress, &control)?
             );
             Ok(())
         }

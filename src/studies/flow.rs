@@ -277,7 +277,7 @@ fn draw_plots(
                 let axes: Vec<usize> = std::iter::once(x).chain(choice.lines).collect();
                 let spread = match plan.spec.replicates {
                     1 => "",
-                    _ => ", ± SD",
+                    _ => " ± SD",
                 };
                 let title = format!("{response}: mean{spread} ({})", pooled_over(plan, &axes));
                 response_lines(&path, &title, x_path, response, &curves)?;

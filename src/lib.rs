@@ -42,10 +42,14 @@
 //!   which a resumed run ends bit for bit as an uninterrupted one.
 //! - [`batch`] — the machinery of many runs: overrides by path on the resolved scenario
 //!   ([`batch::overrides`]), the parallel, cached, resumable batch runner
-//!   ([`batch::runner`]), the results table and the checked readers of tables of runs.
+//!   ([`batch::runner`]), results.csv, replicate seeds, the `[fixed]` and `[batch]` tables
+//!   of a plan of runs, and the checked readers of tables of runs.
 //! - [`calibrate`] — designs of experiments, response surfaces with ANOVA, desirability and
 //!   the feasible set, Nelder–Mead on the DEM itself, and the `dibble calibrate` flow from a
 //!   calibration file ([`calibrate::plan`]) to its report ([`calibrate::flow`]).
+//! - [`studies`] — `dibble study`: a grid or list of runs over any scenario fields with
+//!   replicates, through the batch runner, to results.csv, summary.csv (mean, SD, n per
+//!   point) and plots (response against a factor with ± SD bars, heat maps of the mean).
 //! - [`results`] — the results document: the shipped bench-test scenarios run through the
 //!   batch runner and set beside the study's measurements.
 //! - [`bench`](mod@bench) — the LIGGGHTS side-by-side box benchmark and the memory soak run.
@@ -64,7 +68,9 @@
 //! [`experiments::resume`] goes on. Commands over many runs (calibration, the drop series,
 //! the results document) resolve one scenario per point with [`batch::overrides`] and run
 //! them with [`batch::runner::run_batch`], which caches each run under the hash of its
-//! resolved scenario.
+//! resolved scenario. A study is that path without the surfaces: study TOML →
+//! [`studies::plan::StudyPlan`] (a grid or points, times replicates) → the batch runner →
+//! results.csv, summary.csv and plots.
 
 pub mod batch;
 pub mod bench;
@@ -81,3 +87,4 @@ pub mod results;
 pub mod rng;
 pub mod run;
 pub mod scenario;
+pub mod studies;

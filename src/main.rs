@@ -90,6 +90,9 @@ enum Command {
         #[arg(long, default_value = "docs/results.md")]
         doc: PathBuf,
     },
+    /// A study: a grid or list of runs over any scenario fields, with replicates, run in
+    /// parallel (cached, resumable), tabulated (results.csv, summary.csv) and plotted.
+    Study(dibble::studies::cli::StudyArgs),
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -290,6 +293,18 @@ fn dispatch(cli: Cli) -> Result<(), RunError> {
             print!(
                 "{}",
                 dibble::results::write_results(&plan, &out, &doc, progress, &control)?
+            );
+            Ok(())
+        }
+        Command::Study(args) => {
+            let progress = std::io::stderr().is_terminal();
+            let control = RunControl {
+                interrupt: Some(interrupt_flag()?),
+                ..RunControl::default()
+            };
+            print!(
+                "{}",
+                dibble::studies::cli::run_study_command(&args, progress, &control)?
             );
             Ok(())
         }

@@ -5,6 +5,8 @@
 //! - [`runner`]: the batch runner — resolved scenarios run in parallel, each result one
 //!   atomic `runs/<hash>.json`, a repeated or interrupted batch re-running nothing it
 //!   already has, and runs interrupted mid-way resumed from their checkpoints;
+//! - [`backend`]: what executes the runs, registered by name; [`local`] (this machine's
+//!   cores) is the default;
 //! - [`results`]: the results table (`results.csv`) regenerated from the run files;
 //! - [`replicates`]: the seeds that make the replicates of a point differ physically;
 //! - [`settings`]: the `[fixed]` and `[batch]` tables of a plan of runs;
@@ -12,7 +14,9 @@
 
 #![warn(missing_docs)]
 
+pub mod backend;
 pub mod data;
+pub mod local;
 pub mod overrides;
 pub mod replicates;
 pub mod results;

@@ -7,21 +7,14 @@
 //! - The hash is [`super::overrides::run_hash`] of the fully resolved scenario text, so a
 //!   run already present (from an earlier, interrupted or repeated batch) is not run again,
 //!   and two requests of the same point in one batch run once.
-//! - `jobs` runs go at a time, each in its own thread pool of `threads_per_run` threads
-//!   (results do not depend on the thread count). The first run goes alone, so that the soil
-//!   bed and pot it builds are cached before the others start; after that, of the runs that
-//!   share a `group` (the replicate seeds, which decide the pot and bed built), one goes
-//!   before its siblings for the same reason.
-//! - A run in progress holds `runs/<hash>.lock` (process id and start time). Another batch
-//!   on the same study skips a run whose lock belongs to a live process and waits for its
-//!   result; a lock left by a process that died is taken over.
+//! - What runs them is a backend registered by name ([`super::backend`]); the default,
+//!   [`super::local`], runs `jobs` at a time on this machine, each in its own thread pool of
+//!   `threads_per_run` threads (results do not depend on the thread count), with a lock per
+//!   run so that two batches on one directory share the work.
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Condvar, Mutex};
-use std::time::{Duration, Instant};
 
 use super::overrides::Override;
 use super::overrides::ResolvedScenario;
@@ -62,7 +55,7 @@ impl BatchDir {
         self.runs().join(hash)
     }
 
-    fn lock_path(&self, hash: &str) -> PathBuf {
+    pub(crate) fn lock_path(&self, hash: &str) -> PathBuf {
         self.runs().join(format!("{hash}.lock"))
     }
 
@@ -74,7 +67,7 @@ impl BatchDir {
     }
 }
 
-const RECORD_FORMAT: u32 = 1;
+pub(crate) const RECORD_FORMAT: u32 = 1;
 
 /// What one finished run left: `runs/<hash>.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -216,6 +209,8 @@ pub struct BatchOptions {
     /// Handed to every run: an interrupt ends the runs in flight with a checkpoint and
     /// starts no more; a checkpoint cadence applies to each run.
     pub control: RunControl,
+    /// The backend that runs them, by its registered name (default `local`).
+    pub backend: String,
 }
 
 impl BatchOptions {
@@ -230,7 +225,16 @@ impl BatchOptions {
             threads_per_run,
             progress,
             control: RunControl::default(),
+            backend: super::local::NAME.to_string(),
         }
+    }
+
+    /// These options run by the backend registered as `name` (checked when the batch runs).
+    pub fn with_backend(mut self, name: Option<&str>) -> Self {
+        if let Some(name) = name {
+            self.backend = name.to_string();
+        }
+        self
     }
 
     /// These options with `control` handed to every run.
@@ -288,138 +292,8 @@ impl BatchReport {
     }
 }
 
-/// A claim on a run: `runs/<hash>.lock`, removed when dropped.
-struct RunLock {
-    path: PathBuf,
-}
-
-impl Drop for RunLock {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.path);
-    }
-}
-
-enum Claim {
-    Mine(RunLock),
-    HeldElsewhere,
-}
-
-/// The start time of process `pid` (field 22 of /proc/PID/stat), where /proc exists and the
-/// process has not ended (a zombie waiting to be reaped has ended).
-fn process_start(pid: u32) -> Option<String> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    // The command name (field 2) is in parentheses and may hold spaces.
-    let after = &stat[stat.rfind(')')? + 1..];
-    let mut fields = after.split_whitespace();
-    let state = fields.next()?;
-    if state == "Z" || state == "X" {
-        return None;
-    }
-    fields.nth(18).map(str::to_string)
-}
-
-fn lock_text() -> String {
-    let pid = std::process::id();
-    format!(
-        "{pid} {}\n",
-        process_start(pid).unwrap_or_else(|| "?".into())
-    )
-}
-
-/// True when the lock text names a live process (the same pid with the same start time).
-fn lock_is_live(text: &str) -> bool {
-    let mut parts = text.split_whitespace();
-    let (Some(pid), Some(start)) = (parts.next(), parts.next()) else {
-        return false;
-    };
-    let Ok(pid) = pid.parse::<u32>() else {
-        return false;
-    };
-    if !Path::new("/proc/self").exists() {
-        // No way to tell: assume the holder is alive.
-        return true;
-    }
-    process_start(pid).is_some_and(|s| s == start)
-}
-
-fn claim(dir: &BatchDir, hash: &str) -> Result<Claim, String> {
-    let path = dir.lock_path(hash);
-    for _ in 0..3 {
-        match std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&path)
-        {
-            Ok(mut f) => {
-                use std::io::Write;
-                f.write_all(lock_text().as_bytes())
-                    .map_err(|e| format!("{}: {e}", path.display()))?;
-                return Ok(Claim::Mine(RunLock { path }));
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                let text = std::fs::read_to_string(&path).unwrap_or_default();
-                if text.is_empty() {
-                    // Being written right now by its creator, or left empty by a crash:
-                    // look again shortly.
-                    std::thread::sleep(Duration::from_millis(50));
-                    if std::fs::read_to_string(&path)
-                        .unwrap_or_default()
-                        .is_empty()
-                    {
-                        let _ = std::fs::remove_file(&path);
-                    }
-                    continue;
-                }
-                if lock_is_live(&text) {
-                    return Ok(Claim::HeldElsewhere);
-                }
-                // Stale: its process is gone.
-                let _ = std::fs::remove_file(&path);
-            }
-            Err(e) => return Err(format!("{}: cannot create lock: {e}", path.display())),
-        }
-    }
-    Ok(Claim::HeldElsewhere)
-}
-
-/// Scheduling state shared by the workers.
-struct Queue {
-    pending: VecDeque<usize>,
-    in_flight: HashMap<String, usize>,
-    running: usize,
-    groups_done: BTreeSet<String>,
-    first_done: bool,
-    deferred: Vec<usize>,
-}
-
-impl Queue {
-    /// The next unique run a worker may start now, if any.
-    fn take(&mut self, groups: &[String]) -> Option<usize> {
-        if !self.first_done && self.running > 0 {
-            return None;
-        }
-        let position = self.pending.iter().position(|&u| {
-            let g = &groups[u];
-            self.groups_done.contains(g) || self.in_flight.get(g).copied().unwrap_or(0) == 0
-        })?;
-        let u = self.pending.remove(position)?;
-        *self.in_flight.entry(groups[u].clone()).or_insert(0) += 1;
-        self.running += 1;
-        Some(u)
-    }
-
-    fn finish(&mut self, group: &str) {
-        self.first_done = true;
-        self.running -= 1;
-        if let Some(n) = self.in_flight.get_mut(group) {
-            *n -= 1;
-        }
-        self.groups_done.insert(group.to_string());
-    }
-}
-
-/// Runs `requests` (see the module docs), regenerating `table` as results.csv after every
-/// finished run.
+/// Runs `requests` with the backend `options.backend` names (see [`super::backend`]),
+/// regenerating `table` as results.csv after every finished run.
 pub fn run_batch(
     dir: &BatchDir,
     requests: &[RunRequest],
@@ -427,252 +301,5 @@ pub fn run_batch(
     options: &BatchOptions,
     executor: &Executor<'_>,
 ) -> Result<BatchReport, String> {
-    // One unique run per hash; requests of a hash already on disk are cache hits.
-    let mut unique: Vec<usize> = Vec::new();
-    let mut of_request: Vec<usize> = Vec::with_capacity(requests.len());
-    let mut cache_hits = 0;
-    let mut outcome: Vec<Option<Result<RunRecord, String>>> = Vec::new();
-    let mut index_of_hash: HashMap<&str, usize> = HashMap::new();
-    for (i, r) in requests.iter().enumerate() {
-        let hash = r.resolved.hash.as_str();
-        match index_of_hash.get(hash) {
-            Some(&u) => {
-                cache_hits += 1;
-                of_request.push(u);
-            }
-            None => {
-                let u = unique.len();
-                index_of_hash.insert(hash, u);
-                unique.push(i);
-                of_request.push(u);
-                let present = dir.read_record(hash);
-                if present.is_some() {
-                    cache_hits += 1;
-                }
-                outcome.push(present.map(Ok));
-            }
-        }
-    }
-    let to_run: Vec<usize> = (0..unique.len())
-        .filter(|&u| outcome[u].is_none())
-        .collect();
-    let groups: Vec<String> = unique.iter().map(|&i| requests[i].group.clone()).collect();
-
-    let bar = if options.progress && !to_run.is_empty() {
-        let bar =
-            ProgressBar::with_draw_target(Some(to_run.len() as u64), ProgressDrawTarget::stderr());
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:30}] {pos}/{len} runs (eta {eta}) {msg}",
-            )
-            .map_err(|e| e.to_string())?
-            .progress_chars("=> "),
-        );
-        bar
-    } else {
-        ProgressBar::hidden()
-    };
-
-    let queue = Mutex::new(Queue {
-        pending: to_run.iter().copied().collect(),
-        in_flight: HashMap::new(),
-        running: 0,
-        groups_done: BTreeSet::new(),
-        first_done: false,
-        deferred: Vec::new(),
-    });
-    let wake = Condvar::new();
-    let results: Mutex<Vec<Option<Result<RunRecord, String>>>> = Mutex::new(outcome);
-    let csv_lock = Mutex::new(());
-    let executed = Mutex::new(0usize);
-    let elsewhere = Mutex::new(0usize);
-    let interrupted = Mutex::new(false);
-    let stopping = || options.control.interrupted() || *interrupted.lock().expect("flag");
-    let jobs = options.jobs.min(to_run.len()).max(1);
-
-    let run_one = |u: usize, pool: &rayon::ThreadPool| -> Option<Result<RunRecord, String>> {
-        let request = &requests[unique[u]];
-        let hash = &request.resolved.hash;
-        let lock = match claim(dir, hash) {
-            Ok(Claim::Mine(lock)) => lock,
-            Ok(Claim::HeldElsewhere) => return None,
-            Err(e) => return Some(Err(format!("run {}: {e}", request.label))),
-        };
-        // Another process may have finished it between our look and our claim.
-        if let Some(record) = dir.read_record(hash) {
-            drop(lock);
-            *elsewhere.lock().expect("counter") += 1;
-            return Some(Ok(record));
-        }
-        let out = dir.output_dir(hash);
-        let started = Instant::now();
-        let result = pool.install(|| executor(&request.resolved, &out, &options.control));
-        let wall_seconds = started.elapsed().as_secs_f64();
-        if matches!(
-            result,
-            Err(RunError::Interrupted { .. } | RunError::StoppedInSetup(_))
-        ) {
-            *interrupted.lock().expect("flag") = true;
-        }
-        let record = result
-            .map_err(|e| e.to_string())
-            .map(|output| RunRecord {
-                format: RECORD_FORMAT,
-                hash: hash.clone(),
-                scenario: request.resolved.scenario.spec.name.clone(),
-                label: request.label.clone(),
-                overrides: request.overrides.clone(),
-                observables: output.observables,
-                particles: output.particles,
-                steps: output.steps,
-                simulated_time_s: output.simulated_time_s,
-                wall_seconds,
-                resolved: request.resolved.text.clone(),
-            })
-            .and_then(|record| {
-                let json = serde_json::to_string_pretty(&record).map_err(|e| e.to_string())?;
-                crate::io::write_atomic(&dir.record_path(hash), json.as_bytes())?;
-                Ok(record)
-            })
-            .map_err(|e| format!("run {}: {e}", request.label));
-        drop(lock);
-        *executed.lock().expect("counter") += 1;
-        Some(result_with_csv(record, &csv_lock, table, dir))
-    };
-
-    std::thread::scope(|scope| -> Result<(), String> {
-        let mut handles = Vec::new();
-        for _ in 0..jobs {
-            handles.push(scope.spawn(|| -> Result<(), String> {
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(options.threads_per_run)
-                    .build()
-                    .map_err(|e| format!("cannot start a thread pool: {e}"))?;
-                loop {
-                    let next = {
-                        let mut q = queue.lock().expect("queue");
-                        loop {
-                            // An interrupt starts no more runs.
-                            if stopping() {
-                                break None;
-                            }
-                            if let Some(u) = q.take(&groups) {
-                                break Some(u);
-                            }
-                            if q.pending.is_empty() {
-                                break None;
-                            }
-                            q = wake.wait(q).expect("queue");
-                        }
-                    };
-                    let Some(u) = next else { break };
-                    let result = run_one(u, &pool);
-                    {
-                        let mut q = queue.lock().expect("queue");
-                        q.finish(&groups[u]);
-                        if result.is_none() {
-                            q.deferred.push(u);
-                        }
-                    }
-                    wake.notify_all();
-                    if let Some(result) = result {
-                        let label = &requests[unique[u]].label;
-                        match &result {
-                            Ok(r) => {
-                                bar.set_message(format!("run {label}: {:.0} s", r.wall_seconds))
-                            }
-                            Err(_) => bar.set_message(format!("run {label} failed")),
-                        }
-                        bar.inc(1);
-                        results.lock().expect("results")[u] = Some(result);
-                    }
-                }
-                Ok(())
-            }));
-        }
-        for h in handles {
-            h.join()
-                .map_err(|_| "a batch worker panicked".to_string())??;
-        }
-        Ok(())
-    })?;
-
-    // Runs another live process holds: wait for their results, or take them over when
-    // their holder dies.
-    let deferred = std::mem::take(&mut queue.lock().expect("queue").deferred);
-    if !deferred.is_empty() {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(options.threads_per_run)
-            .build()
-            .map_err(|e| format!("cannot start a thread pool: {e}"))?;
-        bar.set_message(format!(
-            "waiting for {} runs of another process",
-            deferred.len()
-        ));
-        for u in deferred {
-            let hash = requests[unique[u]].resolved.hash.clone();
-            let result = loop {
-                if stopping() {
-                    break Err(format!(
-                        "run {}: not run (interrupted)",
-                        requests[unique[u]].label
-                    ));
-                }
-                if let Some(record) = dir.read_record(&hash) {
-                    *elsewhere.lock().expect("counter") += 1;
-                    break Ok(record);
-                }
-                if let Some(result) = run_one(u, &pool) {
-                    break result;
-                }
-                std::thread::sleep(Duration::from_secs(1));
-            };
-            bar.inc(1);
-            results.lock().expect("results")[u] = Some(result);
-        }
-    }
-    bar.finish_and_clear();
-    table.write_results(dir)?;
-
-    let unique_results = results.into_inner().expect("results");
-    let results = of_request
-        .iter()
-        .map(|&u| {
-            unique_results[u]
-                .clone()
-                .unwrap_or_else(|| Err(format!("run {}: not run", requests[unique[u]].label)))
-        })
-        .collect();
-    Ok(BatchReport {
-        results,
-        executed: executed.into_inner().expect("counter"),
-        cache_hits,
-        from_elsewhere: elsewhere.into_inner().expect("counter"),
-        interrupted: interrupted.into_inner().expect("flag") || options.control.interrupted(),
-    })
-}
-
-fn result_with_csv(
-    record: Result<RunRecord, String>,
-    csv_lock: &Mutex<()>,
-    table: &dyn ResultsWriter,
-    dir: &BatchDir,
-) -> Result<RunRecord, String> {
-    if record.is_ok() {
-        let _guard = csv_lock.lock().expect("csv");
-        table.write_results(dir)?;
-    }
-    record
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn own_lock_is_live_and_garbage_is_not() {
-        assert!(lock_is_live(&lock_text()));
-        assert!(!lock_is_live("not a lock"));
-        assert!(!lock_is_live("4000000000 1"));
-    }
+    super::backend::backend(&options.backend)?.run(dir, requests, table, options, executor)
 }

@@ -13,9 +13,23 @@ pub struct BatchSpec {
     pub jobs: Option<usize>,
     /// Worker threads of each run (default 1).
     pub threads_per_run: Option<usize>,
+    /// The backend that executes the runs, by registered name (default `local`, this
+    /// machine; see [`super::backend`]).
+    pub backend: Option<String>,
     /// Keep the ParaView frames of every run (default false: `output.frame_interval = 0`).
     #[serde(default)]
     pub frames: bool,
+}
+
+impl BatchSpec {
+    /// Checks what can be checked before any run: the backend is a registered one. `at`
+    /// names the plan file.
+    pub fn check(&self, at: &str) -> Result<(), String> {
+        if let Some(name) = &self.backend {
+            super::backend::backend(name).map_err(|e| format!("{at}: {e}"))?;
+        }
+        Ok(())
+    }
 }
 
 /// Flattens a `[fixed]`-style table into path overrides: nested tables become dotted paths

@@ -202,6 +202,7 @@ impl StudyPlan {
         default_name: &str,
     ) -> Result<Self, String> {
         let spec: StudySpec = toml::from_str(text).map_err(|e| format!("{origin}: {e}"))?;
+        spec.batch.check(origin)?;
         let err = |key: &str, msg: String| format!("{origin}: key '{key}': {msg}");
         let scenario_path = base_dir.join(&spec.scenario);
         let raw_base = BaseScenario::load(&scenario_path)

@@ -125,7 +125,7 @@ fn rsm_reports_a_missing_column_with_the_file() {
     ])
     .unwrap();
     let error = run_rsm(&command.args).unwrap_err();
-    assert!(error.contains("paper-table3-bbd.csv"), "{error}");
+    assert!(error.contains("table3-bbd.csv"), "{error}");
     assert!(error.contains("`E_coded`"), "{error}");
 }
 

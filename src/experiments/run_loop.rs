@@ -24,7 +24,7 @@ use super::control::{ExperimentState, Supervisor};
 use crate::dem::timestep::TimeStepReport;
 use crate::dem::world::World;
 use crate::io::binary::{Decoder, Encoder, Persist};
-use crate::io::vtk::{write_vtu, PvdWriter};
+use crate::io::vtk::{write_vtu_frame, PvdWriter};
 use crate::probes::{Moment, Probe};
 use crate::run::{RunControl, RunError, RunFacts, RunOptions, Summary};
 use crate::scenario::Scenario;
@@ -171,7 +171,7 @@ impl FrameWriter {
         frames: &mut Vec<(f64, String)>,
     ) -> Result<(), String> {
         let name = format!("frame_{:06}.vtu", frames.len());
-        write_vtu(&self.dir.join(&name), &world.particles)?;
+        write_vtu_frame(&self.dir.join(&name), &world.particles)?;
         let file = format!("frames/{name}");
         let pvd = match &mut self.pvd {
             Some(pvd) => pvd,

@@ -60,6 +60,16 @@ fn vectors(v: &[Vec3]) -> Vec<u8> {
 
 /// Writes the particles as a .vtu file.
 pub fn write_vtu(path: &Path, particles: &Particles) -> Result<(), String> {
+    write_atomic(path, vtu_text(particles).as_bytes())
+}
+
+/// Writes the particles as one frame of a series: a .vtu file replaced atomically but not
+/// synced ([`super::atomic::write_atomic_unsynced`]), so that a frame costs its bytes only.
+pub fn write_vtu_frame(path: &Path, particles: &Particles) -> Result<(), String> {
+    super::atomic::write_atomic_unsynced(path, vtu_text(particles).as_bytes())
+}
+
+fn vtu_text(particles: &Particles) -> String {
     let n = particles.len();
     let mut s = String::new();
     s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt32\">\n<UnstructuredGrid>\n");
@@ -128,7 +138,7 @@ pub fn write_vtu(path: &Path, particles: &Particles) -> Result<(), String> {
     );
     data_array(&mut s, "types", "UInt8", 1, vec![1u8; n]);
     s.push_str("</Cells>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
-    write_atomic(path, s.as_bytes())
+    s
 }
 
 /// What precedes the frames of a .pvd collection.

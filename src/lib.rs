@@ -17,6 +17,11 @@
 //!   [`dem::timestep`] (Rayleigh and Hertz times), [`dem::world`] (the step, its guards,
 //!   sleeping particles, timings and checkpointable state), [`dem::guards`] (domain and
 //!   energy-balance guards). It knows nothing of planters, pots or calibration.
+//! - [`mechanism`] — machines from URDF (the duckbill planter in models/): links, joints
+//!   with `<mimic>`, forward kinematics, joints driven kinematically, by force-based motors
+//!   or left free along schedules (travel speed, rotor rate from λ, cam profiles), stepped as
+//!   rigid bodies by rapier; link poses, velocities and collider shapes out, loads in. It
+//!   knows nothing of the DEM.
 //! - [`model`] — reads a model file (materials, interactions, bonds) into a material table
 //!   and bond parameters, naming the laws through the registry.
 //! - [`scenario`] — the scenario schema (TOML, with its `[guards]` table), its validation,
@@ -67,6 +72,7 @@ pub mod dem;
 pub mod experiments;
 pub mod instruments;
 pub mod io;
+pub mod mechanism;
 pub mod model;
 pub mod probes;
 pub mod rng;

@@ -362,7 +362,7 @@ impl CamProfile {
             return Err("cam profile values must be finite".into());
         }
         for pair in points.windows(2) {
-            if !(pair[1][0] > pair[0][0]) {
+            if pair[1][0] <= pair[0][0] {
                 return Err(format!(
                     "cam profile angles must increase strictly, but {} follows {}",
                     pair[1][0], pair[0][0]

@@ -11,8 +11,12 @@
 //!
 //! Velocities of links and colliders are those of the frame origin, with the angular
 //! velocity, in world coordinates. After a step they are the velocities of that step's
-//! motion: for a kinematic body rapier derives them from the pose change; for a dynamic body
-//! they are the integrated velocities its pose advanced with.
+//! motion, from the pose before it to the pose after it (displacement of the origin over dt;
+//! rotation vector of the turn over dt), so that a wall given the new pose and these
+//! velocities moves exactly as the link did. For a kinematic body rapier's own velocity is
+//! the same; a dynamic body's rapier velocity leaves out the solver's position corrections
+//! (joint drift, limit stops) and is available apart ([`Mechanism::link_body_velocity`]).
+//! Before the first step they are the velocities the mechanism starts with.
 
 use super::drive::{Actuation, Drives, MechanismConfig};
 use super::error::MechanismError;
@@ -110,6 +114,10 @@ struct DynamicState {
     pending: Vec<[f64; 6]>,
     /// Loads that acted during the last step.
     last: Vec<[f64; 6]>,
+    /// Each body's pose before the last step: translation, then rotation (x, y, z, w).
+    poses_before: Vec<[f64; 7]>,
+    /// Length of the last step, s (0 before the first).
+    last_dt: f64,
 }
 
 /// Version of the saved-state layout.
@@ -140,6 +148,33 @@ fn load_to_array(load: Load) -> [f64; 6] {
         load.torque.y,
         load.torque.z,
     ]
+}
+
+fn pose_to_array(p: &Pose) -> [f64; 7] {
+    let (t, r) = (p.translation, p.rotation);
+    [t.x, t.y, t.z, r.x, r.y, r.z, r.w]
+}
+
+fn array_to_pose(a: &[f64; 7]) -> Pose {
+    Pose::from_parts(
+        Vec3::new(a[0], a[1], a[2]),
+        parry3d_f64::math::Rotation::from_xyzw(a[3], a[4], a[5], a[6]),
+    )
+}
+
+/// The constant velocities that carry a frame from `before` to `after` in `dt`: the origin's
+/// displacement and the rotation vector of the turn, over `dt`.
+fn motion_between(before: &Pose, after: Pose, dt: f64) -> LinkMotion {
+    let mut turn = after.rotation * before.rotation.inverse();
+    // q and −q are one rotation: take the short way round.
+    if turn.w < 0.0 {
+        turn = -turn;
+    }
+    LinkMotion {
+        pose: after,
+        linear_velocity: (after.translation - before.translation) / dt,
+        angular_velocity: turn.to_scaled_axis() / dt,
+    }
 }
 
 fn array_to_load(a: &[f64; 6]) -> Load {
@@ -359,6 +394,7 @@ impl Mechanism {
             .filter_map(|t| model.link_index(t))
             .collect();
         let n_links = model.links.len();
+        let n_bodies = bodies.len();
         Ok(Self {
             drives,
             root_pose,
@@ -377,6 +413,8 @@ impl Mechanism {
                 velocities: qd0,
                 pending: vec![[0.0; 6]; n_links],
                 last: vec![[0.0; 6]; n_links],
+                poses_before: vec![[0.0; 7]; n_bodies],
+                last_dt: 0.0,
             },
             model,
         })
@@ -419,10 +457,15 @@ impl Mechanism {
             }
         }
         self.apply_pending_loads();
+        for (b, body) in self.bodies.iter().enumerate() {
+            self.dynamic.poses_before[b] =
+                pose_to_array(self.physics.bodies[body.handle].position());
+        }
         self.physics.integration_parameters.dt = dt;
         self.physics.step();
         self.dynamic.time = time;
         self.dynamic.steps += 1;
+        self.dynamic.last_dt = dt;
         let pending = std::mem::replace(
             &mut self.dynamic.pending,
             vec![[0.0; 6]; self.model.links.len()],
@@ -584,17 +627,37 @@ impl Mechanism {
         self.bodies[self.link_body[link].0].kind
     }
 
-    /// Where link `link` is and how its frame origin moves (see the module docs).
+    /// Where link `link` is and how its frame origin moves: over the last step, or as it
+    /// starts before the first (see the module docs).
     pub fn link_motion(&self, link: usize) -> LinkMotion {
+        self.frame_motion(link, Pose::IDENTITY)
+    }
+
+    /// The motion of the frame at `local` in link `link`'s frame.
+    fn frame_motion(&self, link: usize, local: Pose) -> LinkMotion {
         let (b, offset) = self.link_body[link];
         let rb = &self.physics.bodies[self.bodies[b].handle];
-        let pose = *rb.position() * offset;
-        let angular = rb.angvel();
-        LinkMotion {
-            pose,
-            linear_velocity: rb.linvel() + angular.cross(pose.translation - rb.center_of_mass()),
-            angular_velocity: angular,
+        let in_body = offset * local;
+        let pose = *rb.position() * in_body;
+        if self.dynamic.steps == 0 {
+            let (linear, angular) = rigid_velocity(rb, pose.translation);
+            return LinkMotion {
+                pose,
+                linear_velocity: linear,
+                angular_velocity: angular,
+            };
         }
+        let before = array_to_pose(&self.dynamic.poses_before[b]) * in_body;
+        motion_between(&before, pose, self.dynamic.last_dt)
+    }
+
+    /// Rapier's velocity of link `link`'s body, at the link frame origin: (linear, angular).
+    /// For a dynamic body it leaves out the position corrections of the solver, which the
+    /// pose change ([`Mechanism::link_motion`]) includes; for a kinematic body they agree.
+    pub fn link_body_velocity(&self, link: usize) -> (Vec3, Vec3) {
+        let (b, offset) = self.link_body[link];
+        let rb = &self.physics.bodies[self.bodies[b].handle];
+        rigid_velocity(rb, (*rb.position() * offset).translation)
     }
 
     /// Every link's motion, by link index.
@@ -627,13 +690,7 @@ impl Mechanism {
     /// velocities a wall made of it takes.
     pub fn collider_motion(&self, collider: usize) -> LinkMotion {
         let c = &self.colliders[collider];
-        let link = self.link_motion(c.link);
-        let pose = link.pose * c.local_pose;
-        LinkMotion {
-            pose,
-            linear_velocity: link.velocity_at(pose.translation),
-            angular_velocity: link.angular_velocity,
-        }
+        self.frame_motion(c.link, c.local_pose)
     }
 
     /// Position of joint `joint` (rad or m; continuous joints counted over many turns).
@@ -702,6 +759,7 @@ impl Mechanism {
             || d.velocities.len() != n_joints
             || d.pending.len() != n_links
             || d.last.len() != n_links
+            || d.poses_before.len() != self.bodies.len()
         {
             return Err(MechanismError::State(
                 "the saved state's sizes do not match".into(),
@@ -730,6 +788,15 @@ impl Mechanism {
         }
         crate::io::binary::fnv1a(text.as_bytes())
     }
+}
+
+/// The velocity of `body` at world point `point` and its angular velocity.
+fn rigid_velocity(body: &rapier3d_f64::dynamics::RigidBody, point: Vec3) -> (Vec3, Vec3) {
+    let angular = body.angvel();
+    (
+        body.linvel() + angular.cross(point - body.center_of_mass()),
+        angular,
+    )
 }
 
 /// A target as rapier's joint measures it: angles within one turn.

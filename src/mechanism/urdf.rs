@@ -290,7 +290,7 @@ impl UrdfModel {
             let limits = match kind {
                 JointKind::Revolute | JointKind::Prismatic => {
                     let (lower, upper) = (joint.limit.lower, joint.limit.upper);
-                    if lower.is_nan() || upper.is_nan() || !(lower < upper) {
+                    if lower.is_nan() || upper.is_nan() || lower >= upper {
                         return Err(err(
                             format!("{element} <limit>"),
                             format!(

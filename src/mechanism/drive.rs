@@ -1,35 +1,6 @@
-//! How each joint moves: the driver configuration (a TOML-friendly table a scenario embeds
-//! as `[mechanism]`) and the schedules it resolves to.
-//!
-//! ```toml
-//! [mechanism]
-//! urdf = "../models/duckbill-planter.urdf"   # relative to the file that embeds this table
-//! root_xyz_m = [0.0, 0.0, 0.442]             # where the URDF root sits in the world
-//! start_time_s = 5.0                         # scheduled motion starts here
-//! rotor_joint = "rotor"
-//! tips = ["cup0_tip", "cup1_tip", "cup2_tip", "cup3_tip", "cup4_tip", "cup5_tip"]
-//!
-//! [mechanism.cams.duckbill]                  # (cup angle, opening) in degrees
-//! profile = [[0.0, 0.0], [82.0, 0.0], [90.0, 13.0], [140.0, 13.0], [155.0, 0.0]]
-//!
-//! [mechanism.joints.carriage]
-//! mode = "kinematic"
-//! speed_kmh = 1.25
-//!
-//! [mechanism.joints.rotor]
-//! mode = "kinematic"
-//! lambda = 1.0                               # λ = R ω / v
-//! radius_m = 0.286
-//! travel_joint = "carriage"
-//!
-//! [mechanism.joints.cup0_jaw_front]          # its rear twin mimics it
-//! mode = "motor"
-//! cam = "duckbill"
-//! cam_joint = "rotor"
-//! phase_deg = 0.0                            # the cup's mount angle on the rotor
-//! stiffness_nm_per_rad = 40.0
-//! damping_nms_per_rad = 0.2
-//! ```
+//! What the driver configuration ([`super::config`]) means, resolved against the URDF:
+//! each joint's actuation (kinematic, motor, free) and target (its own schedule, its mimic
+//! leader's, or none), and the schedules themselves.
 //!
 //! ## Modes
 //! - `kinematic`: the joint follows its schedule exactly; the links it carries are moved
@@ -72,200 +43,10 @@
 //! that leaves the limits is refused when the mechanism is built: no cam should ask a joint
 //! for what it cannot do.
 
+use super::config::{DriveMode, JointDriveConfig, MechanismConfig, CONFIG_KEY};
 use super::error::MechanismError;
 use super::urdf::{JointKind, Mimic, UrdfModel};
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-
-/// The key under which scenarios embed the configuration; error paths start with it.
-pub const CONFIG_KEY: &str = "mechanism";
-
-/// The driver configuration of a mechanism (see the module docs for the TOML form).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct MechanismConfig {
-    /// The URDF file, relative to the directory given to [`super::Mechanism::new`].
-    #[serde(default)]
-    pub urdf: String,
-    /// Position of the URDF root frame in the world, m.
-    #[serde(default)]
-    pub root_xyz_m: [f64; 3],
-    /// Orientation of the URDF root frame (URDF roll, pitch, yaw), degrees.
-    #[serde(default)]
-    pub root_rpy_deg: [f64; 3],
-    /// Gravity, m/s² (z up by default).
-    #[serde(default = "default_gravity")]
-    pub gravity_m_s2: [f64; 3],
-    /// Mechanism clock when built, s.
-    #[serde(default)]
-    pub initial_time_s: f64,
-    /// When scheduled motion starts (each joint may start later or earlier), s.
-    #[serde(default)]
-    pub start_time_s: f64,
-    /// Velocity iterations of rapier's constraint solver per step.
-    #[serde(default = "default_solver_iterations")]
-    pub solver_iterations: usize,
-    /// The joint whose position [`super::Mechanism::rotor_angle`] reports.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rotor_joint: Option<String>,
-    /// Links whose frame origins are the tips [`super::Mechanism::tip_position`] reports.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub tips: Vec<String>,
-    /// Cam profiles by name.
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    pub cams: BTreeMap<String, CamConfig>,
-    /// Drivers by joint name.
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    pub joints: BTreeMap<String, JointDriveConfig>,
-}
-
-fn default_gravity() -> [f64; 3] {
-    [0.0, 0.0, -9.81]
-}
-
-fn default_solver_iterations() -> usize {
-    4
-}
-
-impl Default for MechanismConfig {
-    fn default() -> Self {
-        Self {
-            urdf: String::new(),
-            root_xyz_m: [0.0; 3],
-            root_rpy_deg: [0.0; 3],
-            gravity_m_s2: default_gravity(),
-            initial_time_s: 0.0,
-            start_time_s: 0.0,
-            solver_iterations: default_solver_iterations(),
-            rotor_joint: None,
-            tips: Vec::new(),
-            cams: BTreeMap::new(),
-            joints: BTreeMap::new(),
-        }
-    }
-}
-
-/// A cam profile.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CamConfig {
-    /// `(angle_deg, opening_deg)` points, angles strictly increasing within one turn.
-    pub profile: Vec<[f64; 2]>,
-}
-
-/// How a joint is driven.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum DriveMode {
-    /// Follows its schedule exactly.
-    Kinematic,
-    /// Held to its schedule by a force-based spring–damper motor.
-    Motor,
-    /// Passive.
-    Free,
-}
-
-/// The driver of one joint (see the module docs). Units are in the key names.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-#[allow(missing_docs)]
-pub struct JointDriveConfig {
-    /// kinematic, motor or free.
-    pub mode: DriveMode,
-    /// Initial angle of an angular joint, degrees.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub initial_deg: Option<f64>,
-    /// Initial position of a prismatic joint, m.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub initial_m: Option<f64>,
-    /// When this joint's motion starts, s (default: the mechanism's `start_time_s`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub start_time_s: Option<f64>,
-    /// Constant speed of a prismatic joint, km/h.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub speed_kmh: Option<f64>,
-    /// Constant speed of a prismatic joint, m/s.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub speed_m_s: Option<f64>,
-    /// Constant rate of an angular joint, rad/s.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rate_rad_s: Option<f64>,
-    /// Constant rate of an angular joint, revolutions per minute.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rate_rpm: Option<f64>,
-    /// Kinematic ratio λ = R ω / v (needs `radius_m` and `travel_joint`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub lambda: Option<f64>,
-    /// The radius R in λ, m.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub radius_m: Option<f64>,
-    /// Plant spacing S for ω = 2π v / (Z S), m (needs `cups` and `travel_joint`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub plant_spacing_m: Option<f64>,
-    /// Number of cups Z on the rotor.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cups: Option<u32>,
-    /// The prismatic joint of constant speed v that `lambda` or `plant_spacing_m` refer to.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub travel_joint: Option<String>,
-    /// Name of a cam profile in `[mechanism.cams]`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cam: Option<String>,
-    /// The angular joint whose scheduled angle the cam is read at.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cam_joint: Option<String>,
-    /// Added to the cam joint's angle before reading the profile, degrees.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub phase_deg: Option<f64>,
-    /// Motor stiffness of an angular joint, N·m/rad.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub stiffness_nm_per_rad: Option<f64>,
-    /// Motor (or free-joint) damping of an angular joint, N·m·s/rad.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub damping_nms_per_rad: Option<f64>,
-    /// Motor torque cap of an angular joint, N·m.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_torque_nm: Option<f64>,
-    /// Motor stiffness of a prismatic joint, N/m.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub stiffness_n_per_m: Option<f64>,
-    /// Motor (or free-joint) damping of a prismatic joint, N·s/m.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub damping_ns_per_m: Option<f64>,
-    /// Motor force cap of a prismatic joint, N.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_force_n: Option<f64>,
-}
-
-impl JointDriveConfig {
-    /// A driver of `mode` with nothing else set.
-    pub fn new(mode: DriveMode) -> Self {
-        Self {
-            mode,
-            initial_deg: None,
-            initial_m: None,
-            start_time_s: None,
-            speed_kmh: None,
-            speed_m_s: None,
-            rate_rad_s: None,
-            rate_rpm: None,
-            lambda: None,
-            radius_m: None,
-            plant_spacing_m: None,
-            cups: None,
-            travel_joint: None,
-            cam: None,
-            cam_joint: None,
-            phase_deg: None,
-            stiffness_nm_per_rad: None,
-            damping_nms_per_rad: None,
-            max_torque_nm: None,
-            stiffness_n_per_m: None,
-            damping_ns_per_m: None,
-            max_force_n: None,
-        }
-    }
-}
 
 /// Gains of a force-based joint motor, SI (N·m/rad, N·m·s/rad, N·m; or N/m, N·s/m, N).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -632,182 +413,72 @@ impl MechanismConfig {
     ) -> Result<(Actuation, Target), MechanismError> {
         let spec = &model.joints[j];
         let path = format!("{CONFIG_KEY}.joints.{}", spec.name);
-        let angular = spec.kind.is_angular();
-        let kind_name = match spec.kind {
-            JointKind::Prismatic => "prismatic",
-            JointKind::Revolute => "revolute",
-            _ => "continuous",
-        };
-
-        // Keys of the other kind of joint.
-        let wrong_unit: &[(&str, bool)] = if angular {
-            &[
-                ("initial_m", cfg.initial_m.is_some()),
-                ("speed_kmh", cfg.speed_kmh.is_some()),
-                ("speed_m_s", cfg.speed_m_s.is_some()),
-                ("stiffness_n_per_m", cfg.stiffness_n_per_m.is_some()),
-                ("damping_ns_per_m", cfg.damping_ns_per_m.is_some()),
-                ("max_force_n", cfg.max_force_n.is_some()),
-            ]
-        } else {
-            &[
-                ("initial_deg", cfg.initial_deg.is_some()),
-                ("rate_rad_s", cfg.rate_rad_s.is_some()),
-                ("rate_rpm", cfg.rate_rpm.is_some()),
-                ("lambda", cfg.lambda.is_some()),
-                ("radius_m", cfg.radius_m.is_some()),
-                ("plant_spacing_m", cfg.plant_spacing_m.is_some()),
-                ("cups", cfg.cups.is_some()),
-                ("travel_joint", cfg.travel_joint.is_some()),
-                ("cam", cfg.cam.is_some()),
-                ("cam_joint", cfg.cam_joint.is_some()),
-                ("phase_deg", cfg.phase_deg.is_some()),
-                ("stiffness_nm_per_rad", cfg.stiffness_nm_per_rad.is_some()),
-                ("damping_nms_per_rad", cfg.damping_nms_per_rad.is_some()),
-                ("max_torque_nm", cfg.max_torque_nm.is_some()),
-            ]
-        };
-        if let Some((key, _)) = wrong_unit.iter().find(|(_, set)| *set) {
-            return fail(
-                &path,
-                key,
-                format!(
-                    "`{}` is a {kind_name} joint: this key is for {} joints",
-                    spec.name,
-                    if angular { "prismatic" } else { "angular" }
-                ),
-            );
-        }
-        let check = |key: &str, value: Option<f64>, positive: bool| -> Result<(), MechanismError> {
-            match value {
-                Some(v) if !v.is_finite() => fail(&path, key, format!("must be finite, got {v}")),
-                Some(v) if positive && v <= 0.0 => {
-                    fail(&path, key, format!("must be positive, got {v}"))
-                }
-                Some(v) if v < 0.0 => fail(&path, key, format!("must not be negative, got {v}")),
-                _ => Ok(()),
-            }
-        };
-        for (key, value) in [
-            ("initial_deg", cfg.initial_deg),
-            ("initial_m", cfg.initial_m),
-            ("start_time_s", cfg.start_time_s),
-            ("speed_kmh", cfg.speed_kmh),
-            ("speed_m_s", cfg.speed_m_s),
-            ("rate_rad_s", cfg.rate_rad_s),
-            ("rate_rpm", cfg.rate_rpm),
-            ("phase_deg", cfg.phase_deg),
-        ] {
-            if let Some(v) = value {
-                if !v.is_finite() {
-                    return fail(&path, key, format!("must be finite, got {v}"));
-                }
-            }
-        }
-        check("lambda", cfg.lambda, true)?;
-        check("radius_m", cfg.radius_m, true)?;
-        check("plant_spacing_m", cfg.plant_spacing_m, true)?;
-        check("stiffness_nm_per_rad", cfg.stiffness_nm_per_rad, false)?;
-        check("stiffness_n_per_m", cfg.stiffness_n_per_m, false)?;
-        check("damping_nms_per_rad", cfg.damping_nms_per_rad, false)?;
-        check("damping_ns_per_m", cfg.damping_ns_per_m, false)?;
-        check("max_torque_nm", cfg.max_torque_nm, true)?;
-        check("max_force_n", cfg.max_force_n, true)?;
-        if cfg.cups == Some(0) {
-            return fail(&path, "cups", "must be at least 1".into());
-        }
-
-        let (stiffness_key, damping_key, cap_key) = if angular {
-            (
-                "stiffness_nm_per_rad",
-                "damping_nms_per_rad",
-                "max_torque_nm",
-            )
-        } else {
-            ("stiffness_n_per_m", "damping_ns_per_m", "max_force_n")
-        };
-        let stiffness = cfg.stiffness_nm_per_rad.or(cfg.stiffness_n_per_m);
-        let damping = cfg.damping_nms_per_rad.or(cfg.damping_ns_per_m);
-        let cap = cfg.max_torque_nm.or(cfg.max_force_n);
-        let motion_keys: Vec<&str> = [
-            ("speed_kmh", cfg.speed_kmh.is_some()),
-            ("speed_m_s", cfg.speed_m_s.is_some()),
-            ("rate_rad_s", cfg.rate_rad_s.is_some()),
-            ("rate_rpm", cfg.rate_rpm.is_some()),
-            ("lambda", cfg.lambda.is_some()),
-            ("plant_spacing_m", cfg.plant_spacing_m.is_some()),
-            ("cam", cfg.cam.is_some()),
-        ]
-        .iter()
-        .filter(|(_, set)| *set)
-        .map(|(key, _)| *key)
-        .collect();
-        let initial = if angular {
+        check_values(spec.kind, &spec.name, cfg, &path)?;
+        let keys = UnitKeys::of(spec.kind);
+        let motion_keys = cfg.motion_keys();
+        let initial = if spec.kind.is_angular() {
             cfg.initial_deg.map(f64::to_radians)
         } else {
             cfg.initial_m
         };
-        let initial_key = if angular { "initial_deg" } else { "initial_m" };
 
         let actuation = match cfg.mode {
             DriveMode::Kinematic => {
-                for (key, set) in [
-                    (stiffness_key, stiffness.is_some()),
-                    (damping_key, damping.is_some()),
-                    (cap_key, cap.is_some()),
-                ] {
-                    if set {
-                        return fail(
-                            &path,
-                            key,
-                            "a kinematic joint has no motor gains (use mode = \"motor\")".into(),
-                        );
-                    }
+                if let Some(key) = cfg.gain_keys(&keys).first() {
+                    return fail(
+                        &path,
+                        key,
+                        "a kinematic joint has no motor gains (use mode = \"motor\")".into(),
+                    );
                 }
                 Actuation::Kinematic
             }
             DriveMode::Motor => {
-                let Some(stiffness) = stiffness else {
+                let Some(stiffness) = cfg.stiffness_nm_per_rad.or(cfg.stiffness_n_per_m) else {
                     return fail(
                         &path,
-                        stiffness_key,
+                        keys.stiffness,
                         "a motor needs its stiffness (0 for a pure damper)".into(),
                     );
                 };
                 Actuation::Motor(MotorGains {
                     stiffness,
-                    damping: damping.unwrap_or(0.0),
-                    max_effort: cap.or(spec.effort).unwrap_or(f64::MAX),
+                    damping: cfg
+                        .damping_nms_per_rad
+                        .or(cfg.damping_ns_per_m)
+                        .unwrap_or(0.0),
+                    max_effort: cfg
+                        .max_torque_nm
+                        .or(cfg.max_force_n)
+                        .or(spec.effort)
+                        .unwrap_or(f64::MAX),
                 })
             }
             DriveMode::Free => {
-                if let Some(key) = motion_keys.first() {
+                let scheduled = motion_keys
+                    .iter()
+                    .chain(cfg.travel_joint.as_ref().map(|_| &"travel_joint"))
+                    .chain(cfg.start_time_s.as_ref().map(|_| &"start_time_s"))
+                    .next();
+                if let Some(key) = scheduled {
                     return fail(&path, key, "a free joint follows no schedule".into());
                 }
-                for (key, set) in [
-                    (stiffness_key, stiffness.is_some()),
-                    (cap_key, cap.is_some()),
-                    ("start_time_s", cfg.start_time_s.is_some()),
-                ] {
-                    if set {
-                        return fail(&path, key, "a free joint has no motor or schedule".into());
-                    }
-                }
-                if cfg.travel_joint.is_some() {
+                let gains = cfg.gain_keys(&keys);
+                if let Some(key) = gains.iter().find(|&&k| k != keys.damping) {
                     return fail(
                         &path,
-                        "travel_joint",
-                        "a free joint follows no schedule".into(),
+                        key,
+                        "a free joint has no motor (only damping)".into(),
                     );
                 }
-                let target = Target::Passive {
-                    initial: initial.unwrap_or(0.0),
-                };
+                let damping = cfg.damping_nms_per_rad.or(cfg.damping_ns_per_m);
                 return Ok((
                     Actuation::Free {
                         damping: damping.unwrap_or(0.0),
                     },
-                    target,
+                    Target::Passive {
+                        initial: initial.unwrap_or(0.0),
+                    },
                 ));
             }
         };
@@ -816,7 +487,7 @@ impl MechanismConfig {
         if let Some(mimic) = spec.mimic {
             if let Some(key) = motion_keys.first() {
                 return fail(
-                &path,
+                    &path,
                     key,
                     format!(
                         "`{}` mimics `{}` in the URDF; its target comes from there (mode = \"free\" drops the mimic)",
@@ -827,13 +498,52 @@ impl MechanismConfig {
             if initial.is_some() {
                 return fail(
                     &path,
-                    initial_key,
+                    keys.initial,
                     "a mimic joint's position comes from its leader".into(),
                 );
             }
             return Ok((actuation, Target::Mimic(mimic)));
         }
 
+        let motion = self.resolve_motion(model, j, cfg, &motion_keys, cams, resolved)?;
+        if matches!(motion, Motion::Cam { .. }) {
+            if initial.is_some() {
+                return fail(
+                    &path,
+                    keys.initial,
+                    "a cam-driven joint's position comes from its cam".into(),
+                );
+            }
+            if cfg.start_time_s.is_some() {
+                return fail(
+                    &path,
+                    "start_time_s",
+                    "a cam-driven joint moves when its cam joint does".into(),
+                );
+            }
+        }
+        Ok((
+            actuation,
+            Target::Schedule(Schedule {
+                initial: initial.unwrap_or(0.0),
+                start_time: cfg.start_time_s.unwrap_or(self.start_time_s),
+                motion,
+            }),
+        ))
+    }
+
+    /// The motion of a scheduled joint from its motion keys (at most one).
+    fn resolve_motion(
+        &self,
+        model: &UrdfModel,
+        j: usize,
+        cfg: &JointDriveConfig,
+        motion_keys: &[&'static str],
+        cams: &BTreeMap<&str, CamProfile>,
+        resolved: &[Target],
+    ) -> Result<Motion, MechanismError> {
+        let spec = &model.joints[j];
+        let path = format!("{CONFIG_KEY}.joints.{}", spec.name);
         if motion_keys.len() > 1 {
             return fail(
                 &path,
@@ -844,33 +554,25 @@ impl MechanismConfig {
                 ),
             );
         }
-        let start_time = cfg.start_time_s.unwrap_or(self.start_time_s);
-        let initial_value = initial.unwrap_or(0.0);
-        // Keys that belong to one motion only.
-        let belongs = |key: &str, set: bool, owner: &str| -> Result<(), MechanismError> {
-            if set && motion_keys.first() != Some(&owner) {
-                return fail(&path, key, format!("only used with `{owner}`"));
-            }
-            Ok(())
-        };
-        belongs("radius_m", cfg.radius_m.is_some(), "lambda")?;
-        belongs("cups", cfg.cups.is_some(), "plant_spacing_m")?;
-        belongs("cam_joint", cfg.cam_joint.is_some(), "cam")?;
-        belongs("phase_deg", cfg.phase_deg.is_some(), "cam")?;
-        if cfg.travel_joint.is_some()
-            && !matches!(
-                motion_keys.first(),
-                Some(&"lambda") | Some(&"plant_spacing_m")
-            )
-        {
-            return fail(
-                &path,
+        let motion = motion_keys.first().copied();
+        // Keys that only go with one motion.
+        for (key, set, owners) in [
+            ("radius_m", cfg.radius_m.is_some(), &["lambda"][..]),
+            ("cups", cfg.cups.is_some(), &["plant_spacing_m"][..]),
+            ("cam_joint", cfg.cam_joint.is_some(), &["cam"][..]),
+            ("phase_deg", cfg.phase_deg.is_some(), &["cam"][..]),
+            (
                 "travel_joint",
-                "only used with `lambda` or `plant_spacing_m`".into(),
-            );
+                cfg.travel_joint.is_some(),
+                &["lambda", "plant_spacing_m"][..],
+            ),
+        ] {
+            if set && !motion.is_some_and(|m| owners.contains(&m)) {
+                let names: Vec<String> = owners.iter().map(|o| format!("`{o}`")).collect();
+                return fail(&path, key, format!("only used with {}", names.join(" or ")));
+            }
         }
-
-        let motion = match motion_keys.first().copied() {
+        Ok(match motion {
             None => Motion::Hold,
             Some("speed_kmh") => Motion::Rate(cfg.speed_kmh.unwrap_or(0.0) / 3.6),
             Some("speed_m_s") => Motion::Rate(cfg.speed_m_s.unwrap_or(0.0)),
@@ -908,84 +610,8 @@ impl MechanismConfig {
                     Motion::Rate(std::f64::consts::TAU * v / (cups as f64 * spacing))
                 }
             }
-            Some(_) => {
-                let name = cfg.cam.as_deref().unwrap_or_default();
-                let Some(profile) = cams.get(name) else {
-                    return fail(
-                        &path,
-                        "cam",
-                        format!("no cam `{name}` in [{CONFIG_KEY}.cams]"),
-                    );
-                };
-                let Some(cam_joint) = &cfg.cam_joint else {
-                    return fail(
-                        &path,
-                        "cam_joint",
-                        "a cam needs the joint whose angle it is read at".into(),
-                    );
-                };
-                let leader = match model.joint_index(cam_joint) {
-                    Some(l) if model.joints[l].kind.is_angular() => l,
-                    Some(_) => {
-                        return fail(
-                            &path,
-                            "cam_joint",
-                            format!("`{cam_joint}` is not a revolute or continuous joint"),
-                        )
-                    }
-                    None => {
-                        return fail(
-                            &path,
-                            "cam_joint",
-                            format!("the URDF {} has no joint `{cam_joint}`", model.source),
-                        )
-                    }
-                };
-                if initial.is_some() {
-                    return fail(
-                        &path,
-                        initial_key,
-                        "a cam-driven joint's position comes from its cam".into(),
-                    );
-                }
-                if cfg.start_time_s.is_some() {
-                    return fail(
-                        &path,
-                        "start_time_s",
-                        "a cam-driven joint moves when its cam joint does".into(),
-                    );
-                }
-                if let Some([lo, hi]) = spec.limits {
-                    let (min, max) = profile.range();
-                    let scale = if angular { 1f64.to_radians() } else { 1.0 };
-                    if min * scale < lo || max * scale > hi {
-                        return fail(
-                &path,
-                            "cam",
-                            format!(
-                                "cam `{name}` opens from {min}° to {max}°, outside the limits of `{}` ({:.4}° to {:.4}°)",
-                                spec.name,
-                                lo.to_degrees(),
-                                hi.to_degrees()
-                            ),
-                        );
-                    }
-                }
-                Motion::Cam {
-                    profile: profile.clone(),
-                    cam_joint: leader,
-                    phase_deg: cfg.phase_deg.unwrap_or(0.0),
-                }
-            }
-        };
-        Ok((
-            actuation,
-            Target::Schedule(Schedule {
-                initial: initial_value,
-                start_time,
-                motion,
-            }),
-        ))
+            Some(_) => cam_motion(model, j, cfg, cams, &path)?,
+        })
     }
 
     /// The constant speed of the travel joint `name`, m/s.
@@ -1045,6 +671,220 @@ impl MechanismConfig {
         }
         Ok(())
     }
+}
+
+/// The unit-bearing keys of one kind of joint.
+struct UnitKeys {
+    initial: &'static str,
+    stiffness: &'static str,
+    damping: &'static str,
+    cap: &'static str,
+}
+
+impl UnitKeys {
+    fn of(kind: JointKind) -> Self {
+        if kind.is_angular() {
+            Self {
+                initial: "initial_deg",
+                stiffness: "stiffness_nm_per_rad",
+                damping: "damping_nms_per_rad",
+                cap: "max_torque_nm",
+            }
+        } else {
+            Self {
+                initial: "initial_m",
+                stiffness: "stiffness_n_per_m",
+                damping: "damping_ns_per_m",
+                cap: "max_force_n",
+            }
+        }
+    }
+}
+
+impl JointDriveConfig {
+    /// The motion keys given, in a fixed order.
+    fn motion_keys(&self) -> Vec<&'static str> {
+        [
+            ("speed_kmh", self.speed_kmh.is_some()),
+            ("speed_m_s", self.speed_m_s.is_some()),
+            ("rate_rad_s", self.rate_rad_s.is_some()),
+            ("rate_rpm", self.rate_rpm.is_some()),
+            ("lambda", self.lambda.is_some()),
+            ("plant_spacing_m", self.plant_spacing_m.is_some()),
+            ("cam", self.cam.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(key, set)| set.then_some(key))
+        .collect()
+    }
+
+    /// The motor keys given (of the joint's own units: the others are refused earlier).
+    fn gain_keys(&self, keys: &UnitKeys) -> Vec<&'static str> {
+        let set = [
+            self.stiffness_nm_per_rad.is_some() || self.stiffness_n_per_m.is_some(),
+            self.damping_nms_per_rad.is_some() || self.damping_ns_per_m.is_some(),
+            self.max_torque_nm.is_some() || self.max_force_n.is_some(),
+        ];
+        [keys.stiffness, keys.damping, keys.cap]
+            .into_iter()
+            .zip(set)
+            .filter_map(|(key, set)| set.then_some(key))
+            .collect()
+    }
+}
+
+/// Refuses keys of the other kind of joint (angles on a slider, speeds on a hinge) and
+/// values out of range.
+fn check_values(
+    kind: JointKind,
+    name: &str,
+    cfg: &JointDriveConfig,
+    path: &str,
+) -> Result<(), MechanismError> {
+    let angular = kind.is_angular();
+    let linear_keys = [
+        ("initial_m", cfg.initial_m.is_some()),
+        ("speed_kmh", cfg.speed_kmh.is_some()),
+        ("speed_m_s", cfg.speed_m_s.is_some()),
+        ("stiffness_n_per_m", cfg.stiffness_n_per_m.is_some()),
+        ("damping_ns_per_m", cfg.damping_ns_per_m.is_some()),
+        ("max_force_n", cfg.max_force_n.is_some()),
+    ];
+    let angular_keys = [
+        ("initial_deg", cfg.initial_deg.is_some()),
+        ("rate_rad_s", cfg.rate_rad_s.is_some()),
+        ("rate_rpm", cfg.rate_rpm.is_some()),
+        ("lambda", cfg.lambda.is_some()),
+        ("radius_m", cfg.radius_m.is_some()),
+        ("plant_spacing_m", cfg.plant_spacing_m.is_some()),
+        ("cups", cfg.cups.is_some()),
+        ("travel_joint", cfg.travel_joint.is_some()),
+        ("cam", cfg.cam.is_some()),
+        ("cam_joint", cfg.cam_joint.is_some()),
+        ("phase_deg", cfg.phase_deg.is_some()),
+        ("stiffness_nm_per_rad", cfg.stiffness_nm_per_rad.is_some()),
+        ("damping_nms_per_rad", cfg.damping_nms_per_rad.is_some()),
+        ("max_torque_nm", cfg.max_torque_nm.is_some()),
+    ];
+    let foreign: &[(&str, bool)] = if angular { &linear_keys } else { &angular_keys };
+    if let Some((key, _)) = foreign.iter().find(|(_, set)| *set) {
+        let kind_name = match kind {
+            JointKind::Prismatic => "prismatic",
+            JointKind::Revolute => "revolute",
+            _ => "continuous",
+        };
+        return fail(
+            path,
+            key,
+            format!(
+                "`{name}` is a {kind_name} joint: this key is for {} joints",
+                if angular { "prismatic" } else { "angular" }
+            ),
+        );
+    }
+    // (key, value, lower bound: None any finite value, Some(false) ≥ 0, Some(true) > 0)
+    let values = [
+        ("initial_deg", cfg.initial_deg, None),
+        ("initial_m", cfg.initial_m, None),
+        ("start_time_s", cfg.start_time_s, None),
+        ("speed_kmh", cfg.speed_kmh, None),
+        ("speed_m_s", cfg.speed_m_s, None),
+        ("rate_rad_s", cfg.rate_rad_s, None),
+        ("rate_rpm", cfg.rate_rpm, None),
+        ("phase_deg", cfg.phase_deg, None),
+        ("lambda", cfg.lambda, Some(true)),
+        ("radius_m", cfg.radius_m, Some(true)),
+        ("plant_spacing_m", cfg.plant_spacing_m, Some(true)),
+        (
+            "stiffness_nm_per_rad",
+            cfg.stiffness_nm_per_rad,
+            Some(false),
+        ),
+        ("stiffness_n_per_m", cfg.stiffness_n_per_m, Some(false)),
+        ("damping_nms_per_rad", cfg.damping_nms_per_rad, Some(false)),
+        ("damping_ns_per_m", cfg.damping_ns_per_m, Some(false)),
+        ("max_torque_nm", cfg.max_torque_nm, Some(true)),
+        ("max_force_n", cfg.max_force_n, Some(true)),
+    ];
+    for (key, value, bound) in values {
+        let Some(v) = value else { continue };
+        match bound {
+            _ if !v.is_finite() => return fail(path, key, format!("must be finite, got {v}")),
+            Some(true) if v <= 0.0 => return fail(path, key, format!("must be positive, got {v}")),
+            Some(false) if v < 0.0 => {
+                return fail(path, key, format!("must not be negative, got {v}"))
+            }
+            _ => {}
+        }
+    }
+    if cfg.cups == Some(0) {
+        return fail(path, "cups", "must be at least 1".into());
+    }
+    Ok(())
+}
+
+/// A cam motion: the profile named by `cam`, read at `cam_joint`'s angle plus `phase_deg`,
+/// refused when it leaves the joint's limits.
+fn cam_motion(
+    model: &UrdfModel,
+    j: usize,
+    cfg: &JointDriveConfig,
+    cams: &BTreeMap<&str, CamProfile>,
+    path: &str,
+) -> Result<Motion, MechanismError> {
+    let spec = &model.joints[j];
+    let name = cfg.cam.as_deref().unwrap_or_default();
+    let Some(profile) = cams.get(name) else {
+        return fail(
+            path,
+            "cam",
+            format!("no cam `{name}` in [{CONFIG_KEY}.cams]"),
+        );
+    };
+    let Some(cam_joint) = &cfg.cam_joint else {
+        return fail(
+            path,
+            "cam_joint",
+            "a cam needs the joint whose angle it is read at".into(),
+        );
+    };
+    let leader = match model.joint_index(cam_joint) {
+        Some(l) if model.joints[l].kind.is_angular() => l,
+        Some(_) => {
+            return fail(
+                path,
+                "cam_joint",
+                format!("`{cam_joint}` is not a revolute or continuous joint"),
+            )
+        }
+        None => {
+            return fail(
+                path,
+                "cam_joint",
+                format!("the URDF {} has no joint `{cam_joint}`", model.source),
+            )
+        }
+    };
+    if let Some([lo, hi]) = spec.limits {
+        let (min, max) = profile.range();
+        if min.to_radians() < lo || max.to_radians() > hi {
+            return fail(
+                path,
+                "cam",
+                format!(
+                    "cam `{name}` opens from {min}° to {max}°, outside the limits of `{}` ({:.4}° to {:.4}°)",
+                    spec.name,
+                    lo.to_degrees(),
+                    hi.to_degrees()
+                ),
+            );
+        }
+    }
+    Ok(Motion::Cam {
+        profile: profile.clone(),
+        cam_joint: leader,
+        phase_deg: cfg.phase_deg.unwrap_or(0.0),
+    })
 }
 
 /// The error for field `key` of the joint table at `path`.

@@ -18,7 +18,8 @@
 //! (joint drift, limit stops) and is available apart ([`Mechanism::link_body_velocity`]).
 //! Before the first step they are the velocities the mechanism starts with.
 
-use super::drive::{Actuation, Drives, MechanismConfig};
+use super::config::{MechanismConfig, CONFIG_KEY};
+use super::drive::{Actuation, Drives};
 use super::error::MechanismError;
 use super::tree::LinkMotion;
 use super::urdf::{urdf_pose, JointKind, UrdfModel};
@@ -189,7 +190,7 @@ impl Mechanism {
     pub fn new(config: &MechanismConfig, base_dir: &Path) -> Result<Self, MechanismError> {
         if config.urdf.is_empty() {
             return Err(MechanismError::config(
-                format!("{}.urdf", super::drive::CONFIG_KEY),
+                format!("{}.urdf", CONFIG_KEY),
                 "give the URDF file of the mechanism",
             ));
         }
@@ -221,7 +222,7 @@ impl Mechanism {
             };
             if kind == BodyKind::Kinematic && body_kinds[parent_body] == BodyKind::Dynamic {
                 return Err(MechanismError::config(
-                    format!("{}.joints.{}.mode", super::drive::CONFIG_KEY, spec.name),
+                    format!("{}.joints.{}.mode", CONFIG_KEY, spec.name),
                     format!(
                         "joint `{}` is kinematic but its parent link `{}` moves dynamically; a joint carried by a motor or free joint must be a motor or free too",
                         spec.name, model.links[spec.parent].name

@@ -10,9 +10,11 @@
 //!   spheres, capsules, closed STL meshes with `scale`).
 //! - [`tree`] — forward kinematics: joint positions and velocities to link poses and
 //!   velocities ([`LinkMotion`]), and joint positions measured back from link poses.
-//! - [`drive`] — the driver configuration ([`MechanismConfig`], embedded in a scenario as
-//!   `[mechanism]`), schedules (constant speed, rotor rate from λ or plant spacing, cam
-//!   profiles) and the modes kinematic, motor and free.
+//! - [`config`] — the driver configuration ([`MechanismConfig`]), embedded in a scenario as
+//!   `[mechanism]` with `[mechanism.joints.<name>]` and `[mechanism.cams.<name>]` tables.
+//! - [`drive`] — what it means, resolved against the URDF: the modes kinematic, motor and
+//!   free, schedules (constant speed, rotor rate from λ or plant spacing, cam profiles),
+//!   mimic joints and limits.
 //! - [`machine`] — [`Mechanism`], the handle: rapier bodies and joints, `step`, link and
 //!   collider motions, loads, joint positions, tips, and save/restore of the state.
 //! - [`error`] — [`MechanismError`].
@@ -47,6 +49,7 @@
 //! The loads of one DEM step act on the mechanism's next step: the usual one-step lag of a
 //! staggered coupling, small when both share the DEM's step.
 
+pub mod config;
 pub mod drive;
 pub mod error;
 pub mod geometry;
@@ -54,7 +57,7 @@ pub mod machine;
 pub mod tree;
 pub mod urdf;
 
-pub use drive::{CamConfig, DriveMode, JointDriveConfig, MechanismConfig};
+pub use config::{CamConfig, DriveMode, JointDriveConfig, MechanismConfig};
 pub use error::MechanismError;
 pub use machine::{BodyKind, LinkCollider, Load, Mechanism};
 pub use tree::LinkMotion;

@@ -159,7 +159,13 @@ pub fn load_stl(path: &Path, scale: Vec3) -> Result<SharedShape, String> {
             a.dot(b.cross(c)) / 6.0
         })
         .sum();
-    if volume.abs() <= f64::EPSILON * scale.x.abs() * scale.y.abs() * scale.z.abs() {
+    let (lo, hi) = vertices
+        .iter()
+        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+    // A closed surface folded flat: no inside for a solid.
+    if volume.abs() <= 1e-9 * (hi - lo).length().powi(3) {
         return Err(format!("mesh file {shown} encloses no volume"));
     }
     if volume < 0.0 {

@@ -27,27 +27,69 @@
 //! coordinates — what a wall driven to a prescribed pose takes. Torques of loads are about
 //! the link frame origin.
 //!
+//! ## The duckbill planter model
+//! `models/duckbill-planter.urdf` (written by `models/duckbill-planter.py`, which computes
+//! the inertias from the solid geometry): a `world` root; the `frame` on the prismatic
+//! `carriage` joint along +x; the `rotor` (5 kg, two discs) on a continuous joint about +y
+//! through the frame origin; six cups (0.5 kg tubes, 56 mm inside) hanging at R = 0.286 m,
+//! mount angle 60°·k, on `cupK_hanger` joints that mimic the rotor with multiplier −1, so
+//! they stay upright; under each cup two 0.2 kg jaws 120 mm long, hinged across the travel
+//! at the tube's bottom, `cupK_jaw_front` (positive opens) and `cupK_jaw_rear` (a mimic with
+//! multiplier −1, mirrored); closed, they form a wedge pointing down to the tip frame
+//! `cupK_tip`, 0.236 m below the pivot. Cup k's angle on the rotor is the rotor angle plus
+//! 60°·k, 90° at the lowest point: every point of an upright cup follows x = v t + R cos θ,
+//! z = z₀ − R sin θ, with z₀ the rotor axis height less the point's depth below the pivot.
+//!
+//! Its collision walls and jaws are solid boxes and closed meshes 4 mm thick: twice the
+//! diameter of a 1 mm particle and at least the diameter of a 2 mm one, so a particle that a
+//! DEM step moves by a fraction of its radius meets the wall's face before it could reach
+//! the far one, and a solid shape pushes one that got inside back out through the nearer
+//! face instead of letting it through.
+//!
 //! ## One coupled step
-//! ```no_run
-//! # use dibble::mechanism::{Mechanism, MechanismConfig};
-//! # fn run(config: &MechanismConfig, dt: f64) -> Result<(), dibble::mechanism::MechanismError> {
-//! let mut planter = Mechanism::new(config, std::path::Path::new("scenarios"))?;
-//! // once: one wall per collider, made of `c.shape` (shared, not copied) at `c.local_pose`
-//! for c in planter.colliders() { let _ = (&c.shape, c.local_pose, c.link); }
-//! loop {
+//! ```
+//! use dibble::mechanism::{DriveMode, JointDriveConfig, Mechanism, MechanismConfig};
+//! let mut config: MechanismConfig = toml::from_str(
+//!     r#"
+//!     urdf = "models/duckbill-planter.urdf"
+//!     root_xyz_m = [0.0, 0.0, 0.442]
+//!     [cams.duckbill]
+//!     profile = [[0.0, 0.0], [82.0, 0.0], [90.0, 13.0], [140.0, 13.0], [155.0, 0.0]]
+//!     [joints.carriage]
+//!     mode = "kinematic"
+//!     speed_kmh = 1.25
+//!     [joints.rotor]
+//!     mode = "kinematic"
+//!     lambda = 1.0
+//!     radius_m = 0.286
+//!     travel_joint = "carriage"
+//!     "#,
+//! )
+//! .unwrap();
+//! // The front jaws on the cam at their cups' phases; the rear ones mimic them.
+//! for k in 0..6 {
+//!     let mut jaw = JointDriveConfig::new(DriveMode::Kinematic);
+//!     jaw.cam = Some("duckbill".into());
+//!     jaw.cam_joint = Some("rotor".into());
+//!     jaw.phase_deg = Some(60.0 * k as f64);
+//!     config.joints.insert(format!("cup{k}_jaw_front"), jaw);
+//! }
+//! let mut planter = Mechanism::new(&config, env!("CARGO_MANIFEST_DIR").as_ref()).unwrap();
+//! // Once: one wall per collider, of `c.shape` (an `Arc<dyn Shape>`, shared, not copied).
+//! assert_eq!(planter.colliders().len(), 63);
+//! let dt = 1e-5;
+//! for _ in 0..10 {
 //!     planter.step(dt);
 //!     for k in 0..planter.colliders().len() {
-//!         let m = planter.collider_motion(k); // → wall k: prescribe_next(m.pose, m.linear_velocity, m.angular_velocity)
-//!         let _ = m;
+//!         let wall = planter.collider_motion(k);
+//!         // wall k: prescribe_next(wall.pose, wall.linear_velocity, wall.angular_velocity)
 //!     }
-//!     // … the particle step; then for each collider's wall, its force F and its torque
-//!     // about the link origin: planter.apply_load(link, F, T)
-//!     # break;
+//!     // … the particle step; then, per collider, its wall's force and its torque about
+//!     // the link origin go back: planter.apply_load(link, force, torque)
 //! }
-//! # Ok(()) }
 //! ```
-//! The loads of one DEM step act on the mechanism's next step: the usual one-step lag of a
-//! staggered coupling, small when both share the DEM's step.
+//! The loads of one particle step act on the mechanism's next step: the usual one-step lag
+//! of a staggered coupling, small when both take the particle solver's step.
 
 pub mod config;
 pub mod drive;

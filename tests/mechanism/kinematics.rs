@@ -335,3 +335,49 @@ fn collider_motion_is_the_pose_change_of_the_collider_frame() {
         );
     }
 }
+
+#[test]
+fn urdf_origins_turn_by_fixed_axis_roll_pitch_yaw() {
+    use dibble::mechanism::urdf::urdf_pose;
+    // R = Rz(yaw) Ry(pitch) Rx(roll): roll and yaw of a quarter turn take x to y and y to z.
+    let pose = urdf_pose([1.0, 2.0, 3.0], [FRAC_PI_2, 0.0, FRAC_PI_2]);
+    assert!((pose.rotation * Vec3::X - Vec3::Y).length() < 1e-15);
+    assert!((pose.rotation * Vec3::Y - Vec3::Z).length() < 1e-15);
+    assert_eq!(pose.translation, Vec3::new(1.0, 2.0, 3.0));
+}
+
+#[test]
+fn mimic_joints_follow_multiplier_and_offset_through_origins_with_rpy() {
+    use parry3d_f64::math::Rotation;
+    let body = inertial(0.1, [0.0; 3], [1e-4; 3]);
+    let urdf = format!(
+        "<robot name=\"arm\"><link name=\"world\"/><link name=\"a\">{body}</link><link name=\"b\">{body}</link>\
+         <joint name=\"j1\" type=\"continuous\"><parent link=\"world\"/><child link=\"a\"/><origin xyz=\"0 0 1\"/><axis xyz=\"0 0 1\"/></joint>\
+         <joint name=\"j2\" type=\"continuous\"><parent link=\"a\"/><child link=\"b\"/><origin xyz=\"0.5 0 0\" rpy=\"0 1.5707963267948966 0\"/>\
+         <axis xyz=\"1 0 0\"/><mimic joint=\"j1\" multiplier=\"2\" offset=\"0.1\"/></joint></robot>"
+    );
+    let config = config("[joints.j1]\nmode = \"kinematic\"\nrate_rad_s = 1.0\n");
+    let model = model(&urdf).unwrap();
+    let mut arm = Mechanism::from_model(model.clone(), &config).unwrap();
+    for _ in 0..300 {
+        arm.step(1e-3);
+    }
+    let t = arm.time();
+    assert!((arm.joint_position(1) - (2.0 * t + 0.1)).abs() < 1e-12);
+    assert!((arm.joint_velocity(1) - 2.0).abs() < 1e-12);
+    let expected = Pose::from_translation(Vec3::new(0.0, 0.0, 1.0))
+        * Pose::from_rotation(Rotation::from_rotation_z(t))
+        * Pose::from_translation(Vec3::new(0.5, 0.0, 0.0))
+        * Pose::from_rotation(Rotation::from_rotation_y(FRAC_PI_2))
+        * Pose::from_rotation(Rotation::from_rotation_x(2.0 * t + 0.1));
+    let b = arm.link_motion(arm.link_index("b").unwrap()).pose;
+    assert!((b.translation - expected.translation).length() < 1e-12);
+    assert!(rotation_angle(b.rotation * expected.rotation.inverse()) < 1e-9);
+    // The tree's own mimic rule gives the same positions.
+    let (mut q, mut qd) = (vec![t, 0.0], vec![1.0, 0.0]);
+    model.apply_mimic(&mut q, &mut qd);
+    assert!((q[1] - (2.0 * t + 0.1)).abs() < 1e-15 && qd[1] == 2.0);
+    // And the joint read back from the link poses.
+    let a = arm.link_motion(arm.link_index("a").unwrap()).pose;
+    assert!((model.measure_joint(1, &a, &b) - (2.0 * t + 0.1)).abs() < 1e-12);
+}

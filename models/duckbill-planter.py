@@ -1,6 +1,6 @@
 """Writes models/duckbill-planter.urdf and models/meshes/jaw-cheek.stl.
 
-The duckbill (hanging-cup) planter of docs/planter.md: a carriage travelling along +x, a rotor
+A duckbill (hanging-cup) rotary planter: a carriage travelling along +x, a rotor
 turning about +y (the way a wheel rolling forward turns), six cups hanging from it at
 R = 0.286 m and kept upright by hanger joints that mimic the rotor with multiplier -1, and two
 jaws under each cup, the rear one a mimic of the front one with multiplier -1.
@@ -251,14 +251,16 @@ def main():
 
     out = '<?xml version="1.0"?>\n'
     out += "<!-- Written by models/duckbill-planter.py: edit that script, not this file.\n"
-    out += "     Duckbill (hanging-cup) rotary planter, see docs/planter.md. Frames: x forward (travel),\n"
+    out += "     Duckbill (hanging-cup) rotary planter. Frames: x forward (travel),\n"
     out += "     y across (rotor axis), z up; the frame link's origin is on the rotor axis.\n"
     out += f"     Cups: {Z} at R = {R} m, mount angle 60 deg * k (cup 0 in front of the axis at rotor\n"
     out += "     angle 0, the lowest point at 90 deg). Hanger joints mimic the rotor with multiplier -1\n"
     out += "     so the cups translate without turning. Jaws hinge across the travel direction at the\n"
     out += f"     bottom of the cup tube; closed, they meet {f(-TIP_Z)} m below the pivot (the cup tip).\n"
     out += "     Positive joint positions open a front jaw; its rear twin mimics it with -1.\n"
-    out += f"     Collision walls and jaws are solid and {WALL * 1000:.0f} mm thick. -->\n"
+    out += f"     Collision walls and jaws are solid and {WALL * 1000:.0f} mm thick, at least a particle's\n"
+    out += "     diameter (r = 1-2 mm): a particle meets a face long before it could reach the far one,\n"
+    out += "     and one that got inside is pushed back out through the nearer face. -->\n"
     out += '<robot name="duckbill_planter">\n'
     out += '  <link name="world"/>\n\n'
     out += '  <link name="frame">\n'

@@ -1,13 +1,15 @@
 <?xml version="1.0"?>
 <!-- Written by models/duckbill-planter.py: edit that script, not this file.
-     Duckbill (hanging-cup) rotary planter, see docs/planter.md. Frames: x forward (travel),
+     Duckbill (hanging-cup) rotary planter. Frames: x forward (travel),
      y across (rotor axis), z up; the frame link's origin is on the rotor axis.
      Cups: 6 at R = 0.286 m, mount angle 60 deg * k (cup 0 in front of the axis at rotor
      angle 0, the lowest point at 90 deg). Hanger joints mimic the rotor with multiplier -1
      so the cups translate without turning. Jaws hinge across the travel direction at the
      bottom of the cup tube; closed, they meet 0.2361895 m below the pivot (the cup tip).
      Positive joint positions open a front jaw; its rear twin mimics it with -1.
-     Collision walls and jaws are solid and 4 mm thick. -->
+     Collision walls and jaws are solid and 4 mm thick, at least a particle's
+     diameter (r = 1-2 mm): a particle meets a face long before it could reach the far one,
+     and one that got inside is pushed back out through the nearer face. -->
 <robot name="duckbill_planter">
   <link name="world"/>
 

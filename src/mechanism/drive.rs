@@ -18,7 +18,7 @@
 //! At most one of: a constant speed (`speed_kmh` or `speed_m_s` for prismatic joints,
 //! `rate_rad_s` or `rate_rpm` for angular ones); a rotor rate tied to a travel joint of
 //! constant speed v (`travel_joint` with `lambda` and `radius_m`: ω = λ v / R; or with
-//! `plant_spacing_m` and `cups`: ω = 2π v / (Z S), the ground-wheel gearing of planter.md);
+//! `plant_spacing_m` and `cups`: ω = 2π v / (Z S), a rotor geared to the ground wheel, λ = 2π R / (Z S));
 //! or a cam (`cam`, `cam_joint`, `phase_deg`): the position in degrees is the cam profile read
 //! at the cam joint's scheduled angle plus the phase, wrapped into one turn. Without any the
 //! joint holds its initial position (`initial_deg` or `initial_m`, default 0). Motion starts

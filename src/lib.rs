@@ -19,6 +19,11 @@
 //!   and Hertz times), [`dem::world`] (the step, bond forming, sleeping particles, timings,
 //!   checkpointable state, and [`dem::world::guards`]: the domain and energy-balance
 //!   guards that stop a run going unstable with the step, particle and reason).
+//! - [`mechanism`] — machines from URDF (the duckbill planter in models/): links, joints
+//!   with `<mimic>`, forward kinematics, joints driven kinematically, by force-based motors
+//!   or left free along schedules (travel speed, rotor rate from λ, cam profiles), stepped as
+//!   rigid bodies by rapier; link poses, velocities and collider shapes out, loads in. It
+//!   knows nothing of the DEM.
 //! - [`model`] — reads a model file (materials, interactions, bonds) into a material table
 //!   and bond parameters, naming the contact sub-models through the registry.
 //! - [`builders`] — the assemblies experiments start from: soil beds (poured, settled,
@@ -81,6 +86,7 @@ pub mod dem;
 pub mod experiments;
 pub mod instruments;
 pub mod io;
+pub mod mechanism;
 pub mod model;
 pub mod probes;
 pub mod results;

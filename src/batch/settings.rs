@@ -2,8 +2,9 @@
 //! settings written into every run by path, and `[batch]`, how the runs are spread over the
 //! cores and whether they keep ParaView frames.
 
-use super::overrides::{Override, TargetPath};
+use super::overrides::{BaseScenario, Override, TargetPath};
 use serde::Deserialize;
+use std::path::{Path, PathBuf};
 
 /// The `[batch]` table.
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -73,4 +74,27 @@ pub fn fixed_settings(fixed: &toml::Table, frames: bool) -> Result<Vec<Override>
         });
     }
     Ok(settings)
+}
+
+/// The base scenario of a plan of runs (a calibration file, a study plan): the file
+/// `scenario` names, relative to `base_dir`, with the `[fixed]` settings written in (no
+/// frames unless `[batch] frames`), after checking the `[batch]` table. `origin` names the
+/// plan file in errors. Returns the scenario's path and the base.
+pub fn plan_base(
+    origin: &str,
+    base_dir: &Path,
+    scenario: &str,
+    fixed: &toml::Table,
+    batch: &BatchSpec,
+) -> Result<(PathBuf, BaseScenario), String> {
+    batch.check(origin)?;
+    let err = |key: &str, msg: String| format!("{origin}: key '{key}': {msg}");
+    let scenario_path = base_dir.join(scenario);
+    let raw_base =
+        BaseScenario::load(&scenario_path).map_err(|e| format!("{origin}: key 'scenario': {e}"))?;
+    let fixed = fixed_settings(fixed, batch.frames).map_err(|e| err("fixed", e))?;
+    let base = raw_base
+        .with_overrides(&fixed)
+        .map_err(|e| err("fixed", e.to_string()))?;
+    Ok((scenario_path, base))
 }

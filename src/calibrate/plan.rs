@@ -49,7 +49,7 @@ use super::design::{
 use super::rsm::Reduction;
 use crate::batch::overrides::{BaseScenario, Override, ResolvedScenario, TargetPath};
 use crate::batch::replicates::ReplicateSeeds;
-use crate::batch::settings::fixed_settings;
+use crate::batch::settings::plan_base;
 pub use crate::batch::settings::BatchSpec;
 
 /// How the study looks for the parameters.
@@ -442,17 +442,9 @@ impl CalibrationPlan {
         default_name: &str,
     ) -> Result<Self, String> {
         let spec: CalibrationSpec = toml::from_str(text).map_err(|e| format!("{origin}: {e}"))?;
-        spec.batch.check(origin)?;
         let err = |key: &str, msg: String| format!("{origin}: key '{key}': {msg}");
-        let scenario_path = base_dir.join(&spec.scenario);
-        let raw_base = BaseScenario::load(&scenario_path)
-            .map_err(|e| format!("{origin}: key 'scenario': {e}"))?;
-
-        // Fixed settings, then the batch's own: no frames unless asked for.
-        let fixed = fixed_settings(&spec.fixed, spec.batch.frames).map_err(|e| err("fixed", e))?;
-        let base = raw_base
-            .with_overrides(&fixed)
-            .map_err(|e| err("fixed", e.to_string()))?;
+        let (scenario_path, base) =
+            plan_base(origin, base_dir, &spec.scenario, &spec.fixed, &spec.batch)?;
 
         if spec.factors.is_empty() {
             return Err(err(

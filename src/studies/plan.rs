@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use crate::batch::overrides::{BaseScenario, Override, ResolvedScenario, TargetPath};
 use crate::batch::replicates::ReplicateSeeds;
-use crate::batch::settings::{fixed_settings, flatten_table, BatchSpec};
+use crate::batch::settings::{flatten_table, plan_base, BatchSpec};
 
 /// The `[plots]` table.
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -202,15 +202,9 @@ impl StudyPlan {
         default_name: &str,
     ) -> Result<Self, String> {
         let spec: StudySpec = toml::from_str(text).map_err(|e| format!("{origin}: {e}"))?;
-        spec.batch.check(origin)?;
         let err = |key: &str, msg: String| format!("{origin}: key '{key}': {msg}");
-        let scenario_path = base_dir.join(&spec.scenario);
-        let raw_base = BaseScenario::load(&scenario_path)
-            .map_err(|e| format!("{origin}: key 'scenario': {e}"))?;
-        let fixed = fixed_settings(&spec.fixed, spec.batch.frames).map_err(|e| err("fixed", e))?;
-        let base = raw_base
-            .with_overrides(&fixed)
-            .map_err(|e| err("fixed", e.to_string()))?;
+        let (scenario_path, base) =
+            plan_base(origin, base_dir, &spec.scenario, &spec.fixed, &spec.batch)?;
         if spec.replicates == 0 {
             return Err(err(
                 "replicates",

@@ -24,10 +24,10 @@ use super::error::MechanismError;
 use super::tree::LinkMotion;
 use super::urdf::{urdf_pose, JointKind, UrdfModel};
 use parry3d_f64::mass_properties::MassProperties;
-use parry3d_f64::math::{Pose, Vector as Vec3};
+use parry3d_f64::math::{Pose, Rotation, Vector as Vec3};
 use parry3d_f64::shape::SharedShape;
 use rapier3d_f64::dynamics::{
-    GenericJointBuilder, ImpulseJointHandle, JointAxesMask, JointAxis, MotorModel,
+    GenericJoint, GenericJointBuilder, ImpulseJointHandle, JointAxesMask, JointAxis, MotorModel,
     RigidBodyBuilder, RigidBodyHandle,
 };
 use rapier3d_f64::pipeline::PhysicsWorld;
@@ -159,7 +159,7 @@ fn pose_to_array(p: &Pose) -> [f64; 7] {
 fn array_to_pose(a: &[f64; 7]) -> Pose {
     Pose::from_parts(
         Vec3::new(a[0], a[1], a[2]),
-        parry3d_f64::math::Rotation::from_xyzw(a[3], a[4], a[5], a[6]),
+        Rotation::from_xyzw(a[3], a[4], a[5], a[6]),
     )
 }
 
@@ -202,68 +202,8 @@ impl Mechanism {
     pub fn from_model(model: UrdfModel, config: &MechanismConfig) -> Result<Self, MechanismError> {
         let drives = config.resolve(&model)?;
         let root_pose = urdf_pose(config.root_xyz_m, config.root_rpy_deg.map(f64::to_radians));
-
-        // Group the links into bodies.
-        let mut link_body = vec![(usize::MAX, Pose::IDENTITY); model.links.len()];
-        let mut body_kinds = vec![BodyKind::Fixed];
-        let mut body_heads = vec![model.root];
-        link_body[model.root] = (0, Pose::IDENTITY);
-        for &j in &model.joint_order {
-            let spec = &model.joints[j];
-            let (parent_body, parent_offset) = link_body[spec.parent];
-            if !spec.kind.is_movable() {
-                link_body[spec.child] = (parent_body, parent_offset * spec.origin);
-                continue;
-            }
-            let kind = if drives.actuation[j].is_dynamic() {
-                BodyKind::Dynamic
-            } else {
-                BodyKind::Kinematic
-            };
-            if kind == BodyKind::Kinematic && body_kinds[parent_body] == BodyKind::Dynamic {
-                return Err(MechanismError::config(
-                    format!("{}.joints.{}.mode", CONFIG_KEY, spec.name),
-                    format!(
-                        "joint `{}` is kinematic but its parent link `{}` moves dynamically; a joint carried by a motor or free joint must be a motor or free too",
-                        spec.name, model.links[spec.parent].name
-                    ),
-                ));
-            }
-            link_body[spec.child] = (body_kinds.len(), Pose::IDENTITY);
-            body_kinds.push(kind);
-            body_heads.push(spec.child);
-        }
-
-        // Mass properties of the dynamic bodies.
-        let mut body_mass = vec![MassProperties::default(); body_kinds.len()];
-        let mut body_has_mass = vec![false; body_kinds.len()];
-        for (l, link) in model.links.iter().enumerate() {
-            let (b, offset) = link_body[l];
-            if let Some(inertial) = link.inertial {
-                let local = MassProperties::with_inertia_matrix(
-                    inertial.centre_of_mass,
-                    inertial.mass,
-                    inertial.inertia,
-                );
-                body_mass[b] += local.transform_by(&offset);
-                body_has_mass[b] = true;
-            }
-        }
-        for (b, &kind) in body_kinds.iter().enumerate() {
-            if kind == BodyKind::Dynamic && !body_has_mass[b] {
-                let head = &model.links[body_heads[b]];
-                let joint =
-                    &model.joints[head.parent_joint.expect("dynamic bodies hang on joints")];
-                return Err(MechanismError::urdf(
-                    &model.source,
-                    format!("<link name=\"{}\"> <inertial>", head.name),
-                    format!(
-                        "link `{}` moves dynamically (joint `{}` is a motor or free) but it and the links fixed to it have no mass: give it a positive <mass> and <inertia>",
-                        head.name, joint.name
-                    ),
-                ));
-            }
-        }
+        let groups = group_links(&model, &drives)?;
+        let masses = body_masses(&model, &groups)?;
 
         // Initial state: every joint at its target, links where forward kinematics puts them.
         let t0 = config.initial_time_s;
@@ -273,19 +213,18 @@ impl Mechanism {
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vec3::from_array(config.gravity_m_s2);
         physics.integration_parameters.num_solver_iterations = config.solver_iterations;
-        let mut bodies = Vec::with_capacity(body_kinds.len());
-        for (b, &kind) in body_kinds.iter().enumerate() {
-            let head = body_heads[b];
+        let mut bodies = Vec::with_capacity(groups.kinds.len());
+        for (b, &kind) in groups.kinds.iter().enumerate() {
+            let head = groups.heads[b];
             let motion = motions[head];
-            // Set as the current pose (not a next kinematic pose), so step 0 sees no jump.
+            // Placed as the current pose (not a next kinematic pose): step 0 sees no jump.
             let builder = match kind {
                 BodyKind::Fixed => RigidBodyBuilder::fixed(),
                 BodyKind::Kinematic => RigidBodyBuilder::kinematic_position_based(),
                 BodyKind::Dynamic => {
-                    let mass = body_mass[b];
-                    let centre = motion.pose * mass.local_com;
+                    let centre = motion.pose * masses[b].local_com;
                     RigidBodyBuilder::dynamic()
-                        .additional_mass_properties(mass)
+                        .additional_mass_properties(masses[b])
                         .linvel(motion.velocity_at(centre))
                         .angvel(motion.angular_velocity)
                 }
@@ -299,56 +238,17 @@ impl Mechanism {
         let mut dynamic_joints = Vec::new();
         for &j in &model.joint_order {
             let spec = &model.joints[j];
-            let (child_body, _) = link_body[spec.child];
+            let (child_body, _) = groups.link_body[spec.child];
             if !spec.kind.is_movable() || bodies[child_body].kind != BodyKind::Dynamic {
                 continue;
             }
-            let (parent_body, parent_offset) = link_body[spec.parent];
-            // Joint frames whose x axis is the URDF axis: rapier's free axis.
-            let align = Pose::from_rotation(parry3d_f64::math::Rotation::from_rotation_arc(
-                Vec3::X,
-                spec.axis,
-            ));
-            let (locked, axis) = if spec.kind == JointKind::Prismatic {
-                (JointAxesMask::LOCKED_PRISMATIC_AXES, JointAxis::LinX)
-            } else {
-                (JointAxesMask::LOCKED_REVOLUTE_AXES, JointAxis::AngX)
-            };
-            let mut joint = GenericJointBuilder::new(locked)
-                .local_frame1(parent_offset * spec.origin * align)
-                .local_frame2(align)
-                .contacts_enabled(false);
-            if let Some([lo, hi]) = spec.limits {
-                let representable =
-                    spec.kind == JointKind::Prismatic || hi - lo < std::f64::consts::TAU;
-                if lo.is_finite() && hi.is_finite() && representable {
-                    joint = joint.limits(axis, [lo, hi]);
-                }
-            }
-            match drives.actuation[j] {
-                Actuation::Motor(gains) => {
-                    joint = joint
-                        .motor_model(axis, MotorModel::ForceBased)
-                        .set_motor(
-                            axis,
-                            rapier_position(spec.kind, q0[j]),
-                            qd0[j],
-                            gains.stiffness,
-                            gains.damping,
-                        )
-                        .motor_max_force(axis, gains.max_effort);
-                }
-                Actuation::Free { damping } if damping > 0.0 => {
-                    joint = joint
-                        .motor_model(axis, MotorModel::ForceBased)
-                        .set_motor(axis, 0.0, 0.0, 0.0, damping);
-                }
-                _ => {}
-            }
+            let (parent_body, parent_offset) = groups.link_body[spec.parent];
+            let (joint, axis) =
+                rapier_joint(&model, j, parent_offset, drives.actuation[j], q0[j], qd0[j]);
             let handle = physics.impulse_joints.insert(
                 bodies[parent_body].handle,
                 bodies[child_body].handle,
-                joint.build(),
+                joint,
                 true,
             );
             dynamic_joints.push(DynamicJoint {
@@ -358,20 +258,6 @@ impl Mechanism {
             });
         }
 
-        let mut subtree = vec![Vec::new(); model.joints.len()];
-        for (j, links) in subtree.iter_mut().enumerate() {
-            let mut stack = vec![model.joints[j].child];
-            while let Some(l) = stack.pop() {
-                links.push(l);
-                stack.extend(
-                    model.links[l]
-                        .child_joints
-                        .iter()
-                        .map(|&c| model.joints[c].child),
-                );
-            }
-            links.sort_unstable();
-        }
         let colliders = model
             .links
             .iter()
@@ -385,6 +271,7 @@ impl Mechanism {
                 })
             })
             .collect();
+        // Both were checked against the model when the configuration was resolved.
         let rotor_joint = config
             .rotor_joint
             .as_ref()
@@ -394,29 +281,28 @@ impl Mechanism {
             .iter()
             .filter_map(|t| model.link_index(t))
             .collect();
-        let n_links = model.links.len();
-        let n_bodies = bodies.len();
+        let dynamic = DynamicState {
+            time: t0,
+            steps: 0,
+            positions: q0,
+            velocities: qd0,
+            pending: vec![[0.0; 6]; model.links.len()],
+            last: vec![[0.0; 6]; model.links.len()],
+            poses_before: vec![[0.0; 7]; bodies.len()],
+            last_dt: 0.0,
+        };
         Ok(Self {
+            subtree: subtrees(&model),
             drives,
             root_pose,
             bodies,
-            link_body,
+            link_body: groups.link_body,
             dynamic_joints,
-            subtree,
             colliders,
             rotor_joint,
             tips,
             physics,
-            dynamic: DynamicState {
-                time: t0,
-                steps: 0,
-                positions: q0,
-                velocities: qd0,
-                pending: vec![[0.0; 6]; n_links],
-                last: vec![[0.0; 6]; n_links],
-                poses_before: vec![[0.0; 7]; n_bodies],
-                last_dt: 0.0,
-            },
+            dynamic,
             model,
         })
     }
@@ -789,6 +675,167 @@ impl Mechanism {
         }
         crate::io::binary::fnv1a(text.as_bytes())
     }
+}
+
+/// How the links group into rigid bodies: a body is a link hung on a movable joint (or the
+/// root) with every link fixed to it.
+struct LinkGroups {
+    /// For each link: its body and its pose in the body's (head link's) frame.
+    link_body: Vec<(usize, Pose)>,
+    /// For each body: how it moves.
+    kinds: Vec<BodyKind>,
+    /// For each body: its head link.
+    heads: Vec<usize>,
+}
+
+/// Groups the links into bodies; refuses a kinematic joint carried by a dynamic body.
+fn group_links(model: &UrdfModel, drives: &Drives) -> Result<LinkGroups, MechanismError> {
+    let mut groups = LinkGroups {
+        link_body: vec![(usize::MAX, Pose::IDENTITY); model.links.len()],
+        kinds: vec![BodyKind::Fixed],
+        heads: vec![model.root],
+    };
+    groups.link_body[model.root] = (0, Pose::IDENTITY);
+    for &j in &model.joint_order {
+        let spec = &model.joints[j];
+        let (parent_body, parent_offset) = groups.link_body[spec.parent];
+        if !spec.kind.is_movable() {
+            groups.link_body[spec.child] = (parent_body, parent_offset * spec.origin);
+            continue;
+        }
+        let kind = if drives.actuation[j].is_dynamic() {
+            BodyKind::Dynamic
+        } else {
+            BodyKind::Kinematic
+        };
+        if kind == BodyKind::Kinematic && groups.kinds[parent_body] == BodyKind::Dynamic {
+            return Err(MechanismError::config(
+                format!("{CONFIG_KEY}.joints.{}.mode", spec.name),
+                format!(
+                    "joint `{}` is kinematic but its parent link `{}` moves dynamically; a joint carried by a motor or free joint must be a motor or free too",
+                    spec.name, model.links[spec.parent].name
+                ),
+            ));
+        }
+        groups.link_body[spec.child] = (groups.kinds.len(), Pose::IDENTITY);
+        groups.kinds.push(kind);
+        groups.heads.push(spec.child);
+    }
+    Ok(groups)
+}
+
+/// The mass properties of each body, in its frame, from the URDF inertials of its links;
+/// refuses a dynamic body without mass.
+fn body_masses(
+    model: &UrdfModel,
+    groups: &LinkGroups,
+) -> Result<Vec<MassProperties>, MechanismError> {
+    let mut masses = vec![MassProperties::default(); groups.kinds.len()];
+    let mut has_mass = vec![false; groups.kinds.len()];
+    for (l, link) in model.links.iter().enumerate() {
+        let (b, offset) = groups.link_body[l];
+        if let Some(inertial) = link.inertial {
+            let local = MassProperties::with_inertia_matrix(
+                inertial.centre_of_mass,
+                inertial.mass,
+                inertial.inertia,
+            );
+            masses[b] += local.transform_by(&offset);
+            has_mass[b] = true;
+        }
+    }
+    for (b, &kind) in groups.kinds.iter().enumerate() {
+        if kind == BodyKind::Dynamic && !has_mass[b] {
+            let head = &model.links[groups.heads[b]];
+            let joint = &model.joints[head.parent_joint.expect("dynamic bodies hang on joints")];
+            return Err(MechanismError::urdf(
+                &model.source,
+                format!("<link name=\"{}\"> <inertial>", head.name),
+                format!(
+                    "link `{}` moves dynamically (joint `{}` is a motor or free) but it and the links fixed to it have no mass: give it a positive <mass> and <inertia>",
+                    head.name, joint.name
+                ),
+            ));
+        }
+    }
+    Ok(masses)
+}
+
+/// The rapier joint that hangs joint `j`'s dynamic child body on its parent body (whose
+/// frame holds the parent link at `parent_offset`), and its free axis: a revolute or
+/// prismatic joint along the URDF axis, with the URDF limits, and a force-based motor for a
+/// motor (at the target `q`, `qd`) or a damped free joint.
+fn rapier_joint(
+    model: &UrdfModel,
+    j: usize,
+    parent_offset: Pose,
+    actuation: Actuation,
+    q: f64,
+    qd: f64,
+) -> (GenericJoint, JointAxis) {
+    let spec = &model.joints[j];
+    // Joint frames whose x axis is the URDF axis, rapier's free axis; at q = 0 the child's
+    // frame is the joint frame, so rapier's joint position is q.
+    let align = Pose::from_rotation(Rotation::from_rotation_arc(Vec3::X, spec.axis));
+    let (locked, axis) = if spec.kind == JointKind::Prismatic {
+        (JointAxesMask::LOCKED_PRISMATIC_AXES, JointAxis::LinX)
+    } else {
+        (JointAxesMask::LOCKED_REVOLUTE_AXES, JointAxis::AngX)
+    };
+    let mut joint = GenericJointBuilder::new(locked)
+        .local_frame1(parent_offset * spec.origin * align)
+        .local_frame2(align)
+        .contacts_enabled(false);
+    if let Some([lo, hi]) = spec.limits {
+        // rapier reads angles within one turn: a wider range is no limit.
+        let representable = spec.kind == JointKind::Prismatic || hi - lo < std::f64::consts::TAU;
+        if lo.is_finite() && hi.is_finite() && representable {
+            joint = joint.limits(axis, [lo, hi]);
+        }
+    }
+    match actuation {
+        Actuation::Motor(gains) => {
+            joint = joint
+                .motor_model(axis, MotorModel::ForceBased)
+                .set_motor(
+                    axis,
+                    rapier_position(spec.kind, q),
+                    qd,
+                    gains.stiffness,
+                    gains.damping,
+                )
+                .motor_max_force(axis, gains.max_effort);
+        }
+        // Viscous pivot friction: a motor with no spring and a zero target velocity.
+        Actuation::Free { damping } if damping > 0.0 => {
+            joint = joint
+                .motor_model(axis, MotorModel::ForceBased)
+                .set_motor(axis, 0.0, 0.0, 0.0, damping);
+        }
+        _ => {}
+    }
+    (joint.build(), axis)
+}
+
+/// For each joint, the links it carries (its child and all below), sorted.
+fn subtrees(model: &UrdfModel) -> Vec<Vec<usize>> {
+    (0..model.joints.len())
+        .map(|j| {
+            let mut links = Vec::new();
+            let mut stack = vec![model.joints[j].child];
+            while let Some(l) = stack.pop() {
+                links.push(l);
+                stack.extend(
+                    model.links[l]
+                        .child_joints
+                        .iter()
+                        .map(|&c| model.joints[c].child),
+                );
+            }
+            links.sort_unstable();
+            links
+        })
+        .collect()
 }
 
 /// The velocity of `body` at world point `point` and its angular velocity.

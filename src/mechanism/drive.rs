@@ -18,8 +18,8 @@
 //! At most one of: a constant speed (`speed_kmh` or `speed_m_s` for prismatic joints,
 //! `rate_rad_s` or `rate_rpm` for angular ones); a rotor rate tied to a travel joint of
 //! constant speed v (`travel_joint` with `lambda` and `radius_m`: ω = λ v / R; or with
-//! `plant_spacing_m` and `cups`: ω = 2π v / (Z S), a rotor geared to the ground wheel, λ = 2π R / (Z S));
-//! or a cam (`cam`, `cam_joint`, `phase_deg`): the position in degrees is the cam profile read
+//! `plant_spacing_m` and `cups`: ω = 2π v / (Z S), a rotor geared to the ground wheel, so
+//! λ = 2π R / (Z S)); or a cam (`cam`, `cam_joint`, `phase_deg`): the position in degrees is the cam profile read
 //! at the cam joint's scheduled angle plus the phase, wrapped into one turn. Without any the
 //! joint holds its initial position (`initial_deg` or `initial_m`, default 0). Motion starts
 //! at `start_time_s` (the joint's own, else the mechanism's); before it the joint holds its
@@ -33,8 +33,8 @@
 //! ## Mimic joints
 //! A URDF `<mimic>` joint needs no table: it follows its leader (q = multiplier·q_leader +
 //! offset) in the leader's mode, a motor with the leader's gains. A table for it may give
-//! `mode = "motor"` with its own gains (the target still mimics the leader), or `mode =
-//! "free"` (the mimic is dropped and the joint is passive). A mimic of a free joint has no
+//! `mode = "kinematic"`, or `mode = "motor"` with its own gains (the target still mimics the
+//! leader), or `mode = "free"` (the mimic is dropped and the joint is passive). A mimic of a free joint has no
 //! target and must be made free itself.
 //!
 //! ## Joint limits

@@ -6,7 +6,7 @@
 
 mod fixtures;
 
-mod config_errors;
+mod configuration;
 mod dynamics;
 mod geometry;
 mod kinematics;

@@ -262,3 +262,52 @@ fn error_messages_start_with_the_field() {
         .to_string();
     assert!(unknown.contains("no link named `cup7`"), "{unknown}");
 }
+
+#[test]
+fn speeds_and_rates_convert_from_the_units_in_their_names() {
+    let rate_of = |carriage: &str, rotor: &str| {
+        let text = planter_toml("kinematic", "", "")
+            .replace("speed_kmh = 1.25", carriage)
+            .replace(
+                "lambda = 1.0\nradius_m = 0.286\ntravel_joint = \"carriage\"",
+                rotor,
+            );
+        let planter = planter(&text);
+        let (_, qd) = planter.scheduled_joints(1.0);
+        (
+            qd[planter.joint_index("carriage").unwrap()],
+            qd[planter.joint_index("rotor").unwrap()],
+        )
+    };
+    let (v, w) = rate_of("speed_kmh = 3.6", "rate_rpm = 60.0");
+    assert!((v - 1.0).abs() < 1e-15 && (w - std::f64::consts::TAU).abs() < 1e-15);
+    let (v, w) = rate_of("speed_m_s = 0.5", "rate_rad_s = 2.0");
+    assert!(v == 0.5 && w == 2.0);
+    // λ = R ω / v.
+    let (v, w) = rate_of(
+        "speed_m_s = 0.5",
+        "lambda = 1.1\nradius_m = 0.25\ntravel_joint = \"carriage\"",
+    );
+    assert!((0.25 * w / v - 1.1).abs() < 1e-14);
+    // Initial positions in degrees and metres, held until the start.
+    let text = planter_toml("kinematic", "", "")
+        .replace(
+            "speed_kmh = 1.25",
+            "speed_m_s = 0.5\ninitial_m = 0.2\nstart_time_s = 2.0",
+        )
+        .replace(
+            "lambda = 1.0\nradius_m = 0.286\ntravel_joint = \"carriage\"",
+            "rate_rad_s = 1.0\ninitial_deg = 90.0\nstart_time_s = 2.0",
+        );
+    let planter = planter(&text);
+    let (q, qd) = planter.scheduled_joints(1.0);
+    let (carriage, rotor) = (
+        planter.joint_index("carriage").unwrap(),
+        planter.joint_index("rotor").unwrap(),
+    );
+    assert_eq!((q[carriage], qd[carriage]), (0.2, 0.0));
+    assert!((q[rotor] - std::f64::consts::FRAC_PI_2).abs() < 1e-15 && qd[rotor] == 0.0);
+    let (q, _) = planter.scheduled_joints(3.0);
+    assert!((q[carriage] - 0.7).abs() < 1e-15);
+    assert!((q[rotor] - std::f64::consts::FRAC_PI_2 - 1.0).abs() < 1e-15);
+}

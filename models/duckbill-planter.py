@@ -39,7 +39,7 @@ JAW_DROP = math.sqrt(JAW_LENGTH**2 - HINGE_X**2)
 TIP_Z = CUP_BOTTOM - JAW_DROP
 
 
-# ---- small vector helpers -------------------------------------------------------------------
+# ---- small vector functions ------------------------------------------------------------------
 def sub(a, b):
     return [a[i] - b[i] for i in range(3)]
 

@@ -98,3 +98,17 @@ fn a_state_of_another_mechanism_is_refused() {
         .unwrap();
     assert!(err.to_string().contains("unreadable"), "{err}");
 }
+
+#[test]
+fn a_mechanism_can_move_between_threads() {
+    // Batch runs step one scenario per thread.
+    fn sendable<T: Send>(_: &T) {}
+    let planter = kinematic_planter();
+    sendable(&planter);
+    let handle = std::thread::spawn(move || {
+        let mut planter = planter;
+        planter.step(1e-3);
+        planter.time()
+    });
+    assert_eq!(handle.join().unwrap(), 1e-3);
+}

@@ -68,6 +68,7 @@ pub mod bench;
 pub mod builders;
 pub mod calibrate;
 pub mod checkpoint;
+pub mod coupling;
 pub mod dem;
 pub mod experiments;
 pub mod instruments;

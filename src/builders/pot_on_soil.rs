@@ -146,7 +146,7 @@ impl PotOnSoilSpec {
 }
 
 /// Builds (or reads from the cache) a soil bed or pot, keyed by its recipe.
-fn cached<R: Serialize + for<'de> Deserialize<'de>>(
+pub fn cached<R: Serialize + for<'de> Deserialize<'de>>(
     cache: &Path,
     kind: &str,
     recipe: &str,
@@ -175,7 +175,7 @@ fn cached<R: Serialize + for<'de> Deserialize<'de>>(
 }
 
 /// The model's entry of one material and of its interaction with itself, as recipe text.
-fn material_recipe(scenario: &Scenario, name: &str) -> String {
+pub fn material_recipe(scenario: &Scenario, name: &str) -> String {
     let mat = scenario.model.material.iter().find(|x| x.name == name);
     let ix = scenario.model.interaction.iter().find(|t| {
         t.get("materials")
@@ -196,7 +196,7 @@ pub fn soil_recipe(scenario: &Scenario, soil: &SoilBedSpec) -> String {
 }
 
 /// The directory a pot-on-soil scenario caches its built beds and pots in.
-fn cache_dir(scenario: &Scenario, spec: &PotOnSoilSpec) -> std::path::PathBuf {
+pub fn cache_dir(scenario: &Scenario, spec: &PotOnSoilSpec) -> std::path::PathBuf {
     scenario
         .base_dir
         .join(spec.cache_dir.as_deref().unwrap_or("cache"))
@@ -328,61 +328,32 @@ pub fn assemble(
         .apply(config, &table, &particles, &walls);
     let mut world = World::new(particles, table.clone(), walls, config)
         .map_err(|e| format!("{}: {e}", scenario.origin))?;
-    let lookup = |a: u16, b: u16| {
-        bond_params
-            .iter()
-            .find(|(x, y, _)| *x == a && *y == b)
-            .map(|(_, _, p)| *p)
-    };
-    let soil_bonds = world.form_bonds_where(lookup, spec.bond_radius_factor, |a, b| {
-        a < n_soil && b < n_soil
-    });
-    let pot_bonds = world.form_bonds_where(lookup, spec.bond_radius_factor, |a, b| {
-        a >= n_soil && b >= n_soil
-    });
-    // The bed as loaded has lost its contact history (tangential and rolling springs) and
-    // has just been bonded: let it find rest again, with the pot held still in the air (so
-    // the bed's own, longer time step is stable), before the pot is released.
-    let relax_started = Instant::now();
-    let pot_dt = world.config.dt;
-    let soil_mat = table.material(soil_m);
     let soil_rmin = soil_particles
         .iter()
         .map(|(_, r)| *r)
         .fold(f64::INFINITY, f64::min);
-    let soil_rayleigh = crate::dem::timestep::rayleigh_time(
-        soil_rmin,
-        soil_mat.density,
-        soil_mat.shear_modulus(),
-        soil_mat.poisson_ratio,
-    );
-    world.config.dt = (pot_dt * soil_rayleigh / ts.rayleigh_time).max(pot_dt);
-    let held_still = world.put_to_sleep(|p, k| p.id[k] < n_soil);
-    debug_assert_eq!(held_still, pot_particles.len());
-    let mut relax_steps = 0u64;
-    let wake_speed = world.config.wake_speed;
-    let calm = spec.soil_relax_speed;
-    // Nothing the settling bed does may wake the pot.
-    world.config.wake_speed = f64::INFINITY;
-    while world.time < spec.soil_relax_time {
-        for _ in 0..50 {
-            world
-                .step()
-                .map_err(|e| format!("{}: soil bed: {e}", scenario.origin))?;
-        }
-        relax_steps += 50;
-        if world.max_awake_speed() < calm {
-            break;
-        }
-        if stop() {
-            return Err(soil::STOPPED.into());
-        }
-    }
-    let relax_time = world.time;
-    let relax_speed = world.max_awake_speed();
-    world.config.dt = pot_dt;
-    world.config.wake_speed = wake_speed;
-    let relax_seconds = relax_started.elapsed().as_secs_f64();
+    let relaxed = bond_and_relax(
+        &mut world,
+        &bond_params,
+        BondAndRelax {
+            n_soil,
+            bond_radius_factor: spec.bond_radius_factor,
+            soil_rmin,
+            pot_rayleigh_time: ts.rayleigh_time,
+            relax_time: spec.soil_relax_time,
+            relax_speed: spec.soil_relax_speed,
+        },
+        stop,
+    )
+    .map_err(|e| format!("{}: {e}", scenario.origin))?;
+    let Relaxed {
+        soil_bonds,
+        pot_bonds,
+        relax_time,
+        relax_steps,
+        relax_speed,
+        relax_seconds,
+    } = relaxed;
     let mut facts = serde_json::Map::new();
     facts.insert("pot_particles".into(), json!(pot_report.particles));
     facts.insert("soil_particles".into(), json!(soil_report.particles));
@@ -436,4 +407,112 @@ impl PotOnSoil {
         world.restart_energy_account();
         self.released_at = world.time;
     }
+}
+
+/// How a freshly loaded bed and pot are bonded and the bed let come to rest.
+#[derive(Clone, Copy, Debug)]
+pub struct BondAndRelax {
+    /// Particles with ids below this are soil, the rest pot.
+    pub n_soil: u32,
+    /// Pairs closer than this factor × (R_i + R_j) get a bond.
+    pub bond_radius_factor: f64,
+    /// Smallest soil radius, m (the bed's own, longer time step comes from it).
+    pub soil_rmin: f64,
+    /// Rayleigh time of the pot particles the world's time step was chosen for, s.
+    pub pot_rayleigh_time: f64,
+    /// Longest relaxation, s of world time.
+    pub relax_time: f64,
+    /// The bed is at rest when no awake particle is faster than this, m/s.
+    pub relax_speed: f64,
+}
+
+/// What [`bond_and_relax`] did.
+#[derive(Clone, Copy, Debug)]
+pub struct Relaxed {
+    /// Bonds formed within the soil.
+    pub soil_bonds: usize,
+    /// Bonds formed within the pot.
+    pub pot_bonds: usize,
+    /// World time at the end of the relaxation, s.
+    pub relax_time: f64,
+    /// Steps it took.
+    pub relax_steps: u64,
+    /// Fastest awake particle at its end, m/s.
+    pub relax_speed: f64,
+    /// Wall-clock seconds it took.
+    pub relax_seconds: f64,
+}
+
+/// Bonds the soil to itself and the pot to itself, then lets the bed find rest with the pot
+/// held still (asleep, so that the bed's own, longer time step is stable), before anything
+/// moves it. The pot is left asleep and the world's time step as it was; `stop` ends the
+/// relaxation early with [`soil::STOPPED`].
+pub fn bond_and_relax(
+    world: &mut World,
+    bond_params: &[(u16, u16, crate::dem::bonds::BondParams)],
+    how: BondAndRelax,
+    stop: &dyn Fn() -> bool,
+) -> Result<Relaxed, String> {
+    let n_soil = how.n_soil;
+    let lookup = |a: u16, b: u16| {
+        bond_params
+            .iter()
+            .find(|(x, y, _)| *x == a && *y == b)
+            .map(|(_, _, p)| *p)
+    };
+    let soil_bonds = world.form_bonds_where(lookup, how.bond_radius_factor, |a, b| {
+        a < n_soil && b < n_soil
+    });
+    let pot_bonds = world.form_bonds_where(lookup, how.bond_radius_factor, |a, b| {
+        a >= n_soil && b >= n_soil
+    });
+    // The bed as loaded has lost its contact history (tangential and rolling springs) and
+    // has just been bonded: let it find rest again, with the pot held still in the air (so
+    // the bed's own, longer time step is stable), before the pot is released.
+    let relax_started = Instant::now();
+    let pot_dt = world.config.dt;
+    let soil_m = (0..world.particles.len())
+        .find(|&k| world.particles.id[k] < n_soil)
+        .map_or(0, |k| world.particles.material[k]);
+    let soil_mat = world.materials.material(soil_m);
+    let soil_rayleigh = crate::dem::timestep::rayleigh_time(
+        how.soil_rmin,
+        soil_mat.density,
+        soil_mat.shear_modulus(),
+        soil_mat.poisson_ratio,
+    );
+    world.config.dt = (pot_dt * soil_rayleigh / how.pot_rayleigh_time).max(pot_dt);
+    world.put_to_sleep(|p, k| p.id[k] < n_soil);
+    let mut relax_steps = 0u64;
+    let wake_speed = world.config.wake_speed;
+    let calm = how.relax_speed;
+    // Nothing the settling bed does may wake the pot.
+    world.config.wake_speed = f64::INFINITY;
+    while world.time < how.relax_time {
+        for _ in 0..50 {
+            world
+                .step()
+                .map_err(|e| format!("soil bed: {e}"))?;
+        }
+        relax_steps += 50;
+        if world.max_awake_speed() < calm {
+            break;
+        }
+        if stop() {
+            return Err(soil::STOPPED.into());
+        }
+    }
+    let relax_time = world.time;
+    let relax_speed = world.max_awake_speed();
+    world.config.dt = pot_dt;
+    world.config.wake_speed = wake_speed;
+    let relax_seconds = relax_started.elapsed().as_secs_f64();
+    Ok(Relaxed {
+        soil_bonds,
+        pot_bonds,
+        relax_time,
+        relax_steps,
+        relax_speed,
+        relax_seconds,
+    })
 }

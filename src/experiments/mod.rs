@@ -20,6 +20,7 @@ pub mod drop_series;
 pub mod incline;
 pub mod run_loop;
 pub mod settle;
+pub mod transplant;
 
 pub use crate::run::{RunControl, RunError, RunOptions, Summary, WallReport};
 

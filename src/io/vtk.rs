@@ -131,6 +131,52 @@ pub fn write_vtu(path: &Path, particles: &Particles) -> Result<(), String> {
     write_atomic(path, s.as_bytes())
 }
 
+/// Writes triangles (a mechanism's surfaces, say) as a .vtu file, with one `link` number per
+/// triangle as cell data.
+pub fn write_triangles_vtu(
+    path: &Path,
+    points: &[Vec3],
+    triangles: &[[u32; 3]],
+    link: &[u32],
+) -> Result<(), String> {
+    let (n, m) = (points.len(), triangles.len());
+    let mut s = String::new();
+    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt32\">\n<UnstructuredGrid>\n");
+    let _ = writeln!(s, "<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{m}\">");
+    s.push_str("<CellData Scalars=\"link\">\n");
+    data_array(
+        &mut s,
+        "link",
+        "UInt32",
+        1,
+        link.iter().flat_map(|l| l.to_le_bytes()).collect(),
+    );
+    s.push_str("</CellData>\n<Points>\n");
+    data_array(&mut s, "points", "Float64", 3, vectors(points));
+    s.push_str("</Points>\n<Cells>\n");
+    data_array(
+        &mut s,
+        "connectivity",
+        "Int32",
+        1,
+        triangles
+            .iter()
+            .flatten()
+            .flat_map(|&i| (i as i32).to_le_bytes())
+            .collect(),
+    );
+    data_array(
+        &mut s,
+        "offsets",
+        "Int32",
+        1,
+        (1..=m as i32).flat_map(|k| (3 * k).to_le_bytes()).collect(),
+    );
+    data_array(&mut s, "types", "UInt8", 1, vec![5u8; m]);
+    s.push_str("</Cells>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
+    write_atomic(path, s.as_bytes())
+}
+
 /// What precedes the frames of a .pvd collection.
 const PVD_HEADER: &str =
     "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n";

@@ -36,6 +36,11 @@ impl Balance {
         }
     }
 
+    /// Stable ids of the anchor.
+    pub fn anchor(&self) -> &[u32] {
+        &self.anchor
+    }
+
     /// Weighs what is still bonded to the anchor in `world`.
     pub fn weigh(&self, world: &World) -> Weighing {
         let held = world.bonded_components(&self.anchor);

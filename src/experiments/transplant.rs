@@ -1,0 +1,1036 @@
+//! The transplanting run of the study, in simulation: a duckbill planter (the `[mechanism]`
+//! table: URDF, carriage speed, rotor rate from λ or plant spacing, jaw cam) passes over a
+//! bonded, compacted soil bin with a bonded plug-seedling pot in one of its cups. The pot
+//! starts at rest in the closed cup, seated on the jaws; the cup carries it down, its tip
+//! punches the hole, the cam opens the jaws near the lowest point, the pot falls into the
+//! hole and the planter leaves. The balance then weighs what still holds to the root ball
+//! (matrix loss), and the pot's tilt and depth in the hole are measured.
+//!
+//! Two variants (`planter_enters_hole`): the planter enters the soil and makes the hole, or
+//! the hole is made beforehand (every soil sphere the carrying cup and its jaws would touch
+//! on their scheduled path removed) and the planter passes `no_entry_clearance` above the
+//! surface, releasing the pot into it.
+//!
+//! The planter is placed by the experiment: its root is shifted so that the carrying cup's
+//! tip reaches its lowest point (over the run's duration) at `depth` below the surface,
+//! over the middle of the bin. The coupling is [`crate::coupling::PlanterCoupling`].
+
+use super::run_loop::{self, Experiment, Finished, Flow, Stepping};
+use crate::builders::pot;
+use crate::builders::pot_on_soil::{
+    bond_and_relax, cache_dir, cached, material_recipe, soil_recipe, BondAndRelax,
+    PotOnSoilSpec, Relaxed,
+};
+use crate::builders::soil;
+use crate::coupling::PlanterCoupling;
+use crate::dem::particles::Particles;
+use crate::dem::walls::Wall;
+use crate::dem::world::World;
+use crate::dem::Vec3;
+use crate::io::binary::{Decoder, Encoder, Persist};
+use crate::io::plot::{line_plot, Curve};
+use crate::io::vtk::write_pvd;
+use crate::mechanism::{Mechanism, MechanismConfig, UrdfModel};
+use crate::probes::balance::Balance;
+use crate::probes::body::BodyTracker;
+use crate::probes::{Moment, Probe};
+use crate::run::{RunControl, RunError, RunOptions, Summary};
+use crate::scenario::kinds::{from_table, KindSchema, KindSettings};
+use crate::scenario::Scenario;
+use parry3d_f64::math::Pose;
+use parry3d_f64::shape::Cuboid;
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use std::path::Path;
+use std::sync::Arc;
+
+/// The `[transplant]` table: the variant, the depth, which cup carries the pot, how the
+/// planter is read, beside the recipe of the bin and the pot ([`PotOnSoilSpec`], whose keys
+/// sit in the same table).
+#[derive(Clone, Debug, Serialize)]
+pub struct TransplantSpec {
+    /// The planter punches the hole (true), or the hole is made beforehand and the planter
+    /// passes above the surface (false).
+    pub planter_enters_hole: bool,
+    /// Planting depth: the carrying cup's tip at its lowest below the soil surface, m.
+    pub depth: f64,
+    /// Which of the mechanism's `tips` is the carrying cup's.
+    pub cup: usize,
+    /// The pot's bottom sits this far above the closed cup's tip at the start, m (on the
+    /// jaws, with a small gap).
+    pub pot_seat_above_tip: f64,
+    /// The joint whose load is the jaw opening load (default: the carrying cup's front jaw,
+    /// `cup<N>_jaw_front`).
+    pub jaw_joint: String,
+    /// DEM material of the planter's walls.
+    pub planter_material: String,
+    /// Without entry: the tip's lowest point is this far above the surface, m.
+    pub no_entry_clearance: f64,
+    /// The run stops once, after the lowest point, the tip is this far above the surface and
+    /// the pot's centre is slower than `rest_speed`, m.
+    pub leave_height: f64,
+    /// See `leave_height`, m/s.
+    pub rest_speed: f64,
+    /// The soil bin, the pot, their bonds and the bin's relaxation.
+    #[serde(flatten)]
+    pub assembly: PotOnSoilSpec,
+}
+
+/// The experiment's own keys of a `[transplant]` table.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TransplantKeys {
+    #[serde(default = "yes")]
+    planter_enters_hole: bool,
+    depth: f64,
+    #[serde(default)]
+    cup: usize,
+    #[serde(default = "default_seat")]
+    pot_seat_above_tip: f64,
+    jaw_joint: Option<String>,
+    #[serde(default = "default_planter_material")]
+    planter_material: String,
+    #[serde(default = "default_clearance")]
+    no_entry_clearance: f64,
+    #[serde(default = "default_leave_height")]
+    leave_height: f64,
+    #[serde(default = "default_rest_speed")]
+    rest_speed: f64,
+}
+
+const TRANSPLANT_KEYS: &[&str] = &[
+    "planter_enters_hole",
+    "depth",
+    "cup",
+    "pot_seat_above_tip",
+    "jaw_joint",
+    "planter_material",
+    "no_entry_clearance",
+    "leave_height",
+    "rest_speed",
+];
+
+fn yes() -> bool {
+    true
+}
+/// The closed jaws' inner faces are 12 mm apart (with their 2 mm half-thickness) 46 mm
+/// above the tip: where the 20 mm bottom of a 72-cell pot rests; 3 mm more of gap.
+fn default_seat() -> f64 {
+    0.049
+}
+fn default_planter_material() -> String {
+    "steel".into()
+}
+fn default_clearance() -> f64 {
+    0.005
+}
+fn default_leave_height() -> f64 {
+    0.02
+}
+fn default_rest_speed() -> f64 {
+    0.02
+}
+
+/// The settings of a transplant scenario: its `[transplant]` and `[mechanism]` tables.
+#[derive(Clone, Debug, Serialize)]
+pub struct TransplantSettings {
+    /// The `[transplant]` table.
+    pub transplant: TransplantSpec,
+    /// The `[mechanism]` table.
+    pub mechanism: MechanismConfig,
+}
+
+fn take_table(tables: &mut toml::Table, at: &str, name: &str) -> Result<toml::Table, String> {
+    match tables.remove(name) {
+        Some(toml::Value::Table(t)) => Ok(t),
+        Some(other) => Err(format!(
+            "{at}: key '{name}': expected a table, found {}",
+            other.type_str()
+        )),
+        None => Err(format!(
+            "{at}: key '{name}': missing; a transplant scenario needs [transplant] (depth, soil, pot) and [mechanism] (urdf, joints)"
+        )),
+    }
+}
+
+impl TransplantSettings {
+    fn parse(mut tables: toml::Table, at: &str) -> Result<Self, String> {
+        let transplant = take_table(&mut tables, at, "transplant")?;
+        let mechanism = take_table(&mut tables, at, "mechanism")?;
+        let (own, assembly) =
+            PotOnSoilSpec::split_from(transplant, at, "transplant", TRANSPLANT_KEYS)?;
+        let keys: TransplantKeys = from_table(own, at, "transplant")?;
+        let mechanism: MechanismConfig = from_table(mechanism, at, "mechanism")?;
+        let spec = TransplantSpec {
+            planter_enters_hole: keys.planter_enters_hole,
+            depth: keys.depth,
+            cup: keys.cup,
+            pot_seat_above_tip: keys.pot_seat_above_tip,
+            jaw_joint: keys
+                .jaw_joint
+                .unwrap_or_else(|| format!("cup{}_jaw_front", keys.cup)),
+            planter_material: keys.planter_material,
+            no_entry_clearance: keys.no_entry_clearance,
+            leave_height: keys.leave_height,
+            rest_speed: keys.rest_speed,
+            assembly,
+        };
+        let settings = Self {
+            transplant: spec,
+            mechanism,
+        };
+        settings.validate(at)?;
+        Ok(settings)
+    }
+
+    fn validate(&self, at: &str) -> Result<(), String> {
+        let s = &self.transplant;
+        let bad = |key: &str, found: String, expected: &str| {
+            Err(format!(
+                "{at}: key '{key}': found {found}, expected {expected}"
+            ))
+        };
+        for (key, v) in [
+            ("transplant.depth", s.depth),
+            ("transplant.pot_seat_above_tip", s.pot_seat_above_tip),
+            ("transplant.leave_height", s.leave_height),
+            ("transplant.rest_speed", s.rest_speed),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return bad(key, v.to_string(), "a value > 0");
+            }
+        }
+        if !(s.no_entry_clearance >= 0.0 && s.no_entry_clearance.is_finite()) {
+            return bad(
+                "transplant.no_entry_clearance",
+                s.no_entry_clearance.to_string(),
+                "a distance ≥ 0 (m)",
+            );
+        }
+        if s.depth >= s.assembly.soil.depth {
+            return bad(
+                "transplant.depth",
+                s.depth.to_string(),
+                &format!(
+                    "less than the bin's depth transplant.soil.depth = {}",
+                    s.assembly.soil.depth
+                ),
+            );
+        }
+        let m = &self.mechanism;
+        if m.urdf.is_empty() {
+            return bad("mechanism.urdf", "nothing".into(), "the planter's URDF file");
+        }
+        if s.cup >= m.tips.len() {
+            return bad(
+                "transplant.cup",
+                s.cup.to_string(),
+                &format!(
+                    "the index of one of the {} mechanism.tips",
+                    m.tips.len()
+                ),
+            );
+        }
+        if m.rotor_joint.is_none() {
+            return bad(
+                "mechanism.rotor_joint",
+                "nothing".into(),
+                "the rotor's joint (its torque is reported)",
+            );
+        }
+        Ok(())
+    }
+}
+
+fn parse_transplant(tables: toml::Table, at: &str) -> Result<Arc<dyn KindSettings>, String> {
+    Ok(Arc::new(TransplantSettings::parse(tables, at)?))
+}
+
+inventory::submit! {
+    KindSchema {
+        name: "transplant",
+        summary: "the study's transplanting run: a duckbill planter from URDF carries a bonded pot in one cup into a bonded soil bin, punches the hole (or releases over a ready one), opens its jaws; matrix loss, pot tilt and depth, hole size, jaw and drive loads",
+        tables: &["transplant", "mechanism"],
+        parse: parse_transplant,
+    }
+}
+
+impl KindSettings for TransplantSettings {
+    fn resolved(&self) -> serde_json::Map<String, serde_json::Value> {
+        let mut map = serde_json::Map::new();
+        map.insert("transplant".into(), json!(self.transplant));
+        map.insert("mechanism".into(), json!(self.mechanism));
+        map
+    }
+
+    fn describe(&self) -> Option<String> {
+        Some(format!(
+            "planting depth {} m, the planter {} the hole (bin and pot are built or read from the cache at run time)",
+            self.transplant.depth,
+            if self.transplant.planter_enters_hole {
+                "punches"
+            } else {
+                "does not enter"
+            }
+        ))
+    }
+
+    fn run(
+        &self,
+        scenario: &Scenario,
+        out: &Path,
+        options: &RunOptions,
+        control: &RunControl,
+    ) -> Result<Summary, RunError> {
+        let mut run = Transplant {
+            scenario,
+            settings: self,
+            out,
+            on: None,
+        };
+        run_loop::run(&mut run, scenario, out, options, control)
+    }
+
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+}
+
+/// A transplanting run on the run loop.
+pub struct Transplant<'a> {
+    scenario: &'a Scenario,
+    settings: &'a TransplantSettings,
+    /// The output directory (the planter's frames go there as the run goes).
+    out: &'a Path,
+    on: Option<Running>,
+}
+
+/// Peaks of the loads over the run (absolute values but the draft's).
+#[derive(Clone, Copy, Debug, Default)]
+struct Peaks {
+    draft: f64,
+    vertical: f64,
+    jaw_load: f64,
+    drive_torque: f64,
+}
+
+crate::persist_fields!(Peaks {
+    draft,
+    vertical,
+    jaw_load,
+    drive_torque
+});
+
+/// When the phases of the run happened (s from the start, NaN until they do).
+#[derive(Clone, Copy, Debug)]
+struct Phases {
+    tip_in_soil: f64,
+    jaws_open: f64,
+    lowest_point: f64,
+    lowest_tip_z: f64,
+    pot_in_hole: f64,
+    tip_out_of_soil: f64,
+}
+
+impl Default for Phases {
+    fn default() -> Self {
+        Self {
+            tip_in_soil: f64::NAN,
+            jaws_open: f64::NAN,
+            lowest_point: f64::NAN,
+            lowest_tip_z: f64::INFINITY,
+            pot_in_hole: f64::NAN,
+            tip_out_of_soil: f64::NAN,
+        }
+    }
+}
+
+crate::persist_fields!(Phases {
+    tip_in_soil,
+    jaws_open,
+    lowest_point,
+    lowest_tip_z,
+    pot_in_hole,
+    tip_out_of_soil
+});
+
+/// What a transplanting run keeps between steps.
+struct Running {
+    coupling: PlanterCoupling,
+    n_soil: u32,
+    surface: f64,
+    /// Where the hole is meant to be (the tip's scheduled lowest point), x and y.
+    hole_centre: Vec3,
+    soil_radius: f64,
+    dt: f64,
+    tip_link: usize,
+    jaw_joint: usize,
+    rotor_joint: usize,
+    pot: BodyTracker,
+    balance: Balance,
+    /// Stable ids of the pot's top and bottom thirds (the tilt is between their centroids).
+    pot_top: Vec<u32>,
+    pot_bottom: Vec<u32>,
+    peaks: Peaks,
+    phases: Phases,
+    /// (time, draft, vertical force) and (time, jaw load, drive torque) per series row.
+    force_curve: Vec<(f64, f64, f64)>,
+    torque_curve: Vec<(f64, f64, f64)>,
+    /// Planter frames written: (time, file relative to the output directory).
+    planter_frames: Vec<(f64, String)>,
+    frame_every: u64,
+    facts: serde_json::Map<String, serde_json::Value>,
+}
+
+impl Transplant<'_> {
+    fn running(&mut self) -> Result<&mut Running, String> {
+        self.on
+            .as_mut()
+            .ok_or_else(|| "the transplant was not set up".to_string())
+    }
+}
+
+/// The lowest point of `tip_link`'s scheduled path over `window` seconds of the mechanism's
+/// clock from now: (time, position).
+fn lowest_scheduled(mechanism: &Mechanism, tip_link: usize, window: f64) -> (f64, Vec3) {
+    const SAMPLES: usize = 4000;
+    let t0 = mechanism.time();
+    let mut best = (t0, Vec3::splat(f64::INFINITY));
+    for k in 0..=SAMPLES {
+        let t = t0 + window * k as f64 / SAMPLES as f64;
+        let p = mechanism.scheduled_motion(t)[tip_link].pose.translation;
+        if p.z < best.1.z {
+            best = (t, p);
+        }
+    }
+    best
+}
+
+/// Whether `link` is `ancestor` or hangs from it.
+fn hangs_from(model: &UrdfModel, link: usize, ancestor: usize) -> bool {
+    let mut at = link;
+    loop {
+        if at == ancestor {
+            return true;
+        }
+        match model.links[at].parent_joint {
+            Some(j) => at = model.joints[j].parent,
+            None => return false,
+        }
+    }
+}
+
+/// Removes from `soil` every sphere that the carrying cup (the link `cup` and every link
+/// hanging from it) touches anywhere on its scheduled path over `window` seconds: the hole
+/// the planter would punch, made before the run. Returns how many were removed.
+fn carve_swept_hole(
+    mechanism: &Mechanism,
+    cup: usize,
+    window: f64,
+    step_length: f64,
+    soil: &mut Vec<(Vec3, f64)>,
+) -> usize {
+    let model = mechanism.model();
+    let colliders: Vec<_> = mechanism
+        .colliders()
+        .iter()
+        .filter(|c| hangs_from(model, c.link, cup))
+        .collect();
+    let top = soil
+        .iter()
+        .map(|(c, r)| c.z + r)
+        .fold(f64::NEG_INFINITY, f64::max);
+    // Samples close enough that no sphere slips between two poses of a wall.
+    let t0 = mechanism.time();
+    let coarse = 400;
+    let mut longest: f64 = 0.0;
+    let mut last = mechanism.scheduled_motion(t0)[cup].pose.translation;
+    for k in 1..=coarse {
+        let p = mechanism.scheduled_motion(t0 + window * k as f64 / coarse as f64)[cup]
+            .pose
+            .translation;
+        longest = longest.max((p - last).length());
+        last = p;
+    }
+    let samples = ((coarse as f64 * longest / step_length).ceil() as usize).max(coarse);
+    let mut gone = vec![false; soil.len()];
+    for k in 0..=samples {
+        let t = t0 + window * k as f64 / samples as f64;
+        let motions = mechanism.scheduled_motion(t);
+        for c in &colliders {
+            let pose = motions[c.link].pose * c.local_pose;
+            let aabb = c.shape.compute_aabb(&pose);
+            if aabb.mins.z > top {
+                continue;
+            }
+            for (i, (centre, r)) in soil.iter().enumerate() {
+                if gone[i]
+                    || centre.x < aabb.mins.x - r
+                    || centre.x > aabb.maxs.x + r
+                    || centre.y < aabb.mins.y - r
+                    || centre.y > aabb.maxs.y + r
+                    || centre.z < aabb.mins.z - r
+                    || centre.z > aabb.maxs.z + r
+                {
+                    continue;
+                }
+                if c.shape.distance_to_point(&pose, *centre, true) < *r {
+                    gone[i] = true;
+                }
+            }
+        }
+    }
+    let before = soil.len();
+    let mut k = 0;
+    soil.retain(|_| {
+        k += 1;
+        !gone[k - 1]
+    });
+    before - soil.len()
+}
+
+/// The bin's floor and four side walls; the sides are boxes reaching `rim` above the floor,
+/// so that the pot carried round outside the bin's footprint meets none of them.
+fn bin(material: u16, length: f64, width: f64, rim: f64) -> Vec<Wall> {
+    let t = 0.01;
+    let side = |name: &str, centre: Vec3, half: Vec3| {
+        Wall::shape(
+            name,
+            material,
+            Arc::new(Cuboid::new(half)),
+            true,
+            Pose::from_translation(centre),
+        )
+    };
+    let h = 0.5 * rim;
+    vec![
+        Wall::plane("bin.floor", material, Vec3::ZERO, Vec3::Z),
+        side(
+            "bin.xmin",
+            Vec3::new(-t, 0.5 * width, h),
+            Vec3::new(t, 0.5 * width + 2.0 * t, h),
+        ),
+        side(
+            "bin.xmax",
+            Vec3::new(length + t, 0.5 * width, h),
+            Vec3::new(t, 0.5 * width + 2.0 * t, h),
+        ),
+        side(
+            "bin.ymin",
+            Vec3::new(0.5 * length, -t, h),
+            Vec3::new(0.5 * length, t, h),
+        ),
+        side(
+            "bin.ymax",
+            Vec3::new(0.5 * length, width + t, h),
+            Vec3::new(0.5 * length, t, h),
+        ),
+    ]
+}
+
+impl Experiment for Transplant<'_> {
+    fn set_up(&mut self, interrupted: &dyn Fn() -> bool) -> Result<Stepping, RunError> {
+        let scenario = self.scenario;
+        let spec = &self.settings.transplant;
+        let recipe = &spec.assembly;
+        let at = &scenario.origin;
+        let fail = |e: String| {
+            if interrupted() {
+                RunError::StoppedInSetup(e)
+            } else {
+                RunError::Failed(e)
+            }
+        };
+        let table = scenario.model.build(&scenario.model_origin)?;
+        let bond_params = scenario.model.bond_params(&table, &scenario.model_origin)?;
+        let material = |key: &str, name: &str| {
+            table
+                .index_of(name)
+                .ok_or_else(|| format!("{at}: {key} '{name}' is not in the model"))
+        };
+        let soil_m = material("transplant.soil.material", &recipe.soil.material)?;
+        let pot_m = material("transplant.pot.material", &recipe.pot.material)?;
+        let steel_m = material("transplant.planter_material", &spec.planter_material)?;
+        let cache = cache_dir(scenario, recipe);
+        let (mut soil_particles, soil_report) = cached(
+            &cache,
+            "soil",
+            &soil_recipe(scenario, &recipe.soil),
+            || soil::build(&recipe.soil, &table, interrupted),
+        )
+        .map_err(fail)?;
+        let pot_recipe = format!(
+            "pot-v1 {:?} {}",
+            recipe.pot,
+            material_recipe(scenario, &recipe.pot.material)
+        );
+        let (pot_particles, pot_report) = cached(&cache, "pot", &pot_recipe, || {
+            pot::build(&recipe.pot, &table, interrupted)
+        })
+        .map_err(fail)?;
+        let surface = soil_particles
+            .iter()
+            .map(|(c, r)| c.z + r)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let soil_radius = soil_particles
+            .iter()
+            .map(|(_, r)| *r)
+            .fold(f64::INFINITY, f64::min);
+
+        // Place the planter: the carrying tip's lowest point at the depth, mid-bin.
+        let duration = scenario.spec.time.duration;
+        let mut config = self.settings.mechanism.clone();
+        let probe = Mechanism::new(&config, &scenario.base_dir).map_err(|e| format!("{at}: {e}"))?;
+        let tip_link = probe.tip_link(spec.cup);
+        let (_, lowest) = lowest_scheduled(&probe, tip_link, duration);
+        let hole_centre = Vec3::new(0.5 * recipe.soil.length, 0.5 * recipe.soil.width, surface);
+        let shift = hole_centre - spec.depth * Vec3::Z - lowest;
+        for (r, s) in config.root_xyz_m.iter_mut().zip([shift.x, shift.y, shift.z]) {
+            *r += s;
+        }
+        let mut facts = serde_json::Map::new();
+        if !spec.planter_enters_hole {
+            let placed =
+                Mechanism::new(&config, &scenario.base_dir).map_err(|e| format!("{at}: {e}"))?;
+            let model = placed.model();
+            let cup = model.joints[model.links[tip_link]
+                .parent_joint
+                .ok_or_else(|| format!("{at}: the tip link has no parent joint"))?]
+            .parent;
+            let removed = carve_swept_hole(
+                &placed,
+                cup,
+                duration,
+                0.5 * soil_radius,
+                &mut soil_particles,
+            );
+            facts.insert("soil_removed_for_hole".into(), json!(removed));
+            config.root_xyz_m[2] += spec.depth + spec.no_entry_clearance;
+        }
+        let mechanism =
+            Mechanism::new(&config, &scenario.base_dir).map_err(|e| format!("{at}: {e}"))?;
+        let jaw_joint = mechanism
+            .joint_index(&spec.jaw_joint)
+            .map_err(|e| format!("{at}: key 'transplant.jaw_joint': {e}"))?;
+        let rotor_name = config.rotor_joint.clone().unwrap_or_default();
+        let rotor_joint = mechanism
+            .joint_index(&rotor_name)
+            .map_err(|e| format!("{at}: key 'mechanism.rotor_joint': {e}"))?;
+
+        // Particles: the bin, then the pot seated in the closed cup, moving with it.
+        let mut particles = Particles::new();
+        let soil_density = table.material(soil_m).density;
+        for (c, r) in &soil_particles {
+            particles.push(*c, *r, soil_m, soil_density);
+        }
+        let n_soil = particles.len() as u32;
+        let tip = mechanism.link_motion(tip_link);
+        let seat = tip.pose.translation + spec.pot_seat_above_tip * Vec3::Z;
+        let mut anchor = Vec::new();
+        let (mut pot_top, mut pot_bottom) = (Vec::new(), Vec::new());
+        let third = recipe.pot.height / 3.0;
+        for (c, r) in &pot_particles {
+            let id = particles.push(*c + seat, *r, pot_m, pot_report.particle_density);
+            if recipe.pot.is_anchor(*c, Vec3::ZERO) {
+                anchor.push(id);
+            }
+            if c.z > 2.0 * third {
+                pot_top.push(id);
+            } else if c.z < third {
+                pot_bottom.push(id);
+            }
+        }
+        let pot_mass: f64 = (n_soil as usize..particles.len())
+            .map(|k| particles.mass[k])
+            .sum();
+        let mut walls = bin(
+            soil_m,
+            recipe.soil.length,
+            recipe.soil.width,
+            surface + 4.0 * soil_radius,
+        );
+        let first_wall = walls.len();
+        walls.extend(PlanterCoupling::walls(&mechanism, steel_m));
+        let coupling = PlanterCoupling::new(mechanism, first_wall);
+        // A planter that starts in the soil would be met by overlaps no step resolves.
+        if let Some((id, wall)) = crate::coupling::particle_touching_link(
+            &particles,
+            &walls[first_wall..],
+            |id| id < n_soil,
+        ) {
+            return Err(RunError::Failed(format!(
+                "{at}: soil particle {id} lies in the planter's '{wall}' at the start: start the rotor earlier ([mechanism.joints.<rotor>] initial_deg) or plant shallower"
+            )));
+        }
+        let ts = scenario.time_step(&table, &particles)?;
+        for w in &ts.warnings {
+            eprintln!("warning: {at}: {w}");
+        }
+        let world_config = scenario.spec.solver.world_config(ts.dt);
+        let world_config = scenario
+            .spec
+            .guards
+            .apply(world_config, &table, &particles, &walls);
+        let mut world = World::new(particles, table.clone(), walls, world_config)
+            .map_err(|e| format!("{at}: {e}"))?;
+        let Relaxed {
+            soil_bonds,
+            pot_bonds,
+            relax_time,
+            relax_steps,
+            relax_speed,
+            relax_seconds,
+        } = bond_and_relax(
+            &mut world,
+            &bond_params,
+            BondAndRelax {
+                n_soil,
+                bond_radius_factor: recipe.bond_radius_factor,
+                soil_rmin: soil_radius,
+                pot_rayleigh_time: ts.rayleigh_time,
+                relax_time: recipe.soil_relax_time,
+                relax_speed: recipe.soil_relax_speed,
+            },
+            interrupted,
+        )
+        .map_err(|e| fail(format!("{at}: {e}")))?;
+        // The feed: the pot wakes at rest relative to its cup.
+        world.wake_where(|p, k| p.id[k] >= n_soil);
+        for k in 0..world.particles.len() {
+            if world.particles.id[k] >= n_soil {
+                world.particles.velocity[k] = tip.velocity_at(world.particles.position[k]);
+            }
+        }
+        world.restart_energy_account();
+        let started_at = world.time;
+
+        facts.insert("pot_particles".into(), json!(pot_report.particles));
+        facts.insert("soil_particles".into(), json!(n_soil));
+        facts.insert("soil_bed".into(), json!(soil_report));
+        facts.insert("pot".into(), json!(pot_report));
+        facts.insert(
+            "bonds_formed".into(),
+            json!({"soil": soil_bonds, "pot": pot_bonds}),
+        );
+        facts.insert(
+            "soil_relaxation".into(),
+            json!({"simulated_time_s": relax_time, "steps": relax_steps, "max_speed_after_m_s": relax_speed}),
+        );
+        facts.insert("planter_walls".into(), json!(coupling.mechanism.colliders().len()));
+        facts.insert("planter_root_xyz_m".into(), json!(config.root_xyz_m));
+        facts.insert("soil_surface_z_m".into(), json!(surface));
+
+        let steps = (duration / ts.dt).ceil() as u64;
+        let output = &scenario.spec.output;
+        let frame_every = if output.frame_interval > 0.0 {
+            ((output.frame_interval / ts.dt).round() as u64).max(1)
+        } else {
+            0
+        };
+        let columns = [
+            "tip_x_m",
+            "tip_z_m",
+            "rotor_deg",
+            "jaw_deg",
+            "draft_n",
+            "vertical_force_n",
+            "jaw_opening_load_nm",
+            "drive_torque_nm",
+            "pot_centre_z_m",
+            "bonds_broken",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        self.on = Some(Running {
+            coupling,
+            n_soil,
+            surface,
+            hole_centre,
+            soil_radius,
+            dt: ts.dt,
+            tip_link,
+            jaw_joint,
+            rotor_joint,
+            pot: BodyTracker::new(n_soil, pot_mass),
+            balance: Balance::new(anchor, n_soil, pot_mass),
+            pot_top,
+            pot_bottom,
+            peaks: Peaks::default(),
+            phases: Phases::default(),
+            force_curve: Vec::new(),
+            torque_curve: Vec::new(),
+            planter_frames: Vec::new(),
+            frame_every,
+            facts,
+        });
+        Ok(Stepping {
+            world,
+            time_step: ts,
+            steps,
+            time_origin: started_at,
+            columns,
+            sample_ends: false,
+            steps_before: 0,
+            setup_wall_seconds: relax_seconds,
+        })
+    }
+
+    fn before_step(&mut self, world: &mut World, _at: Moment) -> Result<(), RunError> {
+        let on = self.running()?;
+        on.coupling.before_step(world, on.dt);
+        Ok(())
+    }
+
+    fn after_step(&mut self, world: &World, at: Moment) -> Result<Flow, RunError> {
+        let spec = &self.settings.transplant;
+        let out = self.out;
+        let on = self.running()?;
+        on.coupling.after_step(world);
+        on.pot.observe(world, at)?;
+        let force = on.coupling.total_force();
+        let peaks = &mut on.peaks;
+        peaks.draft = peaks.draft.max(-force.x);
+        peaks.vertical = peaks.vertical.max(force.z.abs());
+        peaks.jaw_load = peaks
+            .jaw_load
+            .max(on.coupling.load_about_joint(on.jaw_joint).abs());
+        peaks.drive_torque = peaks
+            .drive_torque
+            .max(on.coupling.load_about_joint(on.rotor_joint).abs());
+        let tip = on.coupling.mechanism.link_motion(on.tip_link).pose.translation;
+        let ph = &mut on.phases;
+        if tip.z < on.surface && ph.tip_in_soil.is_nan() {
+            ph.tip_in_soil = at.time;
+        }
+        if tip.z < ph.lowest_tip_z {
+            ph.lowest_tip_z = tip.z;
+            ph.lowest_point = at.time;
+        }
+        let past_lowest = at.time > ph.lowest_point && tip.z > ph.lowest_tip_z + 1e-4;
+        if past_lowest && tip.z > on.surface && ph.tip_out_of_soil.is_nan() && !ph.tip_in_soil.is_nan()
+        {
+            ph.tip_out_of_soil = at.time;
+        }
+        if ph.jaws_open.is_nan()
+            && on.coupling.mechanism.joint_position(on.jaw_joint).abs() > 1f64.to_radians()
+        {
+            ph.jaws_open = at.time;
+        }
+        if ph.pot_in_hole.is_nan() && on.pot.centre().z < on.surface {
+            ph.pot_in_hole = at.time;
+        }
+        let in_hole = !ph.pot_in_hole.is_nan();
+        if on.frame_every > 0 && at.step.is_multiple_of(on.frame_every) {
+            write_planter_frame(on, out, at.time)?;
+        }
+        let left = past_lowest && tip.z > on.surface + spec.leave_height;
+        let resting = on.pot.velocity().length() < spec.rest_speed;
+        Ok(if left && resting && in_hole {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        })
+    }
+
+    fn sample(&mut self, world: &World, at: Moment, row: &mut Vec<f64>) -> Result<(), String> {
+        let on = self.running()?;
+        let m = &on.coupling.mechanism;
+        let tip = m.link_motion(on.tip_link).pose.translation;
+        let force = on.coupling.total_force();
+        let jaw = on.coupling.load_about_joint(on.jaw_joint);
+        let drive = on.coupling.load_about_joint(on.rotor_joint);
+        row.extend([
+            tip.x,
+            tip.z,
+            m.joint_position(on.rotor_joint).to_degrees(),
+            m.joint_position(on.jaw_joint).to_degrees(),
+            -force.x,
+            force.z,
+            jaw,
+            drive,
+            on.pot.centre().z,
+            world.bonds.broken_count() as f64,
+        ]);
+        on.force_curve.push((at.time, -force.x, force.z));
+        on.torque_curve.push((at.time, jaw, drive));
+        Ok(())
+    }
+
+    fn finish(
+        &mut self,
+        world: &World,
+        out: &Path,
+        _run: Finished,
+    ) -> Result<serde_json::Map<String, serde_json::Value>, RunError> {
+        let spec = &self.settings.transplant;
+        let name = &self.scenario.spec.name;
+        let on = self.on.take().ok_or("the transplant was not set up")?;
+        let weighing = on.balance.weigh(world);
+        let held = world.bonded_components(on.balance.anchor());
+        let index = world.particles.index_of_ids();
+        let p = &world.particles;
+        let is_held = |id: &u32| held.binary_search(id).is_ok();
+        let centroid = |ids: &[u32]| {
+            let (mut sum, mut n) = (Vec3::ZERO, 0.0);
+            for id in ids.iter().filter(|id| is_held(id)) {
+                if let Some(k) = index.get(*id as usize).copied().flatten() {
+                    sum += p.position[k as usize];
+                    n += 1.0;
+                }
+            }
+            (n > 0.0).then(|| sum / n)
+        };
+        let tilt_deg = match (centroid(&on.pot_top), centroid(&on.pot_bottom)) {
+            (Some(top), Some(bottom)) => {
+                let axis = (top - bottom).normalize();
+                axis.z.clamp(-1.0, 1.0).acos().to_degrees()
+            }
+            _ => f64::NAN,
+        };
+        let pot_top = held
+            .iter()
+            .filter(|&&id| id >= on.n_soil)
+            .filter_map(|&id| index.get(id as usize).copied().flatten())
+            .map(|k| p.position[k as usize].z + p.radius[k as usize])
+            .fold(f64::NEG_INFINITY, f64::max);
+        let (hole_length, hole_width) = hole_size(world, on.n_soil, on.surface, on.hole_centre, on.soil_radius);
+        line_plot(
+            &out.join("planter_forces.svg"),
+            &format!("{name}: soil forces on the planter"),
+            "time (s)",
+            "force (N)",
+            &[
+                Curve {
+                    label: "draft (−x)",
+                    points: on.force_curve.iter().map(|r| (r.0, r.1)).collect(),
+                },
+                Curve {
+                    label: "vertical (+z)",
+                    points: on.force_curve.iter().map(|r| (r.0, r.2)).collect(),
+                },
+            ],
+            false,
+        )?;
+        line_plot(
+            &out.join("planter_torques.svg"),
+            &format!("{name}: jaw opening load and drive torque"),
+            "time (s)",
+            "moment (N·m)",
+            &[
+                Curve {
+                    label: "jaw opening load",
+                    points: on.torque_curve.iter().map(|r| (r.0, r.1)).collect(),
+                },
+                Curve {
+                    label: "drive torque about the rotor",
+                    points: on.torque_curve.iter().map(|r| (r.0, r.2)).collect(),
+                },
+            ],
+            false,
+        )?;
+        let ph = on.phases;
+        let mut obs = serde_json::Map::new();
+        obs.insert("planter_enters_hole".into(), json!(spec.planter_enters_hole));
+        obs.insert("planting_depth_m".into(), json!(spec.depth));
+        obs.insert("matrix_loss_pct".into(), json!(weighing.loss_pct));
+        obs.insert("pot_tilt_deg".into(), json!(tilt_deg));
+        obs.insert(
+            "pot_top_depth_mm".into(),
+            json!((on.surface - pot_top) * 1e3),
+        );
+        obs.insert("hole_length_mm".into(), json!(hole_length * 1e3));
+        obs.insert("hole_width_mm".into(), json!(hole_width * 1e3));
+        obs.insert("peak_jaw_opening_load_nm".into(), json!(on.peaks.jaw_load));
+        obs.insert("peak_draft_n".into(), json!(on.peaks.draft));
+        obs.insert("peak_vertical_force_n".into(), json!(on.peaks.vertical));
+        obs.insert("peak_drive_torque_nm".into(), json!(on.peaks.drive_torque));
+        obs.insert(
+            "phase_times_s".into(),
+            json!({
+                "feed": 0.0,
+                "tip_in_soil": ph.tip_in_soil,
+                "jaws_open": ph.jaws_open,
+                "lowest_point": ph.lowest_point,
+                "pot_in_hole": ph.pot_in_hole,
+                "tip_out_of_soil": ph.tip_out_of_soil,
+            }),
+        );
+        obs.insert(
+            "lowest_tip_depth_mm".into(),
+            json!((on.surface - ph.lowest_tip_z) * 1e3),
+        );
+        obs.insert("bonds_broken".into(), json!(world.bonds.broken_count()));
+        obs.insert("pot_mass_kg".into(), json!(on.pot.mass()));
+        obs.extend(on.facts);
+        Ok(obs)
+    }
+
+    fn save(&self, out: &mut Encoder) {
+        if let Some(on) = &self.on {
+            on.coupling.save(out);
+            on.peaks.save(out);
+            on.phases.save(out);
+            on.force_curve.save(out);
+            on.torque_curve.save(out);
+            on.planter_frames.save(out);
+        }
+    }
+
+    fn restore(&mut self, input: &mut Decoder) -> Result<(), String> {
+        let on = self.running()?;
+        on.coupling.restore(input)?;
+        on.peaks = Persist::load(input)?;
+        on.phases = Persist::load(input)?;
+        on.force_curve = Persist::load(input)?;
+        on.torque_curve = Persist::load(input)?;
+        on.planter_frames = Persist::load(input)?;
+        Ok(())
+    }
+}
+
+/// Writes the planter as it is now into `frames/planter_NNNNNN.vtu`, listed in `planter.pvd`.
+fn write_planter_frame(on: &mut Running, out: &Path, time: f64) -> Result<(), String> {
+    let name = format!("frames/planter_{:06}.vtu", on.planter_frames.len());
+    std::fs::create_dir_all(out.join("frames")).map_err(|e| format!("{}: {e}", out.display()))?;
+    on.coupling.write_vtu(&out.join(&name))?;
+    on.planter_frames.push((time, name));
+    write_pvd(&out.join("planter.pvd"), &on.planter_frames)
+}
+
+/// The hole's length (along x) and width (along y) at the end: the run of soil columns
+/// (squares of one sphere diameter) through `centre` whose top lies more than two sphere
+/// diameters below the surface.
+fn hole_size(world: &World, n_soil: u32, surface: f64, centre: Vec3, radius: f64) -> (f64, f64) {
+    let cell = 2.0 * radius;
+    let p = &world.particles;
+    let top_of = |x: f64, y: f64| {
+        (0..p.len())
+            .filter(|&k| p.id[k] < n_soil)
+            .filter(|&k| {
+                (p.position[k].x - x).abs() < 0.5 * cell && (p.position[k].y - y).abs() < 0.5 * cell
+            })
+            .map(|k| p.position[k].z + p.radius[k])
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let deep = |x: f64, y: f64| top_of(x, y) < surface - 2.0 * cell;
+    let extent = |along: Vec3| {
+        let mut length = 0.0;
+        if !deep(centre.x, centre.y) {
+            return 0.0;
+        }
+        for sign in [-1.0, 1.0] {
+            let mut k = 1.0;
+            while k < 200.0 {
+                let q = centre + along * (sign * k * cell);
+                if !deep(q.x, q.y) {
+                    break;
+                }
+                k += 1.0;
+            }
+            length += (k - 0.5) * cell;
+        }
+        length
+    };
+    (extent(Vec3::X), extent(Vec3::Y))
+}

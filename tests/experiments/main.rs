@@ -11,3 +11,4 @@ mod pot_on_soil;
 mod resume_kinds;
 mod soil_cache_recipes;
 mod soil_compaction;
+mod transplant;

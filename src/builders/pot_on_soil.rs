@@ -490,9 +490,7 @@ pub fn bond_and_relax(
     world.config.wake_speed = f64::INFINITY;
     while world.time < how.relax_time {
         for _ in 0..50 {
-            world
-                .step()
-                .map_err(|e| format!("soil bed: {e}"))?;
+            world.step().map_err(|e| format!("soil bed: {e}"))?;
         }
         relax_steps += 50;
         if world.max_awake_speed() < calm {

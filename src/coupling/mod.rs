@@ -256,9 +256,7 @@ pub fn particle_touching_link(
         let aabb = shape.compute_aabb(&wall.pose);
         for k in 0..particles.len() {
             let (c, r) = (particles.position[k], particles.radius[k]);
-            if !selected(particles.id[k])
-                || (c - c.clamp(aabb.mins, aabb.maxs)).length() > r
-            {
+            if !selected(particles.id[k]) || (c - c.clamp(aabb.mins, aabb.maxs)).length() > r {
                 continue;
             }
             if shape.distance_to_point(&wall.pose, c, true) < r {

@@ -18,8 +18,8 @@
 use super::run_loop::{self, Experiment, Finished, Flow, Stepping};
 use crate::builders::pot;
 use crate::builders::pot_on_soil::{
-    bond_and_relax, cache_dir, cached, material_recipe, soil_recipe, BondAndRelax,
-    PotOnSoilSpec, Relaxed,
+    bond_and_relax, cache_dir, cached, material_recipe, soil_recipe, BondAndRelax, PotOnSoilSpec,
+    Relaxed,
 };
 use crate::builders::soil;
 use crate::coupling::PlanterCoupling;
@@ -219,16 +219,17 @@ impl TransplantSettings {
         }
         let m = &self.mechanism;
         if m.urdf.is_empty() {
-            return bad("mechanism.urdf", "nothing".into(), "the planter's URDF file");
+            return bad(
+                "mechanism.urdf",
+                "nothing".into(),
+                "the planter's URDF file",
+            );
         }
         if s.cup >= m.tips.len() {
             return bad(
                 "transplant.cup",
                 s.cup.to_string(),
-                &format!(
-                    "the index of one of the {} mechanism.tips",
-                    m.tips.len()
-                ),
+                &format!("the index of one of the {} mechanism.tips", m.tips.len()),
             );
         }
         if m.rotor_joint.is_none() {
@@ -552,13 +553,11 @@ impl Experiment for Transplant<'_> {
         let pot_m = material("transplant.pot.material", &recipe.pot.material)?;
         let steel_m = material("transplant.planter_material", &spec.planter_material)?;
         let cache = cache_dir(scenario, recipe);
-        let (mut soil_particles, soil_report) = cached(
-            &cache,
-            "soil",
-            &soil_recipe(scenario, &recipe.soil),
-            || soil::build(&recipe.soil, &table, interrupted),
-        )
-        .map_err(fail)?;
+        let (mut soil_particles, soil_report) =
+            cached(&cache, "soil", &soil_recipe(scenario, &recipe.soil), || {
+                soil::build(&recipe.soil, &table, interrupted)
+            })
+            .map_err(fail)?;
         let pot_recipe = format!(
             "pot-v1 {:?} {}",
             recipe.pot,
@@ -580,12 +579,17 @@ impl Experiment for Transplant<'_> {
         // Place the planter: the carrying tip's lowest point at the depth, mid-bin.
         let duration = scenario.spec.time.duration;
         let mut config = self.settings.mechanism.clone();
-        let probe = Mechanism::new(&config, &scenario.base_dir).map_err(|e| format!("{at}: {e}"))?;
+        let probe =
+            Mechanism::new(&config, &scenario.base_dir).map_err(|e| format!("{at}: {e}"))?;
         let tip_link = probe.tip_link(spec.cup);
         let (_, lowest) = lowest_scheduled(&probe, tip_link, duration);
         let hole_centre = Vec3::new(0.5 * recipe.soil.length, 0.5 * recipe.soil.width, surface);
         let shift = hole_centre - spec.depth * Vec3::Z - lowest;
-        for (r, s) in config.root_xyz_m.iter_mut().zip([shift.x, shift.y, shift.z]) {
+        for (r, s) in config
+            .root_xyz_m
+            .iter_mut()
+            .zip([shift.x, shift.y, shift.z])
+        {
             *r += s;
         }
         let mut facts = serde_json::Map::new();
@@ -653,11 +657,11 @@ impl Experiment for Transplant<'_> {
         walls.extend(PlanterCoupling::walls(&mechanism, steel_m));
         let coupling = PlanterCoupling::new(mechanism, first_wall);
         // A planter that starts in the soil would be met by overlaps no step resolves.
-        if let Some((id, wall)) = crate::coupling::particle_touching_link(
-            &particles,
-            &walls[first_wall..],
-            |id| id < n_soil,
-        ) {
+        if let Some((id, wall)) =
+            crate::coupling::particle_touching_link(&particles, &walls[first_wall..], |id| {
+                id < n_soil
+            })
+        {
             return Err(RunError::Failed(format!(
                 "{at}: soil particle {id} lies in the planter's '{wall}' at the start: start the rotor earlier ([mechanism.joints.<rotor>] initial_deg) or plant shallower"
             )));
@@ -716,7 +720,10 @@ impl Experiment for Transplant<'_> {
             "soil_relaxation".into(),
             json!({"simulated_time_s": relax_time, "steps": relax_steps, "max_speed_after_m_s": relax_speed}),
         );
-        facts.insert("planter_walls".into(), json!(coupling.mechanism.colliders().len()));
+        facts.insert(
+            "planter_walls".into(),
+            json!(coupling.mechanism.colliders().len()),
+        );
         facts.insert("planter_root_xyz_m".into(), json!(config.root_xyz_m));
         facts.insert("soil_surface_z_m".into(), json!(surface));
 
@@ -798,7 +805,12 @@ impl Experiment for Transplant<'_> {
         peaks.drive_torque = peaks
             .drive_torque
             .max(on.coupling.load_about_joint(on.rotor_joint).abs());
-        let tip = on.coupling.mechanism.link_motion(on.tip_link).pose.translation;
+        let tip = on
+            .coupling
+            .mechanism
+            .link_motion(on.tip_link)
+            .pose
+            .translation;
         let ph = &mut on.phases;
         if tip.z < on.surface && ph.tip_in_soil.is_nan() {
             ph.tip_in_soil = at.time;
@@ -808,7 +820,10 @@ impl Experiment for Transplant<'_> {
             ph.lowest_point = at.time;
         }
         let past_lowest = at.time > ph.lowest_point && tip.z > ph.lowest_tip_z + 1e-4;
-        if past_lowest && tip.z > on.surface && ph.tip_out_of_soil.is_nan() && !ph.tip_in_soil.is_nan()
+        if past_lowest
+            && tip.z > on.surface
+            && ph.tip_out_of_soil.is_nan()
+            && !ph.tip_in_soil.is_nan()
         {
             ph.tip_out_of_soil = at.time;
         }
@@ -894,7 +909,8 @@ impl Experiment for Transplant<'_> {
             .filter_map(|&id| index.get(id as usize).copied().flatten())
             .map(|k| p.position[k as usize].z + p.radius[k as usize])
             .fold(f64::NEG_INFINITY, f64::max);
-        let (hole_length, hole_width) = hole_size(world, on.n_soil, on.surface, on.hole_centre, on.soil_radius);
+        let (hole_length, hole_width) =
+            hole_size(world, on.n_soil, on.surface, on.hole_centre, on.soil_radius);
         line_plot(
             &out.join("planter_forces.svg"),
             &format!("{name}: soil forces on the planter"),
@@ -931,7 +947,10 @@ impl Experiment for Transplant<'_> {
         )?;
         let ph = on.phases;
         let mut obs = serde_json::Map::new();
-        obs.insert("planter_enters_hole".into(), json!(spec.planter_enters_hole));
+        obs.insert(
+            "planter_enters_hole".into(),
+            json!(spec.planter_enters_hole),
+        );
         obs.insert("planting_depth_m".into(), json!(spec.depth));
         obs.insert("matrix_loss_pct".into(), json!(weighing.loss_pct));
         obs.insert("pot_tilt_deg".into(), json!(tilt_deg));

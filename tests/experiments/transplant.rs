@@ -20,13 +20,13 @@ fn reduced(dir: &Path, edit: impl Fn(String) -> String) -> PathBuf {
     let text = std::fs::read_to_string(root.join("scenarios/transplant-reduced.toml")).unwrap();
     let models = root.join("models");
     let text = text
-        .replace(
-            "\"../models/",
-            &format!("\"{}/", models.display()),
-        )
+        .replace("\"../models/", &format!("\"{}/", models.display()))
         .replace(
             "[transplant]\n",
-            &format!("[transplant]\ncache_dir = \"{}\"\n", dir.join("cache").display()),
+            &format!(
+                "[transplant]\ncache_dir = \"{}\"\n",
+                dir.join("cache").display()
+            ),
         );
     let file = dir.join("case.toml");
     std::fs::write(&file, edit(text)).unwrap();
@@ -72,7 +72,13 @@ fn a_malformed_transplant_or_mechanism_table_names_the_file_and_key() {
     let dir = temp_dir("transplant-keys");
     for (edit, key) in [
         (("depth = 0.035", "deepness = 0.035"), "deepness"),
-        (("rotor_joint = \"rotor\"", "rotor_joint = \"rotor\"\nrotor_speed = 3"), "rotor_speed"),
+        (
+            (
+                "rotor_joint = \"rotor\"",
+                "rotor_joint = \"rotor\"\nrotor_speed = 3",
+            ),
+            "rotor_speed",
+        ),
         (("depth = 0.035", "depth = -0.035"), "transplant.depth"),
         (("cup = 0", "cup = 9"), "transplant.cup"),
     ] {

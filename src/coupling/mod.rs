@@ -177,9 +177,9 @@ impl PlanterCoupling {
         Ok(())
     }
 
-    /// Writes the mechanism's colliders, posed as they are now, as one ParaView file of
-    /// triangles with the link index of each (`link` cell data).
-    pub fn write_vtu(&self, path: &Path) -> Result<(), String> {
+    /// The surfaces of the mechanism's colliders, posed as they are now: the points, the
+    /// triangles (indices into the points) and the link of each triangle.
+    pub fn surfaces(&self) -> (Vec<Vec3>, Vec<[u32; 3]>, Vec<u32>) {
         let mut points = Vec::new();
         let mut triangles = Vec::new();
         let mut links = Vec::new();
@@ -193,6 +193,13 @@ impl PlanterCoupling {
                 links.push(c.link as u32);
             }
         }
+        (points, triangles, links)
+    }
+
+    /// Writes the mechanism's colliders, posed as they are now, as one ParaView file of
+    /// triangles with the link index of each (`link` cell data).
+    pub fn write_vtu(&self, path: &Path) -> Result<(), String> {
+        let (points, triangles, links) = self.surfaces();
         crate::io::vtk::write_triangles_vtu(path, &points, &triangles, &links)
     }
 }
@@ -233,8 +240,13 @@ pub fn particle_inside_link(world: &World, coupling: &PlanterCoupling) -> Option
         let WallGeometry::Shape { shape, .. } = &wall.geometry else {
             continue;
         };
+        let aabb = shape.compute_aabb(&wall.pose);
         for i in 0..p.len() {
-            if shape.contains_point(&wall.pose, p.position[i]) {
+            let c = p.position[i];
+            if c.cmplt(aabb.mins).any() || c.cmpgt(aabb.maxs).any() {
+                continue;
+            }
+            if shape.contains_point(&wall.pose, c) {
                 return Some((p.id[i], wall.name.clone()));
             }
         }

@@ -29,6 +29,7 @@ use crate::dem::world::World;
 use crate::dem::Vec3;
 use crate::io::binary::{Decoder, Encoder, Persist};
 use crate::io::plot::{line_plot, Curve};
+use crate::io::render::{Camera, Image, Scene, Section, Sphere, Triangle};
 use crate::io::vtk::write_pvd;
 use crate::mechanism::{Mechanism, MechanismConfig, UrdfModel};
 use crate::probes::balance::Balance;
@@ -71,6 +72,12 @@ pub struct TransplantSpec {
     pub leave_height: f64,
     /// See `leave_height`, m/s.
     pub rest_speed: f64,
+    /// The run starts with the carrying cup's tip this far above the surface, on its way
+    /// down to the lowest point (the mechanism's clock is set there), m.
+    pub start_above_surface: f64,
+    /// Every this many steps the run checks that no particle's centre lies inside a
+    /// planter wall (tunnelled into a jaw), and stops naming it if one does; 0: never.
+    pub inside_check_every: u64,
     /// The soil bin, the pot, their bonds and the bin's relaxation.
     #[serde(flatten)]
     pub assembly: PotOnSoilSpec,
@@ -96,6 +103,10 @@ struct TransplantKeys {
     leave_height: f64,
     #[serde(default = "default_rest_speed")]
     rest_speed: f64,
+    #[serde(default = "default_start_above_surface")]
+    start_above_surface: f64,
+    #[serde(default = "default_inside_check_every")]
+    inside_check_every: u64,
 }
 
 const TRANSPLANT_KEYS: &[&str] = &[
@@ -108,6 +119,8 @@ const TRANSPLANT_KEYS: &[&str] = &[
     "no_entry_clearance",
     "leave_height",
     "rest_speed",
+    "start_above_surface",
+    "inside_check_every",
 ];
 
 fn yes() -> bool {
@@ -129,6 +142,12 @@ fn default_leave_height() -> f64 {
 }
 fn default_rest_speed() -> f64 {
     0.02
+}
+fn default_start_above_surface() -> f64 {
+    0.01
+}
+fn default_inside_check_every() -> u64 {
+    10
 }
 
 /// The settings of a transplant scenario: its `[transplant]` and `[mechanism]` tables.
@@ -173,6 +192,8 @@ impl TransplantSettings {
             no_entry_clearance: keys.no_entry_clearance,
             leave_height: keys.leave_height,
             rest_speed: keys.rest_speed,
+            start_above_surface: keys.start_above_surface,
+            inside_check_every: keys.inside_check_every,
             assembly,
         };
         let settings = Self {
@@ -195,6 +216,7 @@ impl TransplantSettings {
             ("transplant.pot_seat_above_tip", s.pot_seat_above_tip),
             ("transplant.leave_height", s.leave_height),
             ("transplant.rest_speed", s.rest_speed),
+            ("transplant.start_above_surface", s.start_above_surface),
         ] {
             if !(v > 0.0 && v.is_finite()) {
                 return bad(key, v.to_string(), "a value > 0");
@@ -379,6 +401,11 @@ struct Running {
     torque_curve: Vec<(f64, f64, f64)>,
     /// Planter frames written: (time, file relative to the output directory).
     planter_frames: Vec<(f64, String)>,
+    /// Phase pictures written: (time, file relative to the output directory).
+    pictures: Vec<(f64, String)>,
+    /// The side view of the pictures, and the plane (y) cutting the bin through the hole.
+    camera: Camera,
+    section_y: f64,
     frame_every: u64,
     facts: serde_json::Map<String, serde_json::Value>,
 }
@@ -392,10 +419,9 @@ impl Transplant<'_> {
 }
 
 /// The lowest point of `tip_link`'s scheduled path over `window` seconds of the mechanism's
-/// clock from now: (time, position).
-fn lowest_scheduled(mechanism: &Mechanism, tip_link: usize, window: f64) -> (f64, Vec3) {
+/// clock from `t0`: (time, position).
+fn lowest_scheduled(mechanism: &Mechanism, tip_link: usize, t0: f64, window: f64) -> (f64, Vec3) {
     const SAMPLES: usize = 4000;
-    let t0 = mechanism.time();
     let mut best = (t0, Vec3::splat(f64::INFINITY));
     for k in 0..=SAMPLES {
         let t = t0 + window * k as f64 / SAMPLES as f64;
@@ -405,6 +431,21 @@ fn lowest_scheduled(mechanism: &Mechanism, tip_link: usize, window: f64) -> (f64
         }
     }
     best
+}
+
+/// The last time before `t_low`, within `window` seconds, at which `tip_link`'s scheduled
+/// height is `z` or more (to a ten-thousandth of the window), if any.
+fn last_time_above(
+    mechanism: &Mechanism,
+    tip_link: usize,
+    t_low: f64,
+    window: f64,
+    z: f64,
+) -> Option<f64> {
+    const SAMPLES: usize = 10_000;
+    (0..=SAMPLES)
+        .map(|k| t_low - window * k as f64 / SAMPLES as f64)
+        .find(|&t| mechanism.scheduled_motion(t)[tip_link].pose.translation.z >= z)
 }
 
 /// Whether `link` is `ancestor` or hangs from it.
@@ -582,9 +623,32 @@ impl Experiment for Transplant<'_> {
         let probe =
             Mechanism::new(&config, &scenario.base_dir).map_err(|e| format!("{at}: {e}"))?;
         let tip_link = probe.tip_link(spec.cup);
-        let (_, lowest) = lowest_scheduled(&probe, tip_link, duration);
+        let rotor_name = config.rotor_joint.clone().unwrap_or_default();
+        let rotor_joint = probe
+            .joint_index(&rotor_name)
+            .map_err(|e| format!("{at}: key 'mechanism.rotor_joint': {e}"))?;
+        let t0 = probe.time();
+        let rate = probe.scheduled_joints(t0 + 1e-9).1[rotor_joint];
+        if !(rate.abs() > 0.0 && rate.is_finite()) {
+            return Err(RunError::Failed(format!(
+                "{at}: key 'mechanism.joints.{rotor_name}': the rotor does not turn (rate {rate} rad/s); a transplant needs a turning rotor"
+            )));
+        }
+        let period = std::f64::consts::TAU / rate.abs();
+        // The next lowest point at least half a turn on, so that the way down lies ahead.
+        let (t_low, lowest) = lowest_scheduled(&probe, tip_link, t0 + 0.5 * period, period);
         let hole_centre = Vec3::new(0.5 * recipe.soil.length, 0.5 * recipe.soil.width, surface);
         let shift = hole_centre - spec.depth * Vec3::Z - lowest;
+        let start_z = surface + spec.start_above_surface - shift.z;
+        let t_start = last_time_above(&probe, tip_link, t_low, 0.5 * period, start_z).ok_or_else(
+            || {
+                format!(
+                    "{at}: key 'transplant.start_above_surface': the carrying tip is never {} m above the surface in the half turn before its lowest point",
+                    spec.start_above_surface
+                )
+            },
+        )?;
+        config.initial_time_s = t_start;
         for (r, s) in config
             .root_xyz_m
             .iter_mut()
@@ -616,10 +680,6 @@ impl Experiment for Transplant<'_> {
         let jaw_joint = mechanism
             .joint_index(&spec.jaw_joint)
             .map_err(|e| format!("{at}: key 'transplant.jaw_joint': {e}"))?;
-        let rotor_name = config.rotor_joint.clone().unwrap_or_default();
-        let rotor_joint = mechanism
-            .joint_index(&rotor_name)
-            .map_err(|e| format!("{at}: key 'mechanism.rotor_joint': {e}"))?;
 
         // Particles: the bin, then the pot seated in the closed cup, moving with it.
         let mut particles = Particles::new();
@@ -768,6 +828,9 @@ impl Experiment for Transplant<'_> {
             force_curve: Vec::new(),
             torque_curve: Vec::new(),
             planter_frames: Vec::new(),
+            pictures: Vec::new(),
+            camera: side_view(recipe.soil.length, surface, hole_centre.y),
+            section_y: hole_centre.y,
             frame_every,
             facts,
         });
@@ -794,6 +857,14 @@ impl Experiment for Transplant<'_> {
         let out = self.out;
         let on = self.running()?;
         on.coupling.after_step(world);
+        if spec.inside_check_every > 0 && at.step.is_multiple_of(spec.inside_check_every) {
+            if let Some((id, wall)) = crate::coupling::particle_inside_link(world, &on.coupling) {
+                return Err(RunError::Unstable(format!(
+                    "{}: step {}: particle {id} is inside the planter's '{wall}': it went through the wall's surface (a smaller time step, [time] rayleigh_fraction, or a thicker part in the URDF keeps it out)",
+                    self.scenario.origin, at.step
+                )));
+            }
+        }
         on.pot.observe(world, at)?;
         let force = on.coupling.total_force();
         let peaks = &mut on.peaks;
@@ -836,6 +907,16 @@ impl Experiment for Transplant<'_> {
             ph.pot_in_hole = at.time;
         }
         let in_hole = !ph.pot_in_hole.is_nan();
+        let (jaws_open, past) = (!ph.jaws_open.is_nan(), past_lowest);
+        let next = match on.pictures.len() {
+            0 => Some("a-start"),
+            1 if jaws_open => Some("b-jaws-open"),
+            2 if past => Some("c-lowest-point"),
+            _ => None,
+        };
+        if let Some(label) = next {
+            take_picture(world, on, out, label, at.time)?;
+        }
         if on.frame_every > 0 && at.step.is_multiple_of(on.frame_every) {
             write_planter_frame(on, out, at.time)?;
         }
@@ -945,6 +1026,14 @@ impl Experiment for Transplant<'_> {
             ],
             false,
         )?;
+        let mut on = on;
+        take_picture(world, &mut on, out, "d-end", world.time)?;
+        let montage: Vec<Image> = on
+            .pictures
+            .iter()
+            .map(|(_, file)| Image::read_png(&out.join(file)))
+            .collect::<Result<_, _>>()?;
+        Image::row(&montage, 8, BACKGROUND).write_png(&out.join("phases.png"))?;
         let ph = on.phases;
         let mut obs = serde_json::Map::new();
         obs.insert(
@@ -993,6 +1082,7 @@ impl Experiment for Transplant<'_> {
             on.force_curve.save(out);
             on.torque_curve.save(out);
             on.planter_frames.save(out);
+            on.pictures.save(out);
         }
     }
 
@@ -1004,8 +1094,81 @@ impl Experiment for Transplant<'_> {
         on.force_curve = Persist::load(input)?;
         on.torque_curve = Persist::load(input)?;
         on.planter_frames = Persist::load(input)?;
+        on.pictures = Persist::load(input)?;
         Ok(())
     }
+}
+
+const BACKGROUND: [u8; 3] = [255, 255, 255];
+const SOIL_COLOUR: [u8; 3] = [150, 112, 74];
+const POT_COLOUR: [u8; 3] = [64, 150, 62];
+const LOST_COLOUR: [u8; 3] = [235, 150, 30];
+const PLANTER_COLOUR: [u8; 3] = [168, 174, 186];
+
+/// The pictures' camera: looking along +y at the bin (`length` long, its surface at
+/// `surface`) through the plane y = `section_y`, from the floor to 0.2 m above the surface.
+fn side_view(length: f64, surface: f64, section_y: f64) -> Camera {
+    let top = surface + 0.2;
+    let (aspect, margin) = (0.8, 1.1);
+    Camera {
+        centre: [0.5 * length, section_y, 0.5 * top],
+        direction: [0.0, 1.0, 0.0],
+        up: [0.0, 0.0, 1.0],
+        width_m: margin * length.max(aspect * top),
+    }
+}
+
+/// Renders the run as it is now, cut through the hole: the bin's near half and the
+/// planter's near walls removed, the pot whole (green where it still holds to its root
+/// ball, orange where it came loose), into `pictures/phase-<label>.png`.
+fn take_picture(
+    world: &World,
+    on: &mut Running,
+    out: &Path,
+    label: &str,
+    time: f64,
+) -> Result<(), String> {
+    let p = &world.particles;
+    let held = world.bonded_components(on.balance.anchor());
+    let mut scene = Scene::default();
+    for k in 0..p.len() {
+        let (id, c) = (p.id[k], p.position[k]);
+        let colour = if id < on.n_soil {
+            if c.y < on.section_y {
+                continue;
+            }
+            SOIL_COLOUR
+        } else if held.binary_search(&id).is_ok() {
+            POT_COLOUR
+        } else {
+            LOST_COLOUR
+        };
+        scene.spheres.push(Sphere {
+            centre: c.to_array(),
+            radius: p.radius[k],
+            colour,
+        });
+    }
+    let (points, triangles, _) = on.coupling.surfaces();
+    scene.triangles = triangles
+        .iter()
+        .map(|t| Triangle {
+            vertices: t.map(|i| points[i as usize].to_array()),
+            colour: PLANTER_COLOUR,
+        })
+        .collect();
+    // The cut lies in front of the pot's near face (half of its 40 mm top) so that the pot
+    // stays whole while the cup's near wall goes.
+    let section = Section {
+        point: [0.0, on.section_y - 0.025, 0.0],
+        normal: [0.0, 1.0, 0.0],
+    };
+    let image = Image::render_section(&scene, &on.camera, Some(&section), 640, 800, BACKGROUND);
+    let name = format!("pictures/phase-{label}.png");
+    std::fs::create_dir_all(out.join("pictures")).map_err(|e| format!("{}: {e}", out.display()))?;
+    image.write_png(&out.join(&name))?;
+    on.pictures.push((time, name));
+    Ok(())
 }
 
 /// Writes the planter as it is now into `frames/planter_NNNNNN.vtu`, listed in `planter.pvd`.

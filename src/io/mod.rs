@@ -1,4 +1,5 @@
-//! Outputs of a run: summary JSON, CSV time series, ParaView frames and SVG plots. Every file
+//! Outputs of a run: summary JSON, CSV time series, ParaView frames, SVG plots and
+//! PNG pictures rendered in software ([`render`]). Every file
 //! a user may open while a run goes on is written to a temporary name and renamed, so a file
 //! that exists is complete; the time series is appended row by row and flushed. Checkpoints
 //! use a binary codec ([`binary`]); files shared by concurrent runs are locked ([`lock`]);
@@ -10,6 +11,7 @@ pub mod coordinates;
 pub mod lock;
 pub mod numbers;
 pub mod plot;
+pub mod render;
 pub mod series;
 pub mod vtk;
 

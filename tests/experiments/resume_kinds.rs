@@ -65,7 +65,7 @@ fn files(out: &Path) -> Vec<(String, Vec<u8>)> {
     all
 }
 
-fn same_outputs(a: &Path, b: &Path, what: &str) {
+pub(crate) fn same_outputs(a: &Path, b: &Path, what: &str) {
     let (x, y) = (files(a), files(b));
     let names = |v: &[(String, Vec<u8>)]| v.iter().map(|f| f.0.clone()).collect::<Vec<_>>();
     assert_eq!(names(&x), names(&y), "{what}: the same files");
@@ -78,7 +78,7 @@ fn observables(s: &Summary) -> String {
     serde_json::to_string(&s.observables).unwrap()
 }
 
-fn resume_from_checkpoint(s: &Scenario, out: &Path) -> Summary {
+pub(crate) fn resume_from_checkpoint(s: &Scenario, out: &Path) -> Summary {
     let (_, checkpoint, _) =
         dibble::checkpoint::Checkpoint::latest(&out.join("checkpoint")).unwrap();
     let control = RunControl {

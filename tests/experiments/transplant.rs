@@ -1,8 +1,11 @@
 //! The reduced transplanting run (scenarios/transplant-reduced.toml): the pot loses some but
-//! not all of its matrix, the run is the same bit for bit on one thread and on two, and a
-//! malformed `[transplant]` or `[mechanism]` table is refused naming the file and the key.
+//! not all of its matrix and lands below the surface, no particle gets inside a planter wall
+//! at any step of the pass, the run is the same bit for bit on one thread and on two and
+//! when stopped and resumed from its checkpoint, and a malformed `[transplant]` or
+//! `[mechanism]` table is refused naming the file and the key.
 
-use dibble::experiments::{self, RunOptions, Summary};
+use crate::resume_kinds::{resume_from_checkpoint, same_outputs};
+use dibble::experiments::{self, RunControl, RunError, RunOptions, Summary};
 use dibble::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
@@ -42,28 +45,56 @@ fn run_on(threads: usize, scenario: &Scenario, out: &Path) -> Summary {
 }
 
 #[test]
-fn the_reduced_transplant_loses_part_of_the_matrix_and_is_the_same_on_one_and_two_threads() {
+fn the_reduced_transplant_plants_the_pot_and_is_the_same_on_one_and_two_threads_and_resumed() {
     let dir = temp_dir("transplant-threads");
-    let s = Scenario::load(&reduced(&dir, |t| t)).expect("valid scenario");
+    // Every step checked for a particle inside a planter wall: the run stops if one is.
+    let s = Scenario::load(&reduced(&dir, |t| {
+        t.replacen("cup = 0", "cup = 0\ninside_check_every = 1", 1)
+    }))
+    .expect("valid scenario");
     let two = run_on(2, &s, &dir.join("two"));
-    let loss = two.observables["matrix_loss_pct"].as_f64().unwrap();
+    let obs = &two.observables;
+    let loss = obs["matrix_loss_pct"].as_f64().unwrap();
     assert!(loss > 0.0 && loss < 100.0, "matrix loss {loss} %");
-    assert!(two.observables["peak_vertical_force_n"].as_f64().unwrap() > 0.0);
+    assert!(obs["peak_vertical_force_n"].as_f64().unwrap() > 0.0);
+    assert!(obs["peak_draft_n"].as_f64().unwrap() > 0.0);
     assert!(
-        two.observables["lowest_tip_depth_mm"].as_f64().unwrap() > 30.0,
-        "{:?}",
-        two.observables
+        (obs["lowest_tip_depth_mm"].as_f64().unwrap() - 50.0).abs() < 0.5,
+        "{obs:?}"
     );
+    // The pot left the cup: it ends below where it was carried, in the soil.
+    assert!(obs["phase_times_s"]["pot_in_hole"].is_number(), "{obs:?}");
+    for file in [
+        "phases.png",
+        "pictures/phase-c-lowest-point.png",
+        "planter_forces.svg",
+    ] {
+        assert!(dir.join("two").join(file).is_file(), "{file} written");
+    }
     let one = run_on(1, &s, &dir.join("one"));
     assert_eq!(
         serde_json::to_string(&one.observables).unwrap(),
-        serde_json::to_string(&two.observables).unwrap()
+        serde_json::to_string(obs).unwrap()
     );
-    for file in ["series.csv", "planter.pvd", "frames/planter_000001.vtu"] {
-        let a = std::fs::read(dir.join("one").join(file)).unwrap();
-        let b = std::fs::read(dir.join("two").join(file)).unwrap();
-        assert!(a == b, "{file} differs between 1 and 2 threads");
-    }
+    same_outputs(&dir.join("two"), &dir.join("one"), "one and two threads");
+
+    let cut = dir.join("cut");
+    let stop = two.steps / 2;
+    let control = RunControl {
+        stop_after_step: Some(stop),
+        ..RunControl::default()
+    };
+    let stopped = experiments::run_controlled(&s, &cut, &RunOptions::default(), &control);
+    assert!(
+        matches!(stopped, Err(RunError::Interrupted { step, .. }) if step == stop),
+        "{stopped:?}"
+    );
+    let resumed = resume_from_checkpoint(&s, &cut);
+    assert_eq!(
+        serde_json::to_string(&resumed.observables).unwrap(),
+        serde_json::to_string(obs).unwrap()
+    );
+    same_outputs(&dir.join("two"), &cut, "stopped half way and resumed");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

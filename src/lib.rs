@@ -1,9 +1,11 @@
 //! # dibble
 //!
 //! Co-simulation of transplanting machines: a discrete-element (DEM) solver of soil and
-//! plug-seedling pots, with the bench tests of a planter study built on it (drops on a
-//! pressure film, bounces, the incline), the calibration of its contact parameters, and a
-//! results document that sets every prediction beside the study's measurements.
+//! plug-seedling pots coupled every step to a planter mechanism read from URDF and stepped by
+//! rapier, with the experiments of a planter study built on them (drops on a pressure film,
+//! bounces, the incline, the transplanting pass), the calibration of its contact parameters,
+//! studies over speeds and depths, and a results document that sets every prediction beside
+//! the study's measurements.
 //!
 //! ## Map of modules, from the solver up
 //! - [`dem`] — the solver. It knows nothing of pots, planters or calibration.
@@ -24,6 +26,11 @@
 //!   or left free along schedules (travel speed, rotor rate from λ, cam profiles), stepped as
 //!   rigid bodies by rapier; link poses, velocities and collider shapes out, loads in. It
 //!   knows nothing of the DEM.
+//! - [`coupling`] — the one module that knows both the mechanism and the DEM: every link
+//!   collider a solid DEM wall (the same parry shape), its pose and velocities prescribed each
+//!   step from the mechanism, the particles' loads summed per link and handed back; draft,
+//!   vertical force and the moment about any joint axis; the check that no particle is
+//!   inside a link.
 //! - [`model`] — reads a model file (materials, interactions, bonds) into a material table
 //!   and bond parameters, naming the contact sub-models through the registry.
 //! - [`builders`] — the assemblies experiments start from: soil beds (poured, settled,
@@ -37,9 +44,9 @@
 //! - [`scenario`] — the scenario file: the keys every kind shares, their checks, particle
 //!   blocks, walls, the time step and guards; experiment kinds register themselves by name
 //!   in [`scenario::kinds`] and parse their own tables.
-//! - [`experiments`] — the kinds (settle, drop, bounce, incline, drop series), each a set of
-//!   hooks on the one loop of [`experiments::run_loop`], which owns cadence, series, frames,
-//!   progress, checkpoints and the summary; [`experiments::control`] steers a run from
+//! - [`experiments`] — the kinds (settle, drop, bounce, incline, drop series, transplant),
+//!   each a set of hooks on the one loop of [`experiments::run_loop`], which owns cadence,
+//!   series, frames, progress, checkpoints and the summary; [`experiments::control`] steers a run from
 //!   outside (checkpoints, interrupts, resume).
 //! - [`run`] — the vocabulary of a run: its options, the interrupt it watches, its errors
 //!   and its summary.
@@ -60,7 +67,8 @@
 //! - [`bench`](mod@bench) — the LIGGGHTS side-by-side box benchmark and the memory soak run.
 //! - [`rng`] — the one seeded generator (SplitMix64) every reproducible choice draws from.
 //! - [`io`] — outputs, all written atomically: summary JSON, CSV series, ParaView frames (VTU
-//!   listed in a PVD), SVG plots; the binary codec of checkpoints; file locks.
+//!   listed in a PVD), SVG plots, PNG pictures rendered in software ([`io::render`]); the
+//!   binary codec of checkpoints; file locks.
 //!
 //! ## Path of the data in one run
 //! scenario TOML → [`scenario::Scenario::load`] (its kind's settings parsed by the kind's
@@ -70,7 +78,9 @@
 //! loop, which steps the [`dem::world::World`] and feeds the [`probes`] → observables →
 //! [`io`] writes summary.json, series.csv, frames/*.vtu with particles.pvd, plots and the
 //! pressure map; on a cadence or an interrupt it writes checkpoint/step-*.ckpt, from which
-//! [`experiments::resume`] goes on. Commands over many runs (calibration, the drop series,
+//! [`experiments::resume`] goes on. A transplant adds the mechanism: each step
+//! [`coupling::PlanterCoupling`] advances it and poses its walls before the DEM step, and
+//! hands the links their loads after it. Commands over many runs (calibration, the drop series,
 //! the results document) resolve one scenario per point with [`batch::overrides`] and run
 //! them with [`batch::runner::run_batch`], which caches each run under the hash of its
 //! resolved scenario. A study is that path without the surfaces: study TOML →

@@ -3,7 +3,8 @@
 //! r to every seed path; replicate 0 is the scenario as written. By default a drop or a
 //! bounce (and a drop series) varies `drop.pot.seed` (another packing of the pot) and
 //! `drop.film.seed` (another phase of the pressure film's frame clock), an incline
-//! `drop.pot.seed`, and any other kind the scenario's `seed` (the jitter of its particle
+//! `drop.pot.seed`, a transplant `transplant.pot.seed` and `transplant.seat_seed` (where
+//! in the cup the pot comes to rest), and any other kind the scenario's `seed` (the jitter of its particle
 //! lattices). A seed absent from the scenario counts as 0. Naming `drop.soil.seed` too
 //! gives each replicate its own soil bed (built once per seed).
 
@@ -14,6 +15,7 @@ pub fn default_seed_paths(kind: Option<&str>) -> Vec<String> {
     let paths: &[&str] = match kind {
         Some("drop" | "bounce" | "drop_series") => &["drop.pot.seed", "drop.film.seed"],
         Some("incline") => &["drop.pot.seed"],
+        Some("transplant") => &["transplant.pot.seed", "transplant.seat_seed"],
         _ => &["seed"],
     };
     paths.iter().map(|p| p.to_string()).collect()

@@ -12,8 +12,17 @@
 //! surface, releasing the pot into it.
 //!
 //! The planter is placed by the experiment: its root is shifted so that the carrying cup's
-//! tip reaches its lowest point (over the run's duration) at `depth` below the surface,
-//! over the middle of the bin. The coupling is [`crate::coupling::PlanterCoupling`].
+//! tip reaches its next lowest point at `depth` below the surface, over the middle of the
+//! bin, and the mechanism's clock is set so that the run starts with that tip
+//! `start_above_surface` above the soil on its way down (so a study over speeds and depths
+//! needs no start angle per point). The pot is seated in the cup with a little play
+//! (`seat_play`, drawn from `seat_seed`: the replicates of a transplant vary it with the
+//! pot's packing). The coupling is [`crate::coupling::PlanterCoupling`]; every
+//! `inside_check_every` steps the run checks that no particle got inside a planter wall.
+//!
+//! Pictures: the pot and the planter cut through the hole at the start, when the jaws open,
+//! just past the lowest point and at the end (`pictures/`, side by side in `phases.png`),
+//! rendered by [`crate::io::render`]; the loose matrix is drawn apart from the root ball.
 
 use super::run_loop::{self, Experiment, Finished, Flow, Stepping};
 use crate::builders::pot;
@@ -35,10 +44,11 @@ use crate::mechanism::{Mechanism, MechanismConfig, UrdfModel};
 use crate::probes::balance::Balance;
 use crate::probes::body::BodyTracker;
 use crate::probes::{Moment, Probe};
+use crate::rng::SplitMix64;
 use crate::run::{RunControl, RunError, RunOptions, Summary};
 use crate::scenario::kinds::{from_table, KindSchema, KindSettings};
 use crate::scenario::Scenario;
-use parry3d_f64::math::Pose;
+use parry3d_f64::math::{Pose, Rotation};
 use parry3d_f64::shape::Cuboid;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
@@ -78,6 +88,15 @@ pub struct TransplantSpec {
     /// Every this many steps the run checks that no particle's centre lies inside a
     /// planter wall (tunnelled into a jaw), and stops naming it if one does; 0: never.
     pub inside_check_every: u64,
+    /// How far the pot may sit off the cup's centre line, each way in x and y, m: each
+    /// pot is seated at an offset and turned about the vertical (up to ±10°) drawn from
+    /// `seat_seed`, as pots dropped into a cup by a feeder come to rest.
+    pub seat_play: f64,
+    /// The seed of the seat's offset and turn (a replicate of a transplant varies it).
+    pub seat_seed: u64,
+    /// The bin sleeps from the start (held still, it costs little) and wakes where the
+    /// planter's walls touch it or a neighbour moves faster than `[solver] wake_speed`.
+    pub soil_sleeps: bool,
     /// The soil bin, the pot, their bonds and the bin's relaxation.
     #[serde(flatten)]
     pub assembly: PotOnSoilSpec,
@@ -107,6 +126,12 @@ struct TransplantKeys {
     start_above_surface: f64,
     #[serde(default = "default_inside_check_every")]
     inside_check_every: u64,
+    #[serde(default = "default_seat_play")]
+    seat_play: f64,
+    #[serde(default)]
+    seat_seed: u64,
+    #[serde(default)]
+    soil_sleeps: bool,
 }
 
 const TRANSPLANT_KEYS: &[&str] = &[
@@ -121,6 +146,9 @@ const TRANSPLANT_KEYS: &[&str] = &[
     "rest_speed",
     "start_above_surface",
     "inside_check_every",
+    "seat_play",
+    "seat_seed",
+    "soil_sleeps",
 ];
 
 fn yes() -> bool {
@@ -148,6 +176,9 @@ fn default_start_above_surface() -> f64 {
 }
 fn default_inside_check_every() -> u64 {
     10
+}
+fn default_seat_play() -> f64 {
+    0.002
 }
 
 /// The settings of a transplant scenario: its `[transplant]` and `[mechanism]` tables.
@@ -194,6 +225,9 @@ impl TransplantSettings {
             rest_speed: keys.rest_speed,
             start_above_surface: keys.start_above_surface,
             inside_check_every: keys.inside_check_every,
+            seat_play: keys.seat_play,
+            seat_seed: keys.seat_seed,
+            soil_sleeps: keys.soil_sleeps,
             assembly,
         };
         let settings = Self {
@@ -221,6 +255,13 @@ impl TransplantSettings {
             if !(v > 0.0 && v.is_finite()) {
                 return bad(key, v.to_string(), "a value > 0");
             }
+        }
+        if !(s.seat_play >= 0.0 && s.seat_play.is_finite()) {
+            return bad(
+                "transplant.seat_play",
+                s.seat_play.to_string(),
+                "a distance ≥ 0 (m)",
+            );
         }
         if !(s.no_entry_clearance >= 0.0 && s.no_entry_clearance.is_finite()) {
             return bad(
@@ -689,12 +730,19 @@ impl Experiment for Transplant<'_> {
         }
         let n_soil = particles.len() as u32;
         let tip = mechanism.link_motion(tip_link);
-        let seat = tip.pose.translation + spec.pot_seat_above_tip * Vec3::Z;
+        let mut draw = SplitMix64::new(spec.seat_seed ^ 0x5ea7_5eed);
+        let offset = Vec3::new(
+            draw.range(-spec.seat_play, spec.seat_play),
+            draw.range(-spec.seat_play, spec.seat_play),
+            0.0,
+        );
+        let turn = Rotation::from_rotation_z(draw.range(-10.0, 10.0).to_radians());
+        let seat = tip.pose.translation + spec.pot_seat_above_tip * Vec3::Z + offset;
         let mut anchor = Vec::new();
         let (mut pot_top, mut pot_bottom) = (Vec::new(), Vec::new());
         let third = recipe.pot.height / 3.0;
         for (c, r) in &pot_particles {
-            let id = particles.push(*c + seat, *r, pot_m, pot_report.particle_density);
+            let id = particles.push(turn * *c + seat, *r, pot_m, pot_report.particle_density);
             if recipe.pot.is_anchor(*c, Vec3::ZERO) {
                 anchor.push(id);
             }
@@ -760,6 +808,9 @@ impl Experiment for Transplant<'_> {
         .map_err(|e| fail(format!("{at}: {e}")))?;
         // The feed: the pot wakes at rest relative to its cup.
         world.wake_where(|p, k| p.id[k] >= n_soil);
+        if spec.soil_sleeps {
+            world.put_to_sleep(|p, k| p.id[k] >= n_soil);
+        }
         for k in 0..world.particles.len() {
             if world.particles.id[k] >= n_soil {
                 world.particles.velocity[k] = tip.velocity_at(world.particles.position[k]);
@@ -1069,6 +1120,10 @@ impl Experiment for Transplant<'_> {
             json!((on.surface - ph.lowest_tip_z) * 1e3),
         );
         obs.insert("bonds_broken".into(), json!(world.bonds.broken_count()));
+        obs.insert(
+            "soil_awake_at_end".into(),
+            json!(on.n_soil as usize - world.sleeping),
+        );
         obs.insert("pot_mass_kg".into(), json!(on.pot.mass()));
         obs.extend(on.facts);
         Ok(obs)
@@ -1118,8 +1173,8 @@ fn side_view(length: f64, surface: f64, section_y: f64) -> Camera {
     }
 }
 
-/// Renders the run as it is now, cut through the hole: the bin's near half and the
-/// planter's near walls removed, the pot whole (green where it still holds to its root
+/// Renders the run as it is now, cut through the hole: a slab of the bin behind the cut,
+/// the planter's near walls removed, the pot whole (green where it still holds to its root
 /// ball, orange where it came loose), into `pictures/phase-<label>.png`.
 fn take_picture(
     world: &World,
@@ -1134,7 +1189,9 @@ fn take_picture(
     for k in 0..p.len() {
         let (id, c) = (p.id[k], p.position[k]);
         let colour = if id < on.n_soil {
-            if c.y < on.section_y {
+            // A slab of the bin two spheres thick behind the cut: the hole shows as a gap
+            // in it, not hidden by the bin behind.
+            if c.y < on.section_y || c.y > on.section_y + 4.0 * on.soil_radius {
                 continue;
             }
             SOIL_COLOUR
@@ -1181,8 +1238,8 @@ fn write_planter_frame(on: &mut Running, out: &Path, time: f64) -> Result<(), St
 }
 
 /// The hole's length (along x) and width (along y) at the end: the run of soil columns
-/// (squares of one sphere diameter) through `centre` whose top lies more than two sphere
-/// diameters below the surface.
+/// (squares of one sphere diameter) through `centre` whose top lies more than one sphere
+/// diameter below the surface.
 fn hole_size(world: &World, n_soil: u32, surface: f64, centre: Vec3, radius: f64) -> (f64, f64) {
     let cell = 2.0 * radius;
     let p = &world.particles;
@@ -1195,7 +1252,7 @@ fn hole_size(world: &World, n_soil: u32, surface: f64, centre: Vec3, radius: f64
             .map(|k| p.position[k].z + p.radius[k])
             .fold(f64::NEG_INFINITY, f64::max)
     };
-    let deep = |x: f64, y: f64| top_of(x, y) < surface - 2.0 * cell;
+    let deep = |x: f64, y: f64| top_of(x, y) < surface - cell;
     let extent = |along: Vec3| {
         let mut length = 0.0;
         if !deep(centre.x, centre.y) {

@@ -102,7 +102,7 @@ fn the_reduced_transplant_plants_the_pot_and_is_the_same_on_one_and_two_threads_
 fn a_malformed_transplant_or_mechanism_table_names_the_file_and_key() {
     let dir = temp_dir("transplant-keys");
     for (edit, key) in [
-        (("depth = 0.035", "deepness = 0.035"), "deepness"),
+        (("depth = 0.05", "deepness = 0.05"), "deepness"),
         (
             (
                 "rotor_joint = \"rotor\"",
@@ -110,8 +110,16 @@ fn a_malformed_transplant_or_mechanism_table_names_the_file_and_key() {
             ),
             "rotor_speed",
         ),
-        (("depth = 0.035", "depth = -0.035"), "transplant.depth"),
+        (("depth = 0.05", "depth = -0.05"), "transplant.depth"),
         (("cup = 0", "cup = 9"), "transplant.cup"),
+        (
+            ("cup = 0", "cup = 0\nseat_play = -0.001"),
+            "transplant.seat_play",
+        ),
+        (
+            ("cup = 0", "cup = 0\nstart_above_surface = 0.0"),
+            "transplant.start_above_surface",
+        ),
     ] {
         let file = reduced(&dir, |t| t.replacen(edit.0, edit.1, 1));
         let err = Scenario::load(&file).expect_err("refused");

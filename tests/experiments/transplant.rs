@@ -1,8 +1,8 @@
 //! The reduced transplanting run (scenarios/transplant-reduced.toml): the pot loses some but
 //! not all of its matrix and lands below the surface, no particle gets inside a planter wall
-//! at any step of the pass, the run is the same bit for bit on one thread and on two and
-//! when stopped and resumed from its checkpoint, and a malformed `[transplant]` or
-//! `[mechanism]` table is refused naming the file and the key.
+//! at any step of the pass, a deeper pass takes larger loads, the run is the same bit for
+//! bit on one thread and on two and when stopped and resumed from its checkpoint, and a
+//! malformed `[transplant]` or `[mechanism]` table is refused naming the file and the key.
 
 use crate::resume_kinds::{resume_from_checkpoint, same_outputs};
 use dibble::experiments::{self, RunControl, RunError, RunOptions, Summary};
@@ -128,5 +128,34 @@ fn a_malformed_transplant_or_mechanism_table_names_the_file_and_key() {
             "{err}"
         );
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_deeper_pass_takes_a_larger_vertical_force_and_draft() {
+    // Up to just past the lowest point (the peaks come on the way down), at 30 and 50 mm.
+    let dir = temp_dir("transplant-depth");
+    let peaks = |depth: &str| {
+        let s = Scenario::load(&reduced(&dir, |t| {
+            t.replacen("depth = 0.05 ", &format!("depth = {depth} "), 1)
+                .replacen("duration = 0.8 ", "duration = 0.3 ", 1)
+        }))
+        .expect("valid scenario");
+        let summary = run_on(2, &s, &dir.join(depth));
+        let obs = &summary.observables;
+        (
+            obs["peak_vertical_force_n"].as_f64().unwrap(),
+            obs["peak_draft_n"].as_f64().unwrap(),
+        )
+    };
+    let (shallow, deep) = (peaks("0.03"), peaks("0.05"));
+    assert!(
+        deep.0 > 1.3 * shallow.0,
+        "vertical {deep:?} at 50 mm, {shallow:?} at 30 mm"
+    );
+    assert!(
+        deep.1 > shallow.1,
+        "draft {deep:?} at 50 mm, {shallow:?} at 30 mm"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

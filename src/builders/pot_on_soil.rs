@@ -346,31 +346,13 @@ pub fn assemble(
         stop,
     )
     .map_err(|e| format!("{}: {e}", scenario.origin))?;
-    let Relaxed {
-        soil_bonds,
-        pot_bonds,
-        relax_time,
-        relax_steps,
-        relax_speed,
-        relax_seconds,
-    } = relaxed;
+    let relax_seconds = relaxed.relax_seconds;
     let mut facts = serde_json::Map::new();
     facts.insert("pot_particles".into(), json!(pot_report.particles));
     facts.insert("soil_particles".into(), json!(soil_report.particles));
     facts.insert("soil_bed".into(), json!(soil_report));
     facts.insert("pot".into(), json!(pot_report));
-    facts.insert(
-        "bonds_formed".into(),
-        json!({"soil": soil_bonds, "pot": pot_bonds}),
-    );
-    facts.insert(
-        "soil_relaxation".into(),
-        json!({
-            "simulated_time_s": relax_time,
-            "steps": relax_steps,
-            "max_speed_after_m_s": relax_speed,
-        }),
-    );
+    relaxed.insert_facts(&mut facts);
     Ok(PotOnSoil {
         world,
         n_soil,
@@ -441,6 +423,25 @@ pub struct Relaxed {
     pub relax_speed: f64,
     /// Wall-clock seconds it took.
     pub relax_seconds: f64,
+}
+
+impl Relaxed {
+    /// Records the bonds formed (`bonds_formed`) and the relaxation (`soil_relaxation`) in
+    /// a run's facts.
+    pub fn insert_facts(&self, facts: &mut serde_json::Map<String, serde_json::Value>) {
+        facts.insert(
+            "bonds_formed".into(),
+            json!({"soil": self.soil_bonds, "pot": self.pot_bonds}),
+        );
+        facts.insert(
+            "soil_relaxation".into(),
+            json!({
+                "simulated_time_s": self.relax_time,
+                "steps": self.relax_steps,
+                "max_speed_after_m_s": self.relax_speed,
+            }),
+        );
+    }
 }
 
 /// Bonds the soil to itself and the pot to itself, then lets the bed find rest with the pot

@@ -28,7 +28,6 @@ use super::run_loop::{self, Experiment, Finished, Flow, Stepping};
 use crate::builders::pot;
 use crate::builders::pot_on_soil::{
     bond_and_relax, cache_dir, cached, material_recipe, soil_recipe, BondAndRelax, PotOnSoilSpec,
-    Relaxed,
 };
 use crate::builders::soil;
 use crate::coupling::PlanterCoupling;
@@ -785,14 +784,7 @@ impl Experiment for Transplant<'_> {
             .apply(world_config, &table, &particles, &walls);
         let mut world = World::new(particles, table.clone(), walls, world_config)
             .map_err(|e| format!("{at}: {e}"))?;
-        let Relaxed {
-            soil_bonds,
-            pot_bonds,
-            relax_time,
-            relax_steps,
-            relax_speed,
-            relax_seconds,
-        } = bond_and_relax(
+        let relaxed = bond_and_relax(
             &mut world,
             &bond_params,
             BondAndRelax {
@@ -823,14 +815,7 @@ impl Experiment for Transplant<'_> {
         facts.insert("soil_particles".into(), json!(n_soil));
         facts.insert("soil_bed".into(), json!(soil_report));
         facts.insert("pot".into(), json!(pot_report));
-        facts.insert(
-            "bonds_formed".into(),
-            json!({"soil": soil_bonds, "pot": pot_bonds}),
-        );
-        facts.insert(
-            "soil_relaxation".into(),
-            json!({"simulated_time_s": relax_time, "steps": relax_steps, "max_speed_after_m_s": relax_speed}),
-        );
+        relaxed.insert_facts(&mut facts);
         facts.insert(
             "planter_walls".into(),
             json!(coupling.mechanism.colliders().len()),
@@ -893,7 +878,7 @@ impl Experiment for Transplant<'_> {
             columns,
             sample_ends: false,
             steps_before: 0,
-            setup_wall_seconds: relax_seconds,
+            setup_wall_seconds: relaxed.relax_seconds,
         })
     }
 

@@ -234,6 +234,21 @@ impl BaseScenario {
         }
     }
 
+    /// A new base with `edit` applied to its table (the scenario with its model inlined as
+    /// `[model]`): what switching on a physical effect does ([`crate::effects`]). Checked
+    /// when resolved.
+    pub fn edited(
+        &self,
+        edit: impl FnOnce(&mut toml::Table) -> Result<(), String>,
+    ) -> Result<Self, String> {
+        let mut table = self.table.clone();
+        edit(&mut table).map_err(|e| format!("{}: {e}", self.origin))?;
+        Ok(Self {
+            table,
+            ..self.clone()
+        })
+    }
+
     /// The scenario kind as written (`settle`, `drop`).
     pub fn kind(&self) -> Option<&str> {
         self.table.get("kind").and_then(|v| v.as_str())

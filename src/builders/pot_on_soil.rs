@@ -369,7 +369,41 @@ pub fn assemble(
     })
 }
 
+/// Quadratic air drag on a falling pot, F = ½ ρ_a C_d A v² against the motion: what slows
+/// the study's pot over its 50–350 mm fall (about 1 % at 350 mm for C_d ≈ 1 on a 40 mm top).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AirDrag {
+    /// Drag coefficient C_d (0: no drag).
+    pub coefficient: f64,
+    /// Air density ρ_a, kg/m³.
+    pub air_density: f64,
+    /// Frontal area A, m².
+    pub frontal_area: f64,
+}
+
+impl AirDrag {
+    /// The speed after falling `height` from rest under gravity `g` with mass `mass`:
+    /// v² = v_t² (1 − exp(−2 g h / v_t²)), v_t² = 2 m g / (ρ_a C_d A) the terminal speed
+    /// squared (the exact solution of m dv/dt = m g − ½ ρ_a C_d A v²); √(2 g h) without drag.
+    pub fn speed_after_fall(&self, mass: f64, g: f64, height: f64) -> f64 {
+        let k = 0.5 * self.air_density * self.coefficient * self.frontal_area;
+        if k <= 0.0 || height <= 0.0 {
+            return (2.0 * g * height.max(0.0)).sqrt();
+        }
+        let terminal_sq = mass * g / k;
+        (terminal_sq * -(-2.0 * g * height / terminal_sq).exp_m1()).sqrt()
+    }
+}
+
 impl PotOnSoil {
+    /// Slows the release speed to what a fall through air with `drag` gives over the same
+    /// height (the assembly's speed is the drag-free one).
+    pub fn fall_through_air(&mut self, drag: &AirDrag) {
+        let g = self.world.config.gravity.length();
+        let height = self.impact_speed.powi(2) / (2.0 * g);
+        self.impact_speed = drag.speed_after_fall(self.pot_mass, g, height);
+    }
+
     /// Whether the particle at index `k` of `p` belongs to the pot.
     pub fn is_pot(&self, p: &Particles, k: usize) -> bool {
         p.id[k] >= self.n_soil
@@ -514,4 +548,38 @@ pub fn bond_and_relax(
         relax_speed,
         relax_seconds,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn air_drag_speed_is_the_integrated_fall() {
+        // m dv/dt = m g − k v², integrated in small midpoint steps, against the closed form.
+        let drag = super::AirDrag {
+            coefficient: 1.0,
+            air_density: 1.2,
+            frontal_area: 0.0016,
+        };
+        let (m, g, h) = (0.015, 9.81, 0.35);
+        let k = 0.5 * 1.2 * 1.0 * 0.0016;
+        let (mut z, mut v, dt) = (0.0, 0.0f64, 1e-6);
+        while z < h {
+            let v_mid = v + 0.5 * dt * (g - k * v * v / m);
+            let step = dt.min((h - z) / v_mid.max(1e-12));
+            z += step * v_mid;
+            v += step * (g - k * v_mid * v_mid / m);
+        }
+        let exact = drag.speed_after_fall(m, g, h);
+        assert!((v - exact).abs() < 1e-6 * exact, "{v} vs {exact}");
+        let free = (2.0 * g * h).sqrt();
+        assert!(
+            exact < 0.995 * free && exact > 0.98 * free,
+            "{exact} vs {free}"
+        );
+        let none = super::AirDrag {
+            coefficient: 0.0,
+            ..drag
+        };
+        assert_eq!(none.speed_after_fall(m, g, h), free);
+    }
 }

@@ -4,8 +4,9 @@
 //! force); the balance weighs what still holds to the seedling's root ball (matrix loss); the
 //! pot's tracked centre gives the bounce height and restitution √(h2/h1).
 //!
-//! The free flight down to just above the bed is computed analytically (no drag): the pot
-//! starts 0.2 mm above the surface with the speed √(2 g (h − 0.2 mm)). Soil bed and pot come
+//! The free flight down to just above the bed is computed analytically: the pot starts 0.2 mm
+//! above the surface with the speed √(2 g (h − 0.2 mm)), or, with `air_drag_coefficient`,
+//! the speed of a fall through air with quadratic drag ([`AirDrag`]). Soil bed and pot come
 //! from their builders and are cached by recipe, so repeated drops do not re-form soil.
 //!
 //! `kind = "drop"` runs until the pot rests (or `time.duration`); `kind = "bounce"` stops at
@@ -13,7 +14,7 @@
 //! [`ReboundTracker`], [`RestDetector`] and [`Balance`] (see [`crate::probes`]).
 
 use super::run_loop::{self, Experiment, Finished, Flow, Stepping};
-use crate::builders::pot_on_soil::{assemble, PotOnSoil, PotOnSoilSpec};
+use crate::builders::pot_on_soil::{assemble, AirDrag, PotOnSoil, PotOnSoilSpec};
 use crate::dem::particles::Particles;
 use crate::dem::world::{Proximity, World};
 use crate::io::binary::{Decoder, Encoder, Persist};
@@ -57,6 +58,11 @@ pub struct DropSpec {
     /// rebounding pot and the bed a rolling pot has left. 0 (the default): woken soil stays
     /// awake. Needs `soil_sleeps_beyond`.
     pub soil_sleeps_again_below: f64,
+    /// Drag coefficient C_d of the pot's fall through air onto the bed, over its top
+    /// side² (0, the default: the fall is drag-free).
+    pub air_drag_coefficient: f64,
+    /// Air density of that fall, kg/m³.
+    pub air_density: f64,
     /// The pot, the bed, their bonds and the bed's relaxation.
     #[serde(flatten)]
     pub assembly: PotOnSoilSpec,
@@ -75,6 +81,10 @@ struct DropKeys {
     soil_sleeps_beyond: f64,
     #[serde(default)]
     soil_sleeps_again_below: f64,
+    #[serde(default)]
+    air_drag_coefficient: f64,
+    #[serde(default = "default_air_density")]
+    air_density: f64,
 }
 
 const DROP_KEYS: &[&str] = &[
@@ -83,10 +93,16 @@ const DROP_KEYS: &[&str] = &[
     "rest_speed",
     "soil_sleeps_beyond",
     "soil_sleeps_again_below",
+    "air_drag_coefficient",
+    "air_density",
 ];
 
 fn default_rest_speed() -> f64 {
     0.01
+}
+
+fn default_air_density() -> f64 {
+    1.204
 }
 
 impl DropSpec {
@@ -100,6 +116,8 @@ impl DropSpec {
             rest_speed: keys.rest_speed,
             soil_sleeps_beyond: keys.soil_sleeps_beyond,
             soil_sleeps_again_below: keys.soil_sleeps_again_below,
+            air_drag_coefficient: keys.air_drag_coefficient,
+            air_density: keys.air_density,
             assembly,
         };
         spec.validate(at)?;
@@ -136,6 +154,16 @@ impl DropSpec {
                 self.soil_sleeps_again_below,
                 "0 while drop.soil_sleeps_beyond is 0 (the whole bed is live)",
             );
+        }
+        if !(self.air_drag_coefficient >= 0.0 && self.air_drag_coefficient.is_finite()) {
+            return bad(
+                "air_drag_coefficient",
+                self.air_drag_coefficient,
+                "a drag coefficient ≥ 0 (0: a drag-free fall)",
+            );
+        }
+        if !(self.air_density > 0.0 && self.air_density.is_finite()) {
+            return bad("air_density", self.air_density, "a density > 0 (kg/m³)");
         }
         self.film.validate(at, "drop.film")
     }
@@ -320,6 +348,13 @@ impl Experiment for PotDrop<'_> {
             let world = &mut assembly.world;
             let near = Proximity::to(&world.particles, is_pot, spec.soil_sleeps_beyond);
             world.put_to_sleep(|p, k| is_pot(p, k) || near.contains(p.position[k]));
+        }
+        if spec.air_drag_coefficient > 0.0 {
+            assembly.fall_through_air(&AirDrag {
+                coefficient: spec.air_drag_coefficient,
+                air_density: spec.air_density,
+                frontal_area: spec.assembly.pot.top_side.powi(2),
+            });
         }
         assembly.release();
         let PotOnSoil {

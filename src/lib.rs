@@ -94,6 +94,7 @@ pub mod calibrate;
 pub mod checkpoint;
 pub mod coupling;
 pub mod dem;
+pub mod diagnosis;
 pub mod effects;
 pub mod experiments;
 pub mod instruments;

@@ -93,6 +93,19 @@ enum Command {
     /// A study: a grid or list of runs over any scenario fields, with replicates, run in
     /// parallel (cached, resumable), tabulated (results.csv, summary.csv) and plotted.
     Study(dibble::studies::cli::StudyArgs),
+    /// Compare a model with measurements: every measured condition re-simulated (cached,
+    /// parallel, resumable), residuals, normalised residuals, χ², what fails, plots, a
+    /// report, and a row in the ledger.
+    Compare(dibble::diagnosis::cli::CompareArgs),
+    /// Which physical effect the model misses: sensitivities, score statistics,
+    /// identifiability, confirmation by re-calibration, a ranked report.
+    Diagnose(dibble::diagnosis::cli::DiagnoseArgs),
+    /// Synthetic measurements from a truth model, with noise, in the measurement format.
+    Synth(dibble::diagnosis::cli::SynthArgs),
+    /// Print the ledger of comparisons and plot the error against revision.
+    Ledger(dibble::diagnosis::cli::LedgerArgs),
+    /// List the physical effects a model can switch on, with their parameters.
+    Effects,
     /// Benchmarks.
     Bench {
         #[command(subcommand)]
@@ -306,6 +319,50 @@ fn dispatch(cli: Cli) -> Result<(), RunError> {
                 "{}",
                 dibble::studies::cli::run_study_command(&args, progress, &control)?
             );
+            Ok(())
+        }
+        Command::Compare(args) => {
+            let control = RunControl {
+                interrupt: Some(interrupt_flag()?),
+                ..RunControl::default()
+            };
+            let progress = std::io::stderr().is_terminal();
+            print!(
+                "{}",
+                dibble::diagnosis::cli::run_compare(&args, progress, &control)?
+            );
+            Ok(())
+        }
+        Command::Diagnose(args) => {
+            let control = RunControl {
+                interrupt: Some(interrupt_flag()?),
+                ..RunControl::default()
+            };
+            let progress = std::io::stderr().is_terminal();
+            print!(
+                "{}",
+                dibble::diagnosis::cli::run_diagnose(&args, progress, &control)?
+            );
+            Ok(())
+        }
+        Command::Synth(args) => {
+            let control = RunControl {
+                interrupt: Some(interrupt_flag()?),
+                ..RunControl::default()
+            };
+            let progress = std::io::stderr().is_terminal();
+            print!(
+                "{}",
+                dibble::diagnosis::cli::run_synth(&args, progress, &control)?
+            );
+            Ok(())
+        }
+        Command::Ledger(args) => {
+            print!("{}", dibble::diagnosis::cli::run_ledger(&args)?);
+            Ok(())
+        }
+        Command::Effects => {
+            print!("{}", dibble::effects::describe_all());
             Ok(())
         }
         Command::Kinds => {

@@ -153,7 +153,7 @@ fn show(value: (f64, f64)) -> String {
 }
 
 /// The date (UTC) as YYYY-MM-DD.
-fn today() -> String {
+pub(crate) fn today() -> String {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
@@ -171,7 +171,7 @@ fn today() -> String {
 }
 
 /// The commit the working tree is at, with "+ local changes" when it differs from it.
-fn commit() -> String {
+pub(crate) fn commit() -> String {
     let git = |args: &[&str]| {
         std::process::Command::new("git")
             .args(args)

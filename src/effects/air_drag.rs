@@ -21,6 +21,8 @@ inventory::submit! {
         parameters: &[
             EffectParameter {
                 name: "drag_coefficient",
+                range: (0.0, 100.0),
+                two_sided: false,
                 unit: "",
                 absent: 0.0,
                 typical: 1.0,
@@ -28,6 +30,8 @@ inventory::submit! {
             },
             EffectParameter {
                 name: "air_density",
+                range: (0.1, 10.0),
+                two_sided: false,
                 unit: "kg/m³",
                 absent: 1.204,
                 typical: 1.204,

@@ -15,6 +15,8 @@ inventory::submit! {
         summary: "Each pot–pot bond spring gets a dashpot at damping_ratio of critical: the root ball's internal friction. The energy the impact puts into the pot's own vibration is lost instead of returning to the rebound, and the pot rings down within a few periods. Lowers the rebound; the impact force changes little. Acts on every bonded pot.",
         parameters: &[EffectParameter {
             name: "damping_ratio",
+            range: (0.0, 1.0),
+            two_sided: false,
             unit: "",
             absent: 0.0,
             typical: 0.2,

@@ -25,6 +25,8 @@ inventory::submit! {
         summary: "The film's frame rate as a measurement effect: the sensor scans its sensels frame by frame, so the recorded peak is the largest frame, not the true peak; at 100 Hz a 5 ms impact is caught by one or two frames at a phase the frame clock decides. Lowers the film reading the more the shorter the impact (the higher the drop, the shorter). Acts on the film of drops.",
         parameters: &[EffectParameter {
             name: "frame_rate_hz",
+            range: (10.0, f64::INFINITY),
+            two_sided: false,
             unit: "Hz",
             absent: f64::INFINITY,
             typical: 100.0,

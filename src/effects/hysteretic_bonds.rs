@@ -19,6 +19,8 @@ inventory::submit! {
         summary: "The pot–pot bond springs unload stiffer than they load in compression and keep a permanent set (compression_restitution below 1), as a loose substrate compacts when the pot lands: the pot flattens a little and gives back less energy, at every drop height. Lowers the rebound, and the matrix loss a little. Acts on every bonded pot.",
         parameters: &[EffectParameter {
             name: "compression_restitution",
+            range: (0.05, 1.0),
+            two_sided: false,
             unit: "",
             absent: 1.0,
             typical: 0.6,

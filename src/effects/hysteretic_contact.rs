@@ -16,6 +16,8 @@ inventory::submit! {
         summary: "The pot–soil normal contact loads along Hertz and unloads along a stiffer Hertz curve that keeps a permanent indentation (normal = \"hysteretic\"): each cycle returns plastic_restitution² of its work, at any rate, on top of the viscous damping. Lowers the rebound by the same factor at every drop height. Acts wherever the pot meets the soil.",
         parameters: &[EffectParameter {
             name: "plastic_restitution",
+            range: (0.05, 1.0),
+            two_sided: false,
             unit: "",
             absent: 1.0,
             typical: 0.7,

@@ -32,6 +32,12 @@ use std::collections::BTreeMap;
 pub struct EffectParameter {
     /// Key in a model's `[[effect]]` entry.
     pub name: &'static str,
+    /// The values the model's checks accept (a restitution in (0, 1], a drag ≥ 0): a
+    /// diagnosis keeps the strength inside.
+    pub range: (f64, f64),
+    /// Whether the strength may lie on both sides of its absent value (a moisture change,
+    /// a mass factor); otherwise only from absent towards typical and beyond.
+    pub two_sided: bool,
     /// Unit ("" for a pure number).
     pub unit: &'static str,
     /// The value at which the effect is absent (may be infinite).
@@ -181,6 +187,27 @@ impl EffectSetting {
             0.0
         } else {
             p.typical / v
+        }
+    }
+
+    /// The amplitudes whose strength lies in the parameter's range (and on the typical side
+    /// of absent unless the parameter is two-sided).
+    pub fn amplitude_range(&self) -> (f64, f64) {
+        let p = &self.schema.parameters[0];
+        let (lo, hi) = p.range;
+        let (a, b) = if p.absent.is_finite() {
+            let span = p.typical - p.absent;
+            let (x, y) = ((lo - p.absent) / span, (hi - p.absent) / span);
+            (x.min(y), x.max(y))
+        } else {
+            // amplitude = typical / value, falling as the value grows.
+            let at = |v: f64| if v.is_infinite() { 0.0 } else { p.typical / v };
+            (at(hi).min(at(lo)), at(hi).max(at(lo)))
+        };
+        if p.two_sided {
+            (a, b)
+        } else {
+            (a.max(0.0), b)
         }
     }
 
@@ -373,7 +400,15 @@ mod tests {
         assert_eq!(drag.at_amplitude(0.0).strength(), 0.0);
         assert_eq!(drag.at_amplitude(1.0).strength(), drag.strength());
         assert!((drag.at_amplitude(2.5).amplitude() - 2.5).abs() < 1e-12);
+        let (lo, hi) = drag.amplitude_range();
+        assert_eq!((lo, hi), (0.0, 100.0));
         let plastic = EffectSetting::typical("plastic_soil_surface").unwrap();
+        let (lo, hi) = plastic.amplitude_range();
+        assert_eq!(lo, 0.0);
+        assert!((plastic.at_amplitude(hi).strength() - 10.0).abs() < 1e-9);
+        let hysteresis = EffectSetting::typical("hysteretic_contact").unwrap();
+        let (_, hi) = hysteresis.amplitude_range();
+        assert!((hysteresis.at_amplitude(hi).strength() - 0.05).abs() < 1e-12);
         assert!(plastic.at_amplitude(0.0).strength().is_infinite());
         assert!(plastic.at_amplitude(0.0).is_absent());
         assert!((plastic.at_amplitude(4.0).amplitude() - 4.0).abs() < 1e-12);

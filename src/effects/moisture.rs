@@ -33,6 +33,8 @@ inventory::submit! {
         parameters: &[
             EffectParameter {
                 name: "moisture_change_pp",
+                range: (-10.0, 10.0),
+                two_sided: true,
                 unit: "percentage points",
                 absent: 0.0,
                 typical: 2.0,
@@ -40,6 +42,8 @@ inventory::submit! {
             },
             EffectParameter {
                 name: "bond_strength_per_pp",
+                range: (-1.0, 1.0),
+                two_sided: true,
                 unit: "1/pp",
                 absent: -0.08,
                 typical: -0.08,
@@ -47,6 +51,8 @@ inventory::submit! {
             },
             EffectParameter {
                 name: "adhesion_per_pp",
+                range: (-1.0, 1.0),
+                two_sided: true,
                 unit: "1/pp",
                 absent: 0.1,
                 typical: 0.1,

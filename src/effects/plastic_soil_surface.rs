@@ -18,9 +18,11 @@ inventory::submit! {
         summary: "The soil surface under the pot yields: the pot–soil normal contact follows Thornton's elastic–perfectly plastic curve (normal = \"plastic\"), Hertzian up to a mean pressure p_y and flat beyond, unloading along a flattened Hertz curve that leaves a permanent dent. The rebound falls with impact speed (≈ v^-1/4 well above yield) and the peak force grows as v rather than v^6/5. Acts wherever the pot meets the soil.",
         parameters: &[EffectParameter {
             name: "yield_pressure_kpa",
+            range: (10.0, f64::INFINITY),
+            two_sided: false,
             unit: "kPa",
             absent: f64::INFINITY,
-            typical: 100.0,
+            typical: 300.0,
             summary: "mean contact pressure at which the pot–soil contact yields",
         }],
         moves: &["restitution", "bounce_height", "impact_force"],

@@ -29,6 +29,8 @@ inventory::submit! {
         summary: "The pot's mass scaled by mass_factor (its spheres' density matched to it): a parameter bias, not new physics. A heavier pot lands with more momentum at the same speed, so the impact force scales with it at every height alike. Listed so that a diagnosis can say when re-fitting a parameter explains the data as well as an effect does. Acts on every experiment with a pot.",
         parameters: &[EffectParameter {
             name: "mass_factor",
+            range: (0.5, 2.0),
+            two_sided: true,
             unit: "",
             absent: 1.0,
             typical: 1.1,

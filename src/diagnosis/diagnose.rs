@@ -1,0 +1,1048 @@
+//! `dibble diagnose MODEL.toml MEASUREMENTS.csv`: which physical effect the model is
+//! missing, if any.
+//!
+//! With y the measured values, σ their combined uncertainties and f the model's predictions
+//! (rows in file order), weighted by W = diag(1/σ²):
+//! 1. **Sensitivities.** The model's own parameters θ (normalised to their bounds) by forward
+//!    differences, J; each candidate effect k (every registered effect the model does not
+//!    have on) by the secant from absent to its typical strength, s_k = f(effect at amplitude
+//!    1) − f. One batch of runs: 1 + p + K variants at every measured condition.
+//! 2. **Re-calibration alone.** The linearised refit of θ: χ²_θ = min_δ |W^½ (y − f − J δ)|².
+//!    When χ² is already consistent with the noise (p > 0.05 for n values), nothing is
+//!    missing; when χ²_θ is (for n − p values), re-calibrating explains the data and no effect
+//!    is proposed.
+//! 3. **Score statistic.** With P the W-projection off the span of J (what θ cannot do) and
+//!    r = y − f, the effect's score is T_k = (s̃ᵀ W r̃)² / (s̃ᵀ W s̃), s̃ = P s_k, r̃ = P r: the
+//!    χ² the effect removes at its best amplitude a* = s̃ᵀ W r̃ / s̃ᵀ W s̃ after θ is re-fitted,
+//!    χ²₁-distributed when the effect is absent (Rao's score test). The error that would
+//!    remain is χ²_θ − T_k; an amplitude on the wrong side of absent (a drag < 0) scores 0.
+//! 4. **Identifiability.** ι_k = |s̃|_W / |s_k|_W: 1 when θ cannot mimic the effect on these
+//!    data, 0 when it can. Two effects whose s̃ are parallel (|cos| > 0.95) cannot be told
+//!    apart; the unmeasured observable at a measured condition on which their fitted changes
+//!    differ most is the experiment that would separate them.
+//! 5. **Confirmation.** The top candidates (significant scores, p < 0.01) are re-calibrated
+//!    for real: Levenberg–Marquardt on (θ, amplitude) with DEM runs, against the same refit of
+//!    θ alone; a nested F-test and AICc decide whether the effect earns its parameter.
+//!
+//! Every sensitivity is a secant over DEM runs, so a chaotic observable needs replicates
+//! (`[compare] replicates`) for its scatter to enter σ.
+
+use super::compare::{point_of, points_of, Comparison};
+use super::engine::{Engine, Point, PointPrediction};
+use super::measurements::Measurements;
+use super::model_file::{ComparisonModel, Variant};
+use crate::effects::{effects, EffectSetting};
+use crate::io::numbers::significant;
+use crate::run::RunError;
+use nalgebra::{DMatrix, DVector};
+use statrs::distribution::{ChiSquared, ContinuousCDF, FisherSnedecor};
+use std::fmt::Write as _;
+
+/// Settings of a diagnosis.
+#[derive(Debug, Clone)]
+pub struct DiagnoseOptions {
+    /// Effects to try (default: every registered effect the model does not have on).
+    pub candidates: Option<Vec<String>>,
+    /// How many significant candidates to confirm by re-calibration.
+    pub confirm: usize,
+    /// Levenberg–Marquardt iterations of each confirmation.
+    pub iterations: usize,
+    /// Significance of a score to be a candidate.
+    pub alpha: f64,
+}
+
+impl Default for DiagnoseOptions {
+    fn default() -> Self {
+        Self {
+            candidates: None,
+            confirm: 2,
+            iterations: 3,
+            alpha: 0.01,
+        }
+    }
+}
+
+/// One candidate effect, scored.
+#[derive(Debug, Clone)]
+pub struct Candidate {
+    /// The effect at its typical strength (amplitude 1).
+    pub effect: EffectSetting,
+    /// Rao's score statistic T.
+    pub score: f64,
+    /// Its p-value (χ²₁).
+    pub p_value: f64,
+    /// The best amplitude (linearised).
+    pub amplitude: f64,
+    /// χ² that would remain (linearised, after re-fitting θ).
+    pub remaining_chi2: f64,
+    /// ι: the share of the effect's signature the parameters cannot mimic.
+    pub identifiability: f64,
+    /// Signed cosine between its projected signature and the projected residual.
+    pub match_cosine: f64,
+    /// A plain-language reason.
+    pub reason: String,
+}
+
+/// A real re-calibration.
+#[derive(Debug, Clone)]
+pub struct Refit {
+    /// The variant it ended at.
+    pub variant: Variant,
+    /// Its comparison.
+    pub comparison: Comparison,
+    /// Parameters fitted (θ and the amplitude if any).
+    pub fitted: usize,
+}
+
+impl Refit {
+    /// AICc = χ² + 2k + 2k(k+1)/(n − k − 1).
+    pub fn aicc(&self) -> f64 {
+        let n = self.comparison.residuals.len() as f64;
+        let k = self.fitted as f64;
+        let correction = if n - k - 1.0 > 0.0 {
+            2.0 * k * (k + 1.0) / (n - k - 1.0)
+        } else {
+            f64::INFINITY
+        };
+        self.comparison.chi2() + 2.0 * k + correction
+    }
+}
+
+/// A confirmed (or refuted) candidate.
+#[derive(Debug, Clone)]
+pub struct Confirmation {
+    /// Which effect.
+    pub effect: String,
+    /// The re-calibration with it.
+    pub with_effect: Refit,
+    /// F statistic of the nested test against the refit of θ alone.
+    pub f_statistic: f64,
+    /// Its p-value.
+    pub p_value: f64,
+    /// Whether the effect earns its place (p < 0.05 and a lower AICc).
+    pub confirmed: bool,
+}
+
+/// What the diagnosis concludes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Verdict {
+    /// The model is consistent with the data.
+    NothingMissing,
+    /// Re-fitting the model's own parameters explains the data.
+    Recalibrate,
+    /// An effect is missing: the confirmed one.
+    AddEffect(String),
+    /// The model fails, and no candidate explains it.
+    Unexplained,
+}
+
+/// A whole diagnosis.
+#[derive(Debug, Clone)]
+pub struct Diagnosis {
+    /// The model as it stands.
+    pub baseline: Comparison,
+    /// χ² after the linearised refit of θ.
+    pub chi2_recalibrated_linear: f64,
+    /// The candidates, best first.
+    pub candidates: Vec<Candidate>,
+    /// Pairs of candidates these data cannot tell apart, and what would.
+    pub confusable: Vec<String>,
+    /// The real refit of θ alone (when the model fails).
+    pub recalibrated: Option<Refit>,
+    /// The confirmations.
+    pub confirmations: Vec<Confirmation>,
+    /// The conclusion.
+    pub verdict: Verdict,
+    /// Its sentence.
+    pub verdict_text: String,
+    /// DEM runs executed (not from the cache).
+    pub runs_executed: usize,
+}
+
+/// p-value of χ² with `dof` degrees of freedom.
+fn chi2_p(chi2: f64, dof: usize) -> f64 {
+    if dof == 0 {
+        return if chi2 > 0.0 { 0.0 } else { 1.0 };
+    }
+    ChiSquared::new(dof as f64).map_or(f64::NAN, |d| 1.0 - d.cdf(chi2.max(0.0)))
+}
+
+/// The rows' predictions of one variant.
+fn row_vector(c: &Comparison, predictions: &[PointPrediction]) -> DVector<f64> {
+    DVector::from_iterator(
+        c.residuals.len(),
+        c.residuals
+            .iter()
+            .map(|r| predictions[r.point][&r.measured.observable].mean),
+    )
+}
+
+/// Least squares min |A x − b| via SVD (rank-deficient columns get no weight).
+fn least_squares(a: &DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
+    if a.ncols() == 0 {
+        return DVector::zeros(0);
+    }
+    let svd = a.clone().svd(true, true);
+    let tol = 1e-10 * svd.singular_values.max().max(1e-300);
+    svd.solve(b, tol)
+        .unwrap_or_else(|_| DVector::zeros(a.ncols()))
+}
+
+/// `v` minus its projection on the columns of `a`.
+fn project_off(a: &DMatrix<f64>, v: &DVector<f64>) -> DVector<f64> {
+    if a.ncols() == 0 {
+        return v.clone();
+    }
+    v - a * least_squares(a, v)
+}
+
+/// The normalised position of each parameter in its bounds.
+fn normalised(model: &ComparisonModel, values: &[f64]) -> Vec<f64> {
+    model
+        .parameters
+        .iter()
+        .zip(values)
+        .map(|(p, v)| (v - p.low) / (p.high - p.low))
+        .collect()
+}
+
+fn actual(model: &ComparisonModel, u: &[f64]) -> Vec<f64> {
+    model
+        .parameters
+        .iter()
+        .zip(u)
+        .map(|(p, x)| p.low + x.clamp(0.0, 1.0) * (p.high - p.low))
+        .collect()
+}
+
+/// Forward-difference step in normalised units, pointing inward from a bound.
+fn step_for(u: f64) -> f64 {
+    const H: f64 = 0.1;
+    if u + H <= 1.0 {
+        H
+    } else {
+        -H
+    }
+}
+
+fn with_effect(base: &Variant, effect: &EffectSetting, amplitude: f64, label: &str) -> Variant {
+    let mut v = base.clone();
+    v.effects.push(effect.at_amplitude(amplitude));
+    v.label = label.to_string();
+    v
+}
+
+/// Runs the diagnosis (see the module docs).
+pub fn diagnose(
+    engine: &Engine<'_>,
+    measurements: &Measurements,
+    options: &DiagnoseOptions,
+) -> Result<Diagnosis, RunError> {
+    let model = engine.model;
+    measurements
+        .check_names(
+            &model.experiment_names(),
+            &|e| model.observable_names(e),
+            &model.origin,
+        )
+        .map_err(RunError::Failed)?;
+    let points = points_of(measurements);
+    let baseline = model.baseline();
+    let candidates: Vec<EffectSetting> = match &options.candidates {
+        Some(names) => names
+            .iter()
+            .map(|n| {
+                EffectSetting::typical(n).map_err(|e| RunError::Failed(format!("--effects: {e}")))
+            })
+            .collect::<Result<_, _>>()?,
+        None => effects()
+            .into_iter()
+            .filter(|e| !baseline.effects.iter().any(|b| b.schema.name == e.name))
+            .map(|e| EffectSetting::typical(e.name).expect("registered"))
+            .collect(),
+    };
+    // 1. One batch: the model, each parameter stepped, each candidate at amplitude 1.
+    let u0 = normalised(model, &baseline.values);
+    let steps: Vec<f64> = u0.iter().map(|&u| step_for(u)).collect();
+    let mut variants = vec![baseline.clone()];
+    for (j, p) in model.parameters.iter().enumerate() {
+        let mut u = u0.clone();
+        u[j] += steps[j];
+        variants.push(Variant {
+            label: format!("{} stepped", p.name),
+            values: actual(model, &u),
+            effects: baseline.effects.clone(),
+        });
+    }
+    for c in &candidates {
+        variants.push(with_effect(
+            &baseline,
+            c,
+            1.0,
+            &format!("+ {}", c.schema.name),
+        ));
+    }
+    let each = engine.predict_each(&variants, &points)?;
+    // The model and its parameter steps must run; a candidate whose runs fail is reported.
+    for (k, r) in each.iter().enumerate().take(1 + model.parameters.len()) {
+        if let Err(e) = r {
+            return Err(RunError::Failed(format!("{}: {e}", variants[k].label)));
+        }
+    }
+    let failures: Vec<Option<String>> = each.iter().map(|r| r.as_ref().err().cloned()).collect();
+    let predictions: Vec<Vec<PointPrediction>> =
+        each.into_iter().map(|r| r.unwrap_or_default()).collect();
+    let unreported = model.settings.unreported_uncertainty;
+    let comparison = Comparison::of(measurements, &points, &predictions[0], unreported);
+    let n = comparison.residuals.len();
+    let p = model.parameters.len();
+    let sqrt_w = DVector::from_iterator(n, comparison.residuals.iter().map(|r| 1.0 / r.sigma));
+    let f0 = row_vector(&comparison, &predictions[0]);
+    let y = DVector::from_iterator(n, comparison.residuals.iter().map(|r| r.measured.value));
+    let b = (&y - &f0).component_mul(&sqrt_w);
+    let mut a = DMatrix::zeros(n, p);
+    for j in 0..p {
+        let fj = row_vector(&comparison, &predictions[1 + j]);
+        a.set_column(j, &((fj - &f0) / steps[j]).component_mul(&sqrt_w));
+    }
+    let chi2 = b.norm_squared();
+    let b_off = project_off(&a, &b);
+    let chi2_theta = b_off.norm_squared();
+    // 3–4. Scores, each candidate probed again at its best amplitude while that lies far
+    // from the probe (a secant over a change much smaller than the DEM's own noise misleads).
+    let sense = Sensing {
+        comparison: &comparison,
+        f0: &f0,
+        sqrt_w: &sqrt_w,
+        a: &a,
+        b_off: &b_off,
+        chi2_theta,
+    };
+    let mut probes = vec![1.0; candidates.len()];
+    let mut at_probe: Vec<Option<Vec<PointPrediction>>> = (0..candidates.len())
+        .map(|k| {
+            failures[1 + p + k]
+                .is_none()
+                .then(|| predictions[1 + p + k].clone())
+        })
+        .collect();
+    let mut failure: Vec<Option<String>> = (0..candidates.len())
+        .map(|k| failures[1 + p + k].clone())
+        .collect();
+    let mut scored: Vec<Candidate> = Vec::new();
+    let mut projected: Vec<DVector<f64>> = Vec::new();
+    for round in 0..=2 {
+        scored.clear();
+        projected.clear();
+        for (k, c) in candidates.iter().enumerate() {
+            let (cand, s_off) = match (&at_probe[k], &failure[k]) {
+                (Some(pred), _) => sense.score(c, &row_vector(&comparison, pred), probes[k]),
+                (None, e) => (
+                    unevaluated(c, e.as_deref().unwrap_or("")),
+                    DVector::zeros(n),
+                ),
+            };
+            scored.push(cand);
+            projected.push(s_off);
+        }
+        if round == 2 {
+            break;
+        }
+        let again: Vec<(usize, f64)> = scored
+            .iter()
+            .enumerate()
+            .filter(|(k, c)| at_probe[*k].is_some() && c.p_value < 0.05 && c.amplitude.abs() > 1e-9)
+            .filter(|(k, c)| {
+                let ratio = c.amplitude / probes[*k];
+                !(0.5..=2.0).contains(&ratio)
+            })
+            .map(|(k, c)| (k, c.amplitude))
+            .collect();
+        if again.is_empty() {
+            break;
+        }
+        let variants: Vec<Variant> = again
+            .iter()
+            .map(|&(k, amp)| {
+                with_effect(
+                    &baseline,
+                    &candidates[k],
+                    amp,
+                    &format!("+ {} probe", candidates[k].schema.name),
+                )
+            })
+            .collect();
+        let each = engine.predict_each(&variants, &points)?;
+        for ((k, amp), result) in again.into_iter().zip(each) {
+            match result {
+                Ok(pred) => {
+                    probes[k] = amp;
+                    at_probe[k] = Some(pred);
+                }
+                // Too strong to run: keep the smaller probe, say why it was not raised.
+                Err(e) => failure[k] = Some(e),
+            }
+        }
+    }
+    let mut order: Vec<usize> = (0..scored.len()).collect();
+    order.sort_by(|&i, &j| {
+        scored[i]
+            .remaining_chi2
+            .partial_cmp(&scored[j].remaining_chi2)
+            .unwrap()
+            .then(
+                scored[j]
+                    .identifiability
+                    .partial_cmp(&scored[i].identifiability)
+                    .unwrap(),
+            )
+    });
+    let strong: Vec<usize> = order
+        .iter()
+        .copied()
+        .filter(|&i| scored[i].p_value < options.alpha && scored[i].identifiability > 0.05)
+        .filter(|&i| at_probe[i].is_some())
+        .collect();
+    // Confusable pairs among the significant candidates.
+    let mut confusable = Vec::new();
+    for (x, &i) in strong.iter().enumerate() {
+        for &j in &strong[x + 1..] {
+            let (si, sj) = (&projected[i], &projected[j]);
+            let cos = si.dot(sj) / (si.norm() * sj.norm()).max(1e-300);
+            if cos.abs() > 0.95 {
+                confusable.push(separating(
+                    &scored[i],
+                    &scored[j],
+                    cos,
+                    &points,
+                    measurements,
+                    &predictions[0],
+                    (at_probe[i].as_deref().unwrap_or_default(), probes[i]),
+                    (at_probe[j].as_deref().unwrap_or_default(), probes[j]),
+                ));
+            }
+        }
+    }
+    let ordered: Vec<Candidate> = order.iter().map(|&i| scored[i].clone()).collect();
+    // 2. Verdict before confirmation.
+    let p_model = chi2_p(chi2, n);
+    let mut diagnosis = Diagnosis {
+        baseline: comparison.clone(),
+        chi2_recalibrated_linear: chi2_theta,
+        candidates: ordered,
+        confusable,
+        recalibrated: None,
+        confirmations: Vec::new(),
+        verdict: Verdict::Unexplained,
+        verdict_text: String::new(),
+        runs_executed: 0,
+    };
+    if p_model > 0.05 {
+        diagnosis.verdict = Verdict::NothingMissing;
+        diagnosis.verdict_text = format!(
+            "Nothing is missing: the model is consistent with the data (χ² = {} for {n} values, p = {}).",
+            significant(chi2, 3),
+            significant(p_model, 2)
+        );
+        diagnosis.runs_executed = engine.executed.get();
+        return Ok(diagnosis);
+    }
+    // 5. Real re-calibrations: θ alone, then θ with each top candidate.
+    let theta_only = refit(
+        engine,
+        measurements,
+        &points,
+        &baseline,
+        None,
+        options.iterations,
+    )?;
+    let chi2_refit = theta_only.comparison.chi2();
+    let dof_theta = n.saturating_sub(p);
+    let p_theta = chi2_p(chi2_refit, dof_theta);
+    diagnosis.recalibrated = Some(theta_only.clone());
+    let confirmations = strong.iter().take(options.confirm).count();
+    if p > 0 && p_theta > 0.05 && confirmations == 0 {
+        diagnosis.verdict = Verdict::Recalibrate;
+        diagnosis.verdict_text = format!(
+            "Re-calibrate, no new physics: re-fitting the model's own parameters ({}) brings χ² from {} to {} for {n} values (p = {}); {}.",
+            model.parameters.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", "),
+            significant(chi2, 3),
+            significant(chi2_refit, 3),
+            significant(p_theta, 2),
+            super::compare::describe_variant(model, &theta_only.variant).replace("  \n", "; ")
+        );
+        diagnosis.runs_executed = engine.executed.get();
+        return Ok(diagnosis);
+    }
+    for &i in order
+        .iter()
+        .filter(|i| strong.contains(i))
+        .take(options.confirm)
+    {
+        let c = &scored[i];
+        let start = c.amplitude.max(if c.effect.schema.parameters[0].two_sided {
+            f64::NEG_INFINITY
+        } else {
+            0.05
+        });
+        let with = refit(
+            engine,
+            measurements,
+            &points,
+            &baseline,
+            Some((&c.effect, start)),
+            options.iterations,
+        )?;
+        let chi2_with = with.comparison.chi2();
+        let dof = n.saturating_sub(p + 1);
+        let (f_statistic, p_value) = if dof > 0 && chi2_with > 0.0 {
+            let f = (chi2_refit - chi2_with) / (chi2_with / dof as f64);
+            let pv =
+                FisherSnedecor::new(1.0, dof as f64).map_or(f64::NAN, |d| 1.0 - d.cdf(f.max(0.0)));
+            (f, pv)
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        let confirmed = p_value < 0.05 && with.aicc() < theta_only.aicc();
+        diagnosis.confirmations.push(Confirmation {
+            effect: c.effect.schema.name.to_string(),
+            with_effect: with,
+            f_statistic,
+            p_value,
+            confirmed,
+        });
+    }
+    let best = diagnosis
+        .confirmations
+        .iter()
+        .filter(|c| c.confirmed)
+        .min_by(|a, b| {
+            a.with_effect
+                .aicc()
+                .partial_cmp(&b.with_effect.aicc())
+                .unwrap()
+        });
+    if let Some(best) = best {
+        diagnosis.verdict = Verdict::AddEffect(best.effect.clone());
+        diagnosis.verdict_text = format!(
+            "Add {}: with it and the parameters re-fitted χ² falls from {} to {} for {n} values (re-fitting alone: {}; F = {}, p = {}; AICc {} against {}). {}",
+            best.effect,
+            significant(chi2, 3),
+            significant(best.with_effect.comparison.chi2(), 3),
+            significant(chi2_refit, 3),
+            significant(best.f_statistic, 3),
+            significant(best.p_value, 2),
+            significant(best.with_effect.aicc(), 3),
+            significant(theta_only.aicc(), 3),
+            super::compare::describe_variant(model, &best.with_effect.variant).replace("  \n", "; ")
+        );
+    } else if p > 0 && p_theta > 0.05 {
+        diagnosis.verdict = Verdict::Recalibrate;
+        diagnosis.verdict_text = format!(
+            "Re-calibrate, no new physics: re-fitting the model's own parameters brings χ² from {} to {} for {n} values (p = {}), and no candidate effect improves on that significantly once re-calibrated; {}.",
+            significant(chi2, 3),
+            significant(chi2_refit, 3),
+            significant(p_theta, 2),
+            super::compare::describe_variant(model, &theta_only.variant).replace("  \n", "; ")
+        );
+    } else {
+        diagnosis.verdict = Verdict::Unexplained;
+        diagnosis.verdict_text = format!(
+            "The model fails (χ² = {} for {n} values; {} after re-fitting its parameters) and no candidate effect explains it{}.",
+            significant(chi2, 3),
+            significant(chi2_refit, 3),
+            if strong.is_empty() { " (none scores significantly)" } else { " once re-calibrated for real" }
+        );
+    }
+    diagnosis.runs_executed = engine.executed.get();
+    Ok(diagnosis)
+}
+
+/// What scoring a candidate needs: the model's predictions and weights, the parameters'
+/// sensitivities and the residual net of them.
+struct Sensing<'a> {
+    comparison: &'a Comparison,
+    f0: &'a DVector<f64>,
+    sqrt_w: &'a DVector<f64>,
+    a: &'a DMatrix<f64>,
+    b_off: &'a DVector<f64>,
+    chi2_theta: f64,
+}
+
+impl Sensing<'_> {
+    /// Scores `effect` from its predictions `g` at amplitude `probe`; returns the candidate
+    /// and its weighted signature net of the parameters (per unit amplitude).
+    fn score(
+        &self,
+        effect: &EffectSetting,
+        g: &DVector<f64>,
+        probe: f64,
+    ) -> (Candidate, DVector<f64>) {
+        let change = g - self.f0;
+        let s = (&change / probe).component_mul(self.sqrt_w);
+        let s_off = project_off(self.a, &s);
+        let ss = s_off.norm_squared();
+        let sb = s_off.dot(self.b_off);
+        let (lo, hi) = effect.amplitude_range();
+        let amplitude = if ss > 0.0 {
+            (sb / ss).clamp(lo, hi)
+        } else {
+            0.0
+        };
+        // The χ² removed at that amplitude: |b̃|² − |b̃ − a s̃|².
+        let score = (2.0 * amplitude * sb - amplitude * amplitude * ss).max(0.0);
+        let identifiability = if s.norm() > 0.0 {
+            s_off.norm() / s.norm()
+        } else {
+            0.0
+        };
+        let match_cosine = if ss > 0.0 && self.b_off.norm() > 0.0 {
+            sb / (s_off.norm() * self.b_off.norm())
+        } else {
+            0.0
+        };
+        let reason = reason_for(
+            effect,
+            self.comparison,
+            &(&change * (amplitude / probe)),
+            amplitude,
+            match_cosine,
+            s.norm(),
+        );
+        (
+            Candidate {
+                effect: effect.clone(),
+                score,
+                p_value: chi2_p(score, 1),
+                amplitude,
+                remaining_chi2: (self.chi2_theta - score).max(0.0),
+                identifiability,
+                match_cosine,
+                reason,
+            },
+            s_off,
+        )
+    }
+}
+
+/// A candidate whose runs failed.
+fn unevaluated(effect: &EffectSetting, error: &str) -> Candidate {
+    let first = error.lines().nth(1).unwrap_or(error).trim().to_string();
+    Candidate {
+        effect: effect.clone(),
+        score: f64::NAN,
+        p_value: f64::NAN,
+        amplitude: f64::NAN,
+        remaining_chi2: f64::INFINITY,
+        identifiability: 0.0,
+        match_cosine: 0.0,
+        reason: format!("not evaluated: {first}"),
+    }
+}
+
+/// A plain-language reason: how the residual and the effect's change run over the
+/// condition that varies most among the rows where the effect acts.
+fn reason_for(
+    effect: &EffectSetting,
+    c: &Comparison,
+    change: &DVector<f64>,
+    amplitude: f64,
+    cosine: f64,
+    signature: f64,
+) -> String {
+    let name = effect.schema.name.replace('_', " ");
+    if signature == 0.0 {
+        return format!("{name} changes nothing these data measure");
+    }
+    // The observable (with its experiment) where the effect's relative change is largest.
+    let mut best: Option<(usize, f64)> = None;
+    for (k, r) in c.residuals.iter().enumerate() {
+        let rel = (change[k] / r.measured.value).abs();
+        if best.is_none_or(|(_, b)| rel > b) {
+            best = Some((k, rel));
+        }
+    }
+    let (k, _) = best.expect("rows exist");
+    let key = (
+        &c.residuals[k].measured.experiment,
+        &c.residuals[k].measured.observable,
+    );
+    let rows: Vec<usize> = (0..c.residuals.len())
+        .filter(|&i| {
+            (
+                &c.residuals[i].measured.experiment,
+                &c.residuals[i].measured.observable,
+            ) == key
+        })
+        .collect();
+    let pct = |x: f64| format!("{} %", significant(100.0 * x, 2));
+    let verb = |x: f64| if x >= 0.0 { "raises" } else { "lowers" };
+    let short = |x: f64| if x >= 0.0 { "over" } else { "short of" };
+    let fit = if cosine > 0.9 {
+        "the same pattern"
+    } else if cosine > 0.5 {
+        "part of the pattern"
+    } else if cosine > 0.0 {
+        "little of the pattern"
+    } else {
+        "against the pattern"
+    };
+    // A numeric condition that varies over these rows.
+    let column = c.residuals[rows[0]]
+        .measured
+        .conditions
+        .keys()
+        .find(|col| {
+            let vals: Vec<f64> = rows
+                .iter()
+                .filter_map(|&i| c.residuals[i].measured.conditions.get(*col)?.parse().ok())
+                .collect();
+            vals.len() == rows.len() && vals.iter().any(|v| *v != vals[0])
+        })
+        .cloned();
+    let (obs, exp) = (key.1, key.0);
+    match column {
+        Some(col) => {
+            let value =
+                |i: usize| -> f64 { c.residuals[i].measured.conditions[&col].parse().unwrap() };
+            let lo = *rows
+                .iter()
+                .min_by(|&&a, &&b| value(a).partial_cmp(&value(b)).unwrap())
+                .unwrap();
+            let hi = *rows
+                .iter()
+                .max_by(|&&a, &&b| value(a).partial_cmp(&value(b)).unwrap())
+                .unwrap();
+            let resid = |i: usize| -(c.residuals[i].residual) / c.residuals[i].measured.value;
+            let eff = |i: usize| change[i] / c.residuals[i].measured.value;
+            format!(
+                "the model is {} the measured {exp} {obs} by {} at {col} {} and {} at {}; {name} {} it by {} and {} there (amplitude {} fits {}, match {})",
+                short(-resid(lo)),
+                pct(resid(lo).abs()),
+                c.residuals[lo].measured.conditions[&col],
+                pct(resid(hi).abs()),
+                c.residuals[hi].measured.conditions[&col],
+                verb(eff(hi)),
+                pct(eff(lo).abs()),
+                pct(eff(hi).abs()),
+                significant(amplitude, 2),
+                fit,
+                significant(cosine, 2)
+            )
+        }
+        None => {
+            let resid = -(c.residuals[k].residual) / c.residuals[k].measured.value;
+            format!(
+                "the model's {exp} {obs} is {} the measured by {}; {name} {} it by {} (amplitude {} fits {}, match {})",
+                short(-resid),
+                pct(resid.abs()),
+                verb(change[k]),
+                pct((change[k] / c.residuals[k].measured.value).abs()),
+                significant(amplitude, 2),
+                fit,
+                significant(cosine, 2)
+            )
+        }
+    }
+}
+
+/// Which unmeasured observable, at a measured condition, separates two candidates.
+#[allow(clippy::too_many_arguments)]
+fn separating(
+    a: &Candidate,
+    b: &Candidate,
+    cosine: f64,
+    points: &[Point],
+    measurements: &Measurements,
+    model: &[PointPrediction],
+    (with_a, probe_a): (&[PointPrediction], f64),
+    (with_b, probe_b): (&[PointPrediction], f64),
+) -> String {
+    let (na, nb) = (a.effect.schema.name, b.effect.schema.name);
+    let mut best: Option<(f64, String)> = None;
+    for (k, point) in points.iter().enumerate() {
+        for (obs, base) in &model[k] {
+            let measured = measurements
+                .rows
+                .iter()
+                .any(|r| point_of(points, r) == k && &r.observable == obs);
+            if measured || base.mean == 0.0 {
+                continue;
+            }
+            let da = a.amplitude / probe_a * (with_a[k][obs].mean - base.mean) / base.mean;
+            let db = b.amplitude / probe_b * (with_b[k][obs].mean - base.mean) / base.mean;
+            let gap = (da - db).abs();
+            if best.as_ref().is_none_or(|(g, _)| gap > *g) {
+                best = Some((
+                    gap,
+                    format!(
+                        "measuring {obs} at {} would separate them: at their fitted strengths {na} moves it by {} % and {nb} by {} %",
+                        point.label(),
+                        significant(100.0 * da, 2),
+                        significant(100.0 * db, 2)
+                    ),
+                ));
+            }
+        }
+    }
+    format!(
+        "these data cannot tell {na} and {nb} apart (their signatures, net of the parameters, are parallel: cos {}); {}",
+        significant(cosine, 3),
+        best.map_or_else(
+            || "no unmeasured observable of these experiments separates them: measure at other conditions".to_string(),
+            |(_, s)| s
+        )
+    )
+}
+
+/// Levenberg–Marquardt on θ (normalised) and, with `effect`, its amplitude, by DEM runs:
+/// each iteration one batch of the current point and its forward differences.
+fn refit(
+    engine: &Engine<'_>,
+    measurements: &Measurements,
+    points: &[Point],
+    baseline: &Variant,
+    effect: Option<(&EffectSetting, f64)>,
+    iterations: usize,
+) -> Result<Refit, RunError> {
+    let model = engine.model;
+    let unreported = model.settings.unreported_uncertainty;
+    let p = model.parameters.len();
+    let dims = p + usize::from(effect.is_some());
+    let make = |x: &[f64], label: &str| -> Variant {
+        let mut v = Variant {
+            label: label.to_string(),
+            values: actual(model, &x[..p]),
+            effects: baseline.effects.clone(),
+        };
+        if let Some((e, _)) = effect {
+            v.effects.push(e.at_amplitude(x[p]));
+        }
+        v
+    };
+    let amplitudes = effect.map(|(e, _)| e.amplitude_range());
+    let clamp = |x: &mut [f64]| {
+        for u in x[..p].iter_mut() {
+            *u = u.clamp(0.0, 1.0);
+        }
+        if let Some((lo, hi)) = amplitudes {
+            x[p] = x[p].clamp(lo, hi);
+        }
+    };
+    let mut x: Vec<f64> = normalised(model, &baseline.values);
+    if let Some((_, a0)) = effect {
+        x.push(if a0.is_finite() { a0 } else { 1.0 });
+    }
+    clamp(&mut x);
+    let tag = effect.map_or("refit".to_string(), |(e, _)| {
+        format!("refit + {}", e.schema.name)
+    });
+    let mut lambda: f64 = 1e-2;
+    let mut start_tries = 0;
+    let mut best: Option<(Vec<f64>, Comparison)> = None;
+    let mut it_counter = 0;
+    while it_counter <= iterations {
+        let it = it_counter;
+        it_counter += 1;
+        // The current point and, unless this is the last evaluation, its differences.
+        let last = it == iterations;
+        let mut variants = vec![make(&x, &format!("{tag} {it}"))];
+        let mut hs = Vec::new();
+        if !last {
+            for j in 0..dims {
+                let h = if j < p {
+                    step_for(x[j])
+                } else {
+                    // Inside the effect's valid amplitudes, stepping back from the top.
+                    let h = 0.1 * x[p].abs().max(0.5);
+                    let (_, hi) = amplitudes.expect("an effect's dimension");
+                    if x[p] + h > hi {
+                        -h
+                    } else {
+                        h
+                    }
+                };
+                let mut xj = x.clone();
+                xj[j] += h;
+                hs.push(h);
+                variants.push(make(&xj, &format!("{tag} {it} d{j}")));
+            }
+        }
+        let mut each = engine.predict_each(&variants, points)?;
+        if each[0].is_err() {
+            // A point the solver cannot run (an effect too strong for the time step) is no
+            // better than the best so far: step back towards it.
+            let Some((bx, _)) = &best else {
+                // The start itself fails: halve the effect's amplitude, a few times.
+                if effect.is_some() && start_tries < 4 {
+                    // Retries of the start do not count as iterations.
+                    start_tries += 1;
+                    x[p] *= 0.5;
+                    it_counter -= 1;
+                    continue;
+                }
+                let e = each[0].as_ref().err().cloned().unwrap_or_default();
+                return Err(RunError::Failed(format!(
+                    "{tag}: the starting point fails: {e}"
+                )));
+            };
+            x = bx.iter().zip(&x).map(|(b, c)| 0.5 * (b + c)).collect();
+            clamp(&mut x);
+            continue;
+        }
+        if !last && each[1..].iter().any(|r| r.is_err()) {
+            // A difference that fails (a stronger effect the step cannot take) is taken
+            // the other way.
+            let failed: Vec<usize> = (0..dims).filter(|&j| each[1 + j].is_err()).collect();
+            let retry: Vec<Variant> = failed
+                .iter()
+                .map(|&j| {
+                    hs[j] = -hs[j];
+                    let mut xj = x.clone();
+                    xj[j] += hs[j];
+                    make(&xj, &format!("{tag} {it} d{j} back"))
+                })
+                .collect();
+            for (j, r) in failed.into_iter().zip(engine.predict_each(&retry, points)?) {
+                each[1 + j] = r;
+            }
+        }
+        if each.iter().any(|r| r.is_err()) && !last {
+            // Without every difference there is no step to take: keep the best point.
+            let current = each[0].as_ref().expect("checked above");
+            let c = Comparison::of(measurements, points, current, unreported);
+            if best.as_ref().is_none_or(|(_, b)| c.chi2() < b.chi2()) {
+                best = Some((x.clone(), c));
+            }
+            break;
+        }
+        let preds: Vec<Vec<PointPrediction>> =
+            each.into_iter().map(|r| r.unwrap_or_default()).collect();
+        let c = Comparison::of(measurements, points, &preds[0], unreported);
+        let improved = best.as_ref().is_none_or(|(_, b)| c.chi2() < b.chi2());
+        if std::env::var_os("DIBBLE_DEBUG_REFIT").is_some() {
+            eprintln!("{tag} {it}: x {x:?} chi2 {} improved {improved}", c.chi2());
+        }
+        if improved {
+            best = Some((x.clone(), c.clone()));
+            lambda = (lambda * 0.3).max(1e-6);
+        } else {
+            lambda *= 10.0;
+        }
+        if last {
+            break;
+        }
+        // Step from the best point so far (its differences were just run when it improved;
+        // otherwise shrink the step by raising λ).
+        let (bx, bc) = best.clone().expect("set above");
+        if !improved {
+            // Retry between the best point and this one.
+            x = bx.iter().zip(&x).map(|(b, c)| 0.5 * (b + c)).collect();
+            clamp(&mut x);
+            continue;
+        }
+        let n = bc.residuals.len();
+        let sqrt_w = DVector::from_iterator(n, bc.residuals.iter().map(|r| 1.0 / r.sigma));
+        let f0 = row_vector(&bc, &preds[0]);
+        let y = DVector::from_iterator(n, bc.residuals.iter().map(|r| r.measured.value));
+        let b = (&y - &f0).component_mul(&sqrt_w);
+        let mut jac = DMatrix::zeros(n, dims);
+        for j in 0..dims {
+            let fj = row_vector(&bc, &preds[1 + j]);
+            jac.set_column(j, &((fj - &f0) / hs[j]).component_mul(&sqrt_w));
+        }
+        let jtj = jac.transpose() * &jac;
+        let damped = &jtj + DMatrix::from_diagonal(&jtj.diagonal().map(|d| lambda * d.max(1e-12)));
+        let rhs = jac.transpose() * &b;
+        let delta = damped
+            .clone()
+            .lu()
+            .solve(&rhs)
+            .unwrap_or_else(|| least_squares(&damped, &rhs));
+        x = bx.iter().zip(delta.iter()).map(|(u, d)| u + d).collect();
+        clamp(&mut x);
+    }
+    let (bx, bc) = best.expect("at least one evaluation");
+    Ok(Refit {
+        variant: make(&bx, &tag),
+        comparison: bc,
+        fitted: dims,
+    })
+}
+
+/// The Markdown report of a diagnosis.
+pub fn report(model: &ComparisonModel, m: &Measurements, d: &Diagnosis) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Diagnosis of {} against {}\n", model.name, m.file);
+    let _ = writeln!(s, "**{}**\n", d.verdict_text);
+    let _ = writeln!(
+        s,
+        "The model as it stands: {}. Re-fitting its parameters (linearised): χ² {}.\n",
+        super::compare::summary_line(&d.baseline),
+        significant(d.chi2_recalibrated_linear, 3)
+    );
+    let _ = writeln!(
+        s,
+        "| rank | effect | score T | p | χ² left | amplitude | identifiability | why |\n|---|---|---|---|---|---|---|---|"
+    );
+    for (k, c) in d.candidates.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            k + 1,
+            c.effect.schema.name,
+            significant(c.score, 3),
+            significant(c.p_value, 2),
+            significant(c.remaining_chi2, 3),
+            significant(c.amplitude, 3),
+            significant(c.identifiability, 2),
+            c.reason
+        );
+    }
+    if !d.confusable.is_empty() {
+        let _ = writeln!(s, "\nEffects these data cannot tell apart:\n");
+        for line in &d.confusable {
+            let _ = writeln!(s, "- {line}");
+        }
+    }
+    if let Some(r) = &d.recalibrated {
+        let _ = writeln!(
+            s,
+            "\nRe-calibrated without a new effect (DEM runs): χ² {} — {}.",
+            significant(r.comparison.chi2(), 3),
+            super::compare::describe_variant(model, &r.variant).replace("  \n", "; ")
+        );
+    }
+    for c in &d.confirmations {
+        let _ = writeln!(
+            s,
+            "\nConfirmation of {}: re-calibrated with it, χ² {} (AICc {}), F = {}, p = {} → {}. {}.",
+            c.effect,
+            significant(c.with_effect.comparison.chi2(), 3),
+            significant(c.with_effect.aicc(), 3),
+            significant(c.f_statistic, 3),
+            significant(c.p_value, 2),
+            if c.confirmed { "confirmed" } else { "not confirmed" },
+            super::compare::describe_variant(model, &c.with_effect.variant).replace("  \n", "; ")
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nScore T: the χ² an effect removes at its best amplitude once the model's own parameters are re-fitted (linearised; χ²₁ when the effect is absent). χ² left: what would remain. Identifiability: the share of the effect's signature the parameters cannot mimic (1: none of it). Amplitude: 0 absent, 1 the effect's typical strength."
+    );
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn projection_leaves_what_the_columns_cannot_make() {
+        let a = DMatrix::from_column_slice(3, 1, &[1.0, 1.0, 1.0]);
+        let v = DVector::from_vec(vec![1.0, 2.0, 3.0]);
+        let off = project_off(&a, &v);
+        assert!((off - DVector::from_vec(vec![-1.0, 0.0, 1.0])).norm() < 1e-12);
+        assert!(chi2_p(0.0, 3) > 0.999 && chi2_p(30.0, 3) < 1e-5);
+    }
+}

@@ -8,6 +8,7 @@ mod cli;
 mod data;
 mod design;
 mod desirability;
+mod diagnosis;
 mod e2e;
 mod overrides;
 mod paper_anova;

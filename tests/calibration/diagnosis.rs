@@ -1,0 +1,303 @@
+//! The compare → diagnose → add-effect loop on data with a hidden effect: synthetic
+//! measurements of the coarse drop (scenarios/loop/) from truths that carry air drag, a
+//! yielding soil surface or a moisture change are diagnosed against the baseline model, which
+//! must fail, rank the hidden effect first, recover its strength and, with it re-calibrated,
+//! come down to the noise; data from the baseline itself must report nothing missing, and data
+//! from a heavier pot must say "re-calibrate". Every run goes through the batch runner, so the
+//! cases share the baseline's runs.
+
+use dibble::diagnosis::compare::{compare, Comparison};
+use dibble::diagnosis::diagnose::{diagnose, DiagnoseOptions, Verdict};
+use dibble::diagnosis::engine::{Engine, EngineOptions};
+use dibble::diagnosis::ledger;
+use dibble::diagnosis::measurements::Measurements;
+use dibble::diagnosis::model_file::ComparisonModel;
+use dibble::diagnosis::synth::synthesize;
+use std::path::{Path, PathBuf};
+
+fn loop_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/loop")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("dibble-loop-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn executor() -> &'static dibble::batch::runner::Executor<'static> {
+    &dibble::batch::runner::dem_executor
+}
+
+/// Synthetic data (3 % noise, seed 1) from the truth model `file`.
+fn data_from(truth_file: &str, runs: &Path) -> Measurements {
+    let truth = ComparisonModel::load(&loop_dir().join(truth_file)).unwrap();
+    let conditions =
+        Measurements::read_conditions(&loop_dir().join("conditions-coarse.csv")).unwrap();
+    let engine = Engine::new(&truth, runs, &EngineOptions::default(), executor()).unwrap();
+    let mut data = synthesize(&engine, &truth.baseline(), &conditions, 0.03, 1).unwrap();
+    data.file = format!("synthetic from {truth_file}");
+    data
+}
+
+#[test]
+fn hidden_effects_are_found_and_nulls_are_not() {
+    let dir = scratch("diagnose");
+    let runs = dir.join("runs");
+    let ledger_file = dir.join("ledger.csv");
+    let model = ComparisonModel::load(&loop_dir().join("model-coarse.toml")).unwrap();
+    let options = DiagnoseOptions {
+        confirm: 1,
+        ..DiagnoseOptions::default()
+    };
+    // (truth, hidden effect, its strength in the truth, tolerance on the recovered strength)
+    let hidden = [
+        ("truth-air-drag.toml", "air_drag", 8.0, 0.3),
+        (
+            "truth-plastic-soil.toml",
+            "plastic_soil_surface",
+            150.0,
+            0.3,
+        ),
+        ("truth-moisture.toml", "moisture", 2.0, 0.3),
+    ];
+    for (truth, effect, strength, tolerance) in hidden {
+        let data = data_from(truth, &runs);
+        let engine = Engine::new(&model, &runs, &EngineOptions::default(), executor()).unwrap();
+        let d = diagnose(&engine, &data, &options).unwrap();
+        // The baseline fails these data.
+        assert!(
+            !d.baseline.failing().is_empty() && d.baseline.chi2_per_point() > 2.0,
+            "{truth}: the baseline should fail, χ²/point {}",
+            d.baseline.chi2_per_point()
+        );
+        // The hidden effect ranks first, is confirmed, and its strength is recovered.
+        assert_eq!(
+            d.candidates[0].effect.schema.name, effect,
+            "{truth}: {}",
+            d.verdict_text
+        );
+        assert_eq!(
+            d.verdict,
+            Verdict::AddEffect(effect.into()),
+            "{truth}: {}",
+            d.verdict_text
+        );
+        let confirmed = d.confirmations.iter().find(|c| c.confirmed).unwrap();
+        let fitted = confirmed.with_effect.variant.effects.last().unwrap();
+        assert_eq!(fitted.schema.name, effect);
+        let found = fitted.strength();
+        assert!(
+            (found - strength).abs() <= tolerance * strength,
+            "{truth}: strength {found} against the truth's {strength}"
+        );
+        // Added and re-calibrated, the error falls to the noise (χ² per point about 1).
+        let after = confirmed.with_effect.comparison.chi2_per_point();
+        assert!(
+            after < 2.0,
+            "{truth}: χ²/point {after} after adding {effect}"
+        );
+        // The ledger shows the fall.
+        let first = ledger::entry(
+            &model,
+            &model.baseline(),
+            &data.file,
+            &d.baseline,
+            "",
+            "test",
+        )
+        .unwrap();
+        ledger::append(&ledger_file, first).unwrap();
+        let last = ledger::entry(
+            &model,
+            &confirmed.with_effect.variant,
+            &data.file,
+            &confirmed.with_effect.comparison,
+            "",
+            "test",
+        )
+        .unwrap();
+        ledger::append(&ledger_file, last).unwrap();
+        let rows = ledger::read(&ledger_file).unwrap();
+        let n = rows.len();
+        assert!(rows[n - 1].chi2_per_point < 0.2 * rows[n - 2].chi2_per_point);
+        assert_ne!(rows[n - 1].content_hash, rows[n - 2].content_hash);
+    }
+    // Null 1: the baseline's own data: nothing is missing.
+    let data = data_from("model-coarse.toml", &runs);
+    let engine = Engine::new(&model, &runs, &EngineOptions::default(), executor()).unwrap();
+    let d = diagnose(&engine, &data, &options).unwrap();
+    assert_eq!(d.verdict, Verdict::NothingMissing, "{}", d.verdict_text);
+    // Null 2: a heavier pot is a parameter the model has: re-calibrate, add nothing.
+    let data = data_from("truth-heavier-pot.toml", &runs);
+    let d = diagnose(&engine, &data, &options).unwrap();
+    assert_eq!(d.verdict, Verdict::Recalibrate, "{}", d.verdict_text);
+    let refit = d.recalibrated.as_ref().unwrap();
+    let mass = refit.variant.values[1];
+    assert!(
+        (mass - 0.0165).abs() < 0.05 * 0.0165,
+        "re-fitted pot mass {mass}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn compare_sets_predictions_beside_measurements_and_draws_them() {
+    let dir = scratch("compare");
+    let model = ComparisonModel::load(&loop_dir().join("model-coarse.toml")).unwrap();
+    let data = data_from("truth-air-drag.toml", &dir.join("runs"));
+    let engine = Engine::new(
+        &model,
+        &dir.join("runs"),
+        &EngineOptions::default(),
+        executor(),
+    )
+    .unwrap();
+    let out = compare(&engine, &model.baseline(), &data, &dir.join("compare")).unwrap();
+    let c: &Comparison = &out.comparison;
+    assert_eq!(c.residuals.len(), 8);
+    let chi2: f64 = c.residuals.iter().map(|r| r.z * r.z).sum();
+    assert!((chi2 - c.chi2()).abs() < 1e-9 * chi2.max(1.0));
+    for r in &c.residuals {
+        // σ combines the measured SD with the replicates' standard error.
+        let se = r.predicted.standard_error();
+        assert!((r.sigma.powi(2) - r.measured_sigma.powi(2) - se * se).abs() < 1e-12);
+        assert_eq!(r.predicted.n, 4);
+    }
+    // Drag-free, the model's pot lands harder than the data's at 350 mm.
+    let top = c
+        .residuals
+        .iter()
+        .find(|r| {
+            r.measured.observable == "impact_force" && r.measured.conditions["height_mm"] == "350"
+        })
+        .unwrap();
+    assert!(top.residual > 0.0, "{top:?}");
+    for file in [
+        "comparison.csv",
+        "report.md",
+        "predicted-vs-measured.svg",
+        "z-vs-height_mm.svg",
+        "drop-impact_force-vs-height_mm.svg",
+    ] {
+        assert!(dir.join("compare").join(file).exists(), "{file}");
+    }
+    // A second compare runs nothing again.
+    let engine = Engine::new(
+        &model,
+        &dir.join("runs"),
+        &EngineOptions::default(),
+        executor(),
+    )
+    .unwrap();
+    let again = compare(&engine, &model.baseline(), &data, &dir.join("compare")).unwrap();
+    assert_eq!(again.executed, 0);
+    assert_eq!(again.comparison.chi2(), c.chi2());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn model_files_and_measurements_are_checked_with_file_and_key() {
+    let dir = scratch("errors");
+    let write = |name: &str, text: &str| {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let scenario = loop_dir().join("drop-coarse.toml").display().to_string();
+    let experiment = format!(
+        "[[experiment]]\nname = \"drop\"\nscenario = \"{scenario}\"\nconditions.height_mm = {{ path = \"drop.height\", scale = 0.001 }}\nobservables.impact_force = \"impact_force_sensor_n\"\n"
+    );
+    let cases = [
+        (format!("name = \"m\"\ncolour = 1\n{experiment}"), "unknown field `colour`"),
+        (
+            format!("name = \"m\"\n{experiment}[[effect]]\nname = \"air_drg\"\n"),
+            "[[effect]] #1: key 'name': found \"air_drg\"",
+        ),
+        (
+            format!("name = \"m\"\n{experiment}[[effect]]\nname = \"air_drag\"\ndrag = 1.0\n"),
+            "key 'drag': unknown; the effect \"air_drag\" takes",
+        ),
+        (
+            format!("name = \"m\"\n{experiment}[[parameter]]\nname = \"e\"\npath = \"interaction.pot/soil.restitution\"\nlow = 0.5\nhigh = 0.9\n"),
+            "[[parameter]] #1 ('e'): key 'value': found 0.31, expected a value in [0.5, 0.9]",
+        ),
+        (
+            format!("name = \"m\"\nvalues = {{ e = 0.3 }}\n{experiment}"),
+            "key 'values': only a model that `extends` another",
+        ),
+    ];
+    for (k, (text, expected)) in cases.iter().enumerate() {
+        let path = write(&format!("m{k}.toml"), text);
+        let e = ComparisonModel::load(&path).unwrap_err();
+        assert!(
+            e.contains(&path.display().to_string()) && e.contains(expected),
+            "{e}\nexpected {expected}"
+        );
+    }
+    // Measurements naming what the model does not know.
+    let model =
+        ComparisonModel::load(&write("ok.toml", &format!("name = \"m\"\n{experiment}"))).unwrap();
+    let data = Measurements::parse(
+        "m.csv",
+        b"experiment,observable,height_mm,value\ndrop,impact_force,350,7.9\ndrop,rebound,350,0.3\n",
+    )
+    .unwrap();
+    let e = data
+        .check_names(
+            &model.experiment_names(),
+            &|x| model.observable_names(x),
+            &model.origin,
+        )
+        .unwrap_err();
+    assert!(
+        e.contains("m.csv: line 3: column 'observable': found \"rebound\""),
+        "{e}"
+    );
+    let data = Measurements::parse(
+        "m.csv",
+        b"experiment,observable,speed_kmh,value\ndrop,impact_force,1.25,7.9\n",
+    )
+    .unwrap();
+    let engine = Engine::new(
+        &model,
+        &dir.join("runs"),
+        &EngineOptions::default(),
+        executor(),
+    )
+    .unwrap();
+    let e = compare(&engine, &model.baseline(), &data, &dir.join("c"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("condition 'speed_kmh'") && e.contains("maps no such condition"),
+        "{e}"
+    );
+    // The command line says so and exits non-zero.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dibble"))
+        .args([
+            "compare",
+            &dir.join("ok.toml").display().to_string(),
+            "/no/such.csv",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/no/such.csv: cannot read measurements"));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dibble"))
+        .arg("effects")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    for name in [
+        "air_drag",
+        "plastic_soil_surface",
+        "moisture",
+        "pot_mass_bias",
+        "film_frame_rate",
+    ] {
+        assert!(text.contains(name), "{name} missing from `dibble effects`");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -47,8 +47,10 @@ fn hidden_effects_are_found_and_nulls_are_not() {
     let runs = dir.join("runs");
     let ledger_file = dir.join("ledger.csv");
     let model = ComparisonModel::load(&loop_dir().join("model-coarse.toml")).unwrap();
+    // One confirmation of two Levenberg–Marquardt steps keeps the suite quick.
     let options = DiagnoseOptions {
         confirm: 1,
+        iterations: 2,
         ..DiagnoseOptions::default()
     };
     // (truth, hidden effect, its strength in the truth, tolerance on the recovered strength)

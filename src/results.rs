@@ -2,7 +2,8 @@
 //! (cached, so a second `dibble results` re-runs nothing) and set beside the study's
 //! measurements, written as Markdown stamped with the date and the commit it was made from.
 //!
-//! What is run is a plan file (`scenarios/results.toml`): the measurements file and the
+//! What is run is a plan file (`scenarios/results.toml`): the measurements file (in the
+//! format of [`crate::diagnosis::measurements`]) and the
 //! scenarios. Each scenario's observables are set beside the measured rows of its kind
 //! whose conditions match (a drop's `height_mm`): the film's reading (mean over frame phases)
 //! beside the measured impact force, the matrix loss, the restitution beside the measured
@@ -64,57 +65,23 @@ struct Measured {
 }
 
 fn read_measurements(path: &Path) -> Result<Vec<Measured>, String> {
-    let at = path.display().to_string();
-    let mut reader = csv::Reader::from_path(path).map_err(|e| format!("{at}: {e}"))?;
-    let headers = reader.headers().map_err(|e| format!("{at}: {e}"))?.clone();
-    let column = |name: &str| {
-        headers
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| format!("{at}: no column '{name}'"))
-    };
-    let (ce, cc, co, cv) = (
-        column("experiment")?,
-        column("condition")?,
-        column("observable")?,
-        column("value")?,
-    );
-    let (cu, cn) = (column("unit").ok(), column("note").ok());
-    let mut out = Vec::new();
-    for (line, record) in reader.records().enumerate() {
-        let record = record.map_err(|e| format!("{at}: {e}"))?;
-        let field = |c: usize| record.get(c).unwrap_or("").trim().to_string();
-        let text = field(cv);
-        let parse = |t: &str| {
-            t.trim().parse::<f64>().map_err(|_| {
-                format!(
-                    "{at}: line {}: column 'value': found \"{text}\", expected a number or a range lo-hi",
-                    line + 2
-                )
-            })
-        };
-        let value = match text.split_once('-') {
-            Some((lo, hi)) if !lo.is_empty() => (parse(lo)?, parse(hi)?),
-            _ => {
-                let v = parse(&text)?;
-                (v, v)
-            }
-        };
-        let condition = field(cc)
-            .split(';')
-            .filter_map(|kv| kv.split_once('='))
-            .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
-            .collect();
-        out.push(Measured {
-            experiment: field(ce),
-            condition,
-            observable: field(co),
-            value,
-            unit: cu.map(field).unwrap_or_default(),
-            note: cn.map(field).unwrap_or_default(),
-        });
-    }
-    Ok(out)
+    use crate::diagnosis::measurements::{Measurements, Uncertainty};
+    let file = Measurements::read(path)?;
+    Ok(file
+        .rows
+        .into_iter()
+        .map(|r| Measured {
+            value: match r.uncertainty {
+                Uncertainty::Range(lo, hi) => (lo, hi),
+                _ => (r.value, r.value),
+            },
+            experiment: r.experiment,
+            condition: r.conditions,
+            observable: r.observable,
+            unit: r.unit,
+            note: r.source,
+        })
+        .collect())
 }
 
 /// The simulated observable a measured one is read as, by experiment kind.

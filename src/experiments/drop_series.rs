@@ -8,9 +8,9 @@
 //! table (`series_results.csv`, one row per height with the run's directory) and a plot of
 //! force against height (`impact_force_vs_height.svg`).
 //!
-//! Measurements are read from a long-form CSV (`experiment,condition,observable,value,...`,
-//! see `scenarios/measurements/README.md`): the rows with experiment `drop`, a condition
-//! `height_mm=<h>` and the chosen observable.
+//! Measurements are read from a measurements file (the format of
+//! [`crate::diagnosis::measurements`], see `scenarios/measurements/README.md`): the rows
+//! with experiment `drop`, a `height_mm` and the chosen observable.
 
 use super::control::sweep_interrupted;
 use super::drop::DropSpec;
@@ -136,50 +136,30 @@ pub struct MeasuredDrop {
     pub value: f64,
 }
 
-/// Reads the drop rows of a long-form measurement CSV for `observable`.
+/// Reads the drop rows of a measurements file (the format of
+/// [`crate::diagnosis::measurements`]) for `observable`: each needs a `height_mm`.
 pub fn read_drop_measurements(path: &Path, observable: &str) -> Result<Vec<MeasuredDrop>, String> {
-    let at = path.display().to_string();
-    let mut reader = csv::Reader::from_path(path).map_err(|e| format!("{at}: {e}"))?;
-    let headers = reader.headers().map_err(|e| format!("{at}: {e}"))?.clone();
-    let column = |name: &str| {
-        headers.iter().position(|h| h == name).ok_or_else(|| {
-            format!("{at}: no column '{name}'; expected experiment,condition,observable,value")
-        })
-    };
-    let (ce, cc, co, cv) = (
-        column("experiment")?,
-        column("condition")?,
-        column("observable")?,
-        column("value")?,
-    );
+    let file = crate::diagnosis::measurements::Measurements::read(path)?;
     let mut out = Vec::new();
-    for (line, record) in reader.records().enumerate() {
-        let record = record.map_err(|e| format!("{at}: {e}"))?;
-        let field = |c: usize| record.get(c).unwrap_or("").trim();
-        if field(ce) != "drop" || field(co) != observable {
+    for r in file.rows {
+        if r.experiment != "drop" || r.observable != observable {
             continue;
         }
-        let height = field(cc)
-            .split(';')
-            .find_map(|kv| kv.trim().strip_prefix("height_mm="))
-            .ok_or_else(|| {
-                format!(
-                    "{at}: line {}: column 'condition': found \"{}\", expected height_mm=<mm>",
-                    line + 2,
-                    field(cc)
-                )
-            })?;
-        let parse = |text: &str, what: &str| {
-            text.parse::<f64>().map_err(|_| {
-                format!(
-                    "{at}: line {}: column '{what}': found \"{text}\", expected a number",
-                    line + 2
-                )
-            })
-        };
+        let text = r.conditions.get("height_mm").ok_or_else(|| {
+            format!(
+                "{}: line {}: column 'height_mm': empty, expected the drop height (mm)",
+                file.file, r.line
+            )
+        })?;
+        let height_mm = text.parse::<f64>().map_err(|_| {
+            format!(
+                "{}: line {}: column 'height_mm': found \"{text}\", expected a number",
+                file.file, r.line
+            )
+        })?;
         out.push(MeasuredDrop {
-            height_mm: parse(height, "condition")?,
-            value: parse(field(cv), "value")?,
+            height_mm,
+            value: r.value,
         });
     }
     Ok(out)

@@ -62,6 +62,14 @@
 //! - [`studies`] — `dibble study`: a grid or list of runs over any scenario fields with
 //!   replicates, through the batch runner, to results.csv, summary.csv (mean, SD, n per
 //!   point) and plots (response against a factor with ± SD bars, heat maps of the mean).
+//! - [`effects`] — physical effects a model switches on by name (air drag, a yielding soil
+//!   surface, moisture, hysteresis, bond damping, the film's frame rate, a biased pot mass),
+//!   each one file that registers itself with its parameters, units, absent value and the
+//!   observables it moves, written into a scenario as the model and scenario keys it stands for.
+//! - [`diagnosis`] — `dibble compare`, `diagnose`, `synth` and `ledger`: measurements in one
+//!   format, models under test, predictions through the batch runner, residuals and χ²,
+//!   score statistics with identifiability, confirmation by re-calibration, the ledger. It
+//!   only asks for scenarios to be run and reads their observables.
 //! - [`results`] — the results document: the shipped bench-test scenarios run through the
 //!   batch runner and set beside the study's measurements.
 //! - [`bench`](mod@bench) — the LIGGGHTS side-by-side box benchmark and the memory soak run.

@@ -33,6 +33,46 @@ pub struct LoopArgs {
     /// Draw no progress bar.
     #[arg(long)]
     pub no_progress: bool,
+    /// Leave out measured rows the model does not simulate: `EXPERIMENT` or
+    /// `EXPERIMENT:OBSERVABLE`, comma-separated (each must name rows of the file).
+    #[arg(long, value_delimiter = ',')]
+    pub skip: Vec<String>,
+}
+
+/// Reads the measurements, leaving out the rows `skip` names (each must name some).
+fn read_measurements(path: &Path, skip: &[String]) -> Result<(Measurements, String), RunError> {
+    let mut m = Measurements::read(path)?;
+    let mut notes = Vec::new();
+    for item in skip {
+        let (experiment, observable) = match item.split_once(':') {
+            Some((e, o)) => (e, Some(o)),
+            None => (item.as_str(), None),
+        };
+        let before = m.rows.len();
+        m.rows.retain(|r| {
+            !(r.experiment == experiment && observable.is_none_or(|o| r.observable == o))
+        });
+        let left_out = before - m.rows.len();
+        if left_out == 0 {
+            return Err(RunError::Failed(format!(
+                "--skip {item}: {} has no rows of it",
+                m.file
+            )));
+        }
+        notes.push(format!("{item} ({left_out} rows)"));
+    }
+    if m.rows.is_empty() {
+        return Err(RunError::Failed(format!(
+            "{}: --skip leaves no rows",
+            m.file
+        )));
+    }
+    let note = if notes.is_empty() {
+        String::new()
+    } else {
+        format!("left out: {}\n", notes.join(", "))
+    };
+    Ok((m, note))
 }
 
 /// `dibble compare MODEL.toml MEASUREMENTS.csv`.
@@ -150,7 +190,7 @@ pub fn run_compare(
 ) -> Result<String, RunError> {
     check_counts(args.common.jobs, args.common.threads)?;
     let model = ComparisonModel::load(&args.model)?;
-    let measurements = Measurements::read(&args.measurements)?;
+    let (measurements, skipped) = read_measurements(&args.measurements, &args.common.skip)?;
     let root = root(&model, &args.common.out);
     let engine = Engine::new(
         &model,
@@ -170,7 +210,7 @@ pub fn run_compare(
         "compare",
     )?;
     let entry = ledger::append(&args.common.ledger, entry)?;
-    let mut s = String::new();
+    let mut s = skipped;
     let _ = writeln!(
         s,
         "{} against {}: {}",
@@ -215,7 +255,7 @@ pub fn run_diagnose(
     check_counts(args.common.jobs, args.common.threads)?;
     let started = std::time::Instant::now();
     let model = ComparisonModel::load(&args.model)?;
-    let measurements = Measurements::read(&args.measurements)?;
+    let (measurements, skipped) = read_measurements(&args.measurements, &args.common.skip)?;
     let root = root(&model, &args.common.out);
     let engine = Engine::new(
         &model,
@@ -274,7 +314,7 @@ pub fn run_diagnose(
             write_model_with(&args.model, &model, v, &path)?;
         }
     }
-    let mut s = String::new();
+    let mut s = skipped;
     let _ = writeln!(s, "{}", d.verdict_text);
     let _ = writeln!(s, "ranked candidates:");
     for (k, c) in d.candidates.iter().take(6).enumerate() {
@@ -398,6 +438,11 @@ fn write_model_with(
         })
         .collect();
     table.insert("effect".into(), toml::Value::Array(effects));
+    let effect_names: Vec<&str> = variant.effects.iter().map(|e| e.schema.name).collect();
+    table.insert(
+        "name".into(),
+        toml::Value::String(format!("{}-with-{}", model.name, effect_names.join("-"))),
+    );
     let header = format!(
         "# {} with the effects and parameter values a diagnosis re-calibrated (from {}).\n",
         model.name,

@@ -601,14 +601,19 @@ impl Sensing<'_> {
         } else {
             0.0
         };
-        let reason = reason_for(
+        // Described at the fitted strength, or at the typical one when it cannot help.
+        let shown = if amplitude != 0.0 { amplitude } else { 1.0 };
+        let mut reason = reason_for(
             effect,
             self.comparison,
-            &(&change * (amplitude / probe)),
-            amplitude,
+            &(&change * (shown / probe)),
+            shown,
             match_cosine,
             s.norm(),
         );
+        if amplitude == 0.0 && s.norm() > 0.0 {
+            reason = format!("it would have to act the other way: {reason}");
+        }
         (
             Candidate {
                 effect: effect.clone(),
@@ -716,7 +721,7 @@ fn reason_for(
             let resid = |i: usize| -(c.residuals[i].residual) / c.residuals[i].measured.value;
             let eff = |i: usize| change[i] / c.residuals[i].measured.value;
             format!(
-                "the model is {} the measured {exp} {obs} by {} at {col} {} and {} at {}; {name} {} it by {} and {} there (amplitude {} fits {}, match {})",
+                "the model is {} the measured {exp} {obs} by {} at {col} {} and {} at {}; {name} {} it by {} and {} there (at amplitude {} it fits {}, match {})",
                 short(-resid(lo)),
                 pct(resid(lo).abs()),
                 c.residuals[lo].measured.conditions[&col],
@@ -733,7 +738,7 @@ fn reason_for(
         None => {
             let resid = -(c.residuals[k].residual) / c.residuals[k].measured.value;
             format!(
-                "the model's {exp} {obs} is {} the measured by {}; {name} {} it by {} (amplitude {} fits {}, match {})",
+                "the model's {exp} {obs} is {} the measured by {}; {name} {} it by {} (at amplitude {} it fits {}, match {})",
                 short(-resid),
                 pct(resid.abs()),
                 verb(change[k]),

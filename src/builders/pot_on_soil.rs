@@ -43,6 +43,84 @@ pub struct PotOnSoilSpec {
     /// Where built soil beds and pots are cached, relative to the scenario (default
     /// `cache/` beside it).
     pub cache_dir: Option<String>,
+    /// Root strands through the pot, whose bonds are stronger (none by default).
+    #[serde(default)]
+    pub roots: RootSpec,
+}
+
+/// Root strands through the pot: vertical cylinders at random places in the plug's
+/// bottom square, the pot–pot bonds with both ends inside one made `strength_factor` times
+/// stronger (tensile and shear), as roots that run through a plug hold its substrate.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RootSpec {
+    /// Number of strands (0: no roots).
+    #[serde(default)]
+    pub strands: u32,
+    /// Radius of the zone a strand reinforces, m.
+    #[serde(default = "default_root_radius")]
+    pub radius: f64,
+    /// Strength of a bond along a strand over the model's.
+    #[serde(default = "default_root_factor")]
+    pub strength_factor: f64,
+    /// Seed of the strands' places.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+fn default_root_radius() -> f64 {
+    0.002
+}
+fn default_root_factor() -> f64 {
+    3.0
+}
+
+impl Default for RootSpec {
+    fn default() -> Self {
+        Self {
+            strands: 0,
+            radius: default_root_radius(),
+            strength_factor: default_root_factor(),
+            seed: 0,
+        }
+    }
+}
+
+/// Root strands placed over a pot: axis positions (x, y) in the world, zone radius and
+/// strength factor.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RootStrands {
+    /// Strand axes.
+    pub axes: Vec<(f64, f64)>,
+    /// Zone radius, m.
+    pub radius: f64,
+    /// Strength factor.
+    pub strength_factor: f64,
+}
+
+impl RootSpec {
+    /// The strands of a pot whose axis is at (x, y) and whose bottom side is `bottom_side`:
+    /// axes drawn uniformly over that square from `seed`.
+    pub fn place(&self, x: f64, y: f64, bottom_side: f64) -> RootStrands {
+        let mut rng = crate::rng::SplitMix64::new(self.seed ^ 0x726f_6f74);
+        let half = 0.5 * bottom_side;
+        RootStrands {
+            axes: (0..self.strands)
+                .map(|_| (x + rng.range(-half, half), y + rng.range(-half, half)))
+                .collect(),
+            radius: self.radius,
+            strength_factor: self.strength_factor,
+        }
+    }
+}
+
+impl RootStrands {
+    /// Whether a particle at (x, y) lies in a strand's zone.
+    pub fn holds(&self, x: f64, y: f64) -> bool {
+        self.axes
+            .iter()
+            .any(|&(ax, ay)| (x - ax).powi(2) + (y - ay).powi(2) <= self.radius * self.radius)
+    }
 }
 
 fn default_bond_factor() -> f64 {
@@ -64,6 +142,7 @@ impl Default for PotOnSoilSpec {
             soil_relax_time: default_relax_time(),
             soil_relax_speed: default_relax_speed(),
             cache_dir: None,
+            roots: RootSpec::default(),
         }
     }
 }
@@ -77,6 +156,7 @@ impl PotOnSoilSpec {
         "soil_relax_time",
         "soil_relax_speed",
         "cache_dir",
+        "roots",
     ];
 
     /// Takes the recipe's keys out of the table `[name]` of the scenario `at`, whose other
@@ -111,6 +191,16 @@ impl PotOnSoilSpec {
                 "{at}: key '{table}.{key}': found {found}, expected {expected}"
             ))
         };
+        if !(self.roots.radius > 0.0 && self.roots.radius.is_finite()) {
+            return bad("roots.radius", self.roots.radius, "a radius > 0 (m)");
+        }
+        if !(self.roots.strength_factor > 0.0 && self.roots.strength_factor.is_finite()) {
+            return bad(
+                "roots.strength_factor",
+                self.roots.strength_factor,
+                "a factor > 0 (1: as strong as the substrate's bonds)",
+            );
+        }
         if !(self.bond_radius_factor > 0.0 && self.bond_radius_factor < 2.0) {
             return bad(
                 "bond_radius_factor",
@@ -336,6 +426,7 @@ pub fn assemble(
         &mut world,
         &bond_params,
         BondAndRelax {
+            roots: spec.roots.place(origin.x, origin.y, spec.pot.bottom_side),
             n_soil,
             bond_radius_factor: spec.bond_radius_factor,
             soil_rmin,
@@ -426,8 +517,10 @@ impl PotOnSoil {
 }
 
 /// How a freshly loaded bed and pot are bonded and the bed let come to rest.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct BondAndRelax {
+    /// Root strands through the pot (none: no axes).
+    pub roots: RootStrands,
     /// Particles with ids below this are soil, the rest pot.
     pub n_soil: u32,
     /// Pairs closer than this factor × (R_i + R_j) get a bond.
@@ -498,9 +591,32 @@ pub fn bond_and_relax(
     let soil_bonds = world.form_bonds_where(lookup, how.bond_radius_factor, |a, b| {
         a < n_soil && b < n_soil
     });
-    let pot_bonds = world.form_bonds_where(lookup, how.bond_radius_factor, |a, b| {
-        a >= n_soil && b >= n_soil
-    });
+    // Bonds with both ends in a root strand's zone are formed first, stronger; the rest of
+    // the pot's after, as the model gives them.
+    let p = &world.particles;
+    let rooted: rustc_hash::FxHashSet<u32> = (0..p.len())
+        .filter(|&k| p.id[k] >= n_soil && how.roots.holds(p.position[k].x, p.position[k].y))
+        .map(|k| p.id[k])
+        .collect();
+    let factor = how.roots.strength_factor;
+    let strong = |a: u16, b: u16| {
+        lookup(a, b).map(|mut q| {
+            q.tensile_strength *= factor;
+            q.shear_strength *= factor;
+            q
+        })
+    };
+    let root_bonds = if rooted.is_empty() {
+        0
+    } else {
+        world.form_bonds_where(strong, how.bond_radius_factor, |a, b| {
+            rooted.contains(&a) && rooted.contains(&b)
+        })
+    };
+    let pot_bonds = root_bonds
+        + world.form_bonds_where(lookup, how.bond_radius_factor, |a, b| {
+            a >= n_soil && b >= n_soil && !(rooted.contains(&a) && rooted.contains(&b))
+        });
     // The bed as loaded has lost its contact history (tangential and rolling springs) and
     // has just been bonded: let it find rest again, with the pot held still in the air (so
     // the bed's own, longer time step is stable), before the pot is released.

@@ -18,11 +18,13 @@
 pub mod air_drag;
 pub mod bond_damping;
 pub mod film_frame_rate;
+pub mod film_layer;
 pub mod hysteretic_bonds;
 pub mod hysteretic_contact;
 pub mod moisture;
 pub mod plastic_soil_surface;
 pub mod pot_mass_bias;
+pub mod root_reinforcement;
 
 use crate::batch::overrides::BaseScenario;
 use std::collections::BTreeMap;
@@ -417,7 +419,7 @@ mod tests {
     #[test]
     fn every_effect_is_described_with_units_and_observables() {
         let all = effects();
-        assert!(all.len() >= 8);
+        assert!(all.len() >= 10);
         for e in all {
             assert!(e.summary.len() > 80, "{}", e.name);
             assert!(

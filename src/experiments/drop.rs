@@ -392,7 +392,7 @@ impl Experiment for PotDrop<'_> {
             impact_speed,
             dt: ts.dt,
             facts,
-            feed: FilmFeed::new(film, pot_m, soil_m),
+            feed: FilmFeed::new(film, pot_m, soil_m).with_spread_radius(spec.film.spread_radius()),
             pot: BodyTracker::new(n_soil, pot_mass),
             rebound: ReboundTracker::new(),
             rest: RestDetector::new(spec.rest_speed, REST_HOLD),

@@ -788,6 +788,8 @@ impl Experiment for Transplant<'_> {
             &mut world,
             &bond_params,
             BondAndRelax {
+                // Roots are placed over the pot as seated in the cup.
+                roots: recipe.roots.place(seat.x, seat.y, recipe.pot.bottom_side),
                 n_soil,
                 bond_radius_factor: recipe.bond_radius_factor,
                 soil_rmin: soil_radius,

@@ -32,6 +32,18 @@ pub struct FilmSpec {
     /// Saturation pressure, Pa (0: none).
     #[serde(default = "default_saturation")]
     pub saturation_pa: f64,
+    /// Thickness of the soil layer over the film, m (0: the film is the surface). The
+    /// study's film lay on plastic wrap under a thin layer of soil.
+    #[serde(default)]
+    pub layer_thickness: f64,
+    /// How far a load spreads per unit depth of that layer (0.5: the 2:1 rule of
+    /// foundation engineering): each contact presses on a disc of radius slope × thickness.
+    #[serde(default = "default_spread_slope")]
+    pub layer_spread_slope: f64,
+}
+
+fn default_spread_slope() -> f64 {
+    0.5
 }
 
 fn default_rate() -> f64 {
@@ -51,6 +63,8 @@ impl Default for FilmSpec {
             sampling: default_sampling(),
             seed: 0,
             saturation_pa: default_saturation(),
+            layer_thickness: 0.0,
+            layer_spread_slope: default_spread_slope(),
         }
     }
 }
@@ -64,6 +78,16 @@ impl FilmSpec {
                 self.frame_rate_hz
             ));
         }
+        for (key, value) in [
+            ("layer_thickness", self.layer_thickness),
+            ("layer_spread_slope", self.layer_spread_slope),
+        ] {
+            if !(value >= 0.0 && value.is_finite()) {
+                return Err(format!(
+                    "{at}: key '{table}.{key}': found {value}, expected a value ≥ 0"
+                ));
+            }
+        }
         if !matches!(self.sampling.as_str(), "scan" | "exposure") {
             return Err(format!(
                 "{at}: key '{table}.sampling': found \"{}\", expected \"scan\" or \"exposure\"",
@@ -71,6 +95,11 @@ impl FilmSpec {
             ));
         }
         Ok(())
+    }
+
+    /// Radius over which the layer spreads each contact's load, m.
+    pub fn spread_radius(&self) -> f64 {
+        self.layer_thickness * self.layer_spread_slope
     }
 
     /// Whether the film scans at a frame rate (its reading then depends on the frame phase).
@@ -118,9 +147,17 @@ pub struct FilmFeed {
     total: f64,
     /// This step's signed vertical force of every contact, pulls included, N.
     signed_total: f64,
+    /// Radius each sensel's net load is spread over by a layer above the film, m.
+    spread_radius: f64,
 }
 
 impl FilmFeed {
+    /// This feed with each load spread over a disc of `radius` (a layer over the film).
+    pub fn with_spread_radius(mut self, radius: f64) -> Self {
+        self.spread_radius = radius.max(0.0);
+        self
+    }
+
     /// A feed of `film` with the contacts of material `pressing` on material `pressed`.
     pub fn new(film: PressureFilm, pressing: u16, pressed: u16) -> Self {
         let grid = film.grid();
@@ -132,6 +169,7 @@ impl FilmFeed {
             pressed,
             loads: Vec::new(),
             force_history: Vec::new(),
+            spread_radius: 0.0,
             total: 0.0,
             signed_total: 0.0,
         }
@@ -180,15 +218,19 @@ impl Probe for FilmFeed {
                     cell.3 += down.abs();
                 }
                 // Off the film: passed on so that the film counts it as lost.
-                None if down > 0.0 => self
-                    .loads
-                    .push(PointLoad::new(c.point.x, c.point.y, down, 0.0)),
+                None if down > 0.0 => self.loads.push(PointLoad::new(
+                    c.point.x,
+                    c.point.y,
+                    down,
+                    self.spread_radius,
+                )),
                 None => {}
             }
         }
         for &(f, wx, wy, w) in &self.net {
             if f > 0.0 && w > 0.0 {
-                self.loads.push(PointLoad::new(wx / w, wy / w, f, 0.0));
+                self.loads
+                    .push(PointLoad::new(wx / w, wy / w, f, self.spread_radius));
             }
         }
         let total: f64 = self.loads.iter().map(|l| l.normal_force_n).sum();

@@ -356,3 +356,55 @@ fn a_scan_reading_between_steps_interpolates_them() {
         );
     }
 }
+
+#[test]
+fn a_soil_layer_over_the_film_spreads_the_pot_s_load() {
+    // The coarse drop of scenarios/loop/ read every step, bare and under a 6 mm layer: the
+    // same pot lands the same way; the film sees its load over a larger area at a lower
+    // pressure, and the same total (nothing saturates or leaves the film here).
+    let base =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/loop/drop-coarse.toml");
+    let text = std::fs::read_to_string(&base).unwrap();
+    let dir = scratch_dir("film-layer");
+    let read = |layer: &str| {
+        let path = base.with_file_name(format!("film-layer-{}-{layer}.toml", std::process::id()));
+        let edited = text.replacen(
+            "frame_rate_hz = 0.0",
+            &format!("frame_rate_hz = 0.0\nlayer_thickness = {layer}"),
+            1,
+        );
+        std::fs::write(&path, edited).unwrap();
+        let scenario = dibble::scenario::Scenario::load(&path).unwrap();
+        std::fs::remove_file(&path).ok();
+        let out = dibble::experiments::run(
+            &scenario,
+            &dir.join(layer),
+            &dibble::experiments::RunOptions { progress: false },
+        )
+        .unwrap();
+        let o = out.observables;
+        let get = |k: &str| o[k].as_f64().unwrap();
+        (
+            get("impact_force_sensor_n"),
+            get("sensor_peak_stress_pa"),
+            get("sensor_contact_area_m2"),
+            get("impact_force_peak_n"),
+        )
+    };
+    let bare = read("0.0");
+    let covered = read("0.006");
+    assert_eq!(bare.3, covered.3, "the pot feels no layer");
+    assert!(
+        covered.1 < 0.8 * bare.1,
+        "peak pressure {covered:?} vs {bare:?}"
+    );
+    assert!(
+        covered.2 > 1.2 * bare.2,
+        "contact area {covered:?} vs {bare:?}"
+    );
+    assert!(
+        (covered.0 - bare.0).abs() < 0.02 * bare.0,
+        "force {covered:?} vs {bare:?}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -9,6 +9,7 @@ mod drop_resume;
 mod film;
 mod pot_on_soil;
 mod resume_kinds;
+mod roots;
 mod soil_cache_recipes;
 mod soil_compaction;
 mod transplant;

@@ -395,11 +395,11 @@ fn a_soil_layer_over_the_film_spreads_the_pot_s_load() {
     let covered = read("0.006");
     assert_eq!(bare.3, covered.3, "the pot feels no layer");
     assert!(
-        covered.1 < 0.8 * bare.1,
+        covered.1 < 0.9 * bare.1,
         "peak pressure {covered:?} vs {bare:?}"
     );
     assert!(
-        covered.2 > 1.2 * bare.2,
+        covered.2 > 1.5 * bare.2,
         "contact area {covered:?} vs {bare:?}"
     );
     assert!(

@@ -30,6 +30,10 @@ pub struct ResultsPlan {
     pub measurements: String,
     /// The scenarios to run, relative to the plan file.
     pub scenarios: Vec<String>,
+    /// Models under test held against measurements by `dibble compare`, their reports set
+    /// into the document (runs kept in `<out>/compare-<model name>/`).
+    #[serde(default)]
+    pub compare: Vec<ComparePlan>,
     #[serde(skip)]
     base_dir: PathBuf,
 }
@@ -50,6 +54,84 @@ impl ResultsPlan {
         plan.base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Ok(plan)
     }
+}
+
+/// One comparison of the results document.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ComparePlan {
+    /// The model under test, relative to the plan file.
+    pub model: String,
+    /// The measurements, relative to the plan file.
+    pub measurements: String,
+    /// Measured rows the model does not simulate: `EXPERIMENT` or `EXPERIMENT:OBSERVABLE`.
+    #[serde(default)]
+    pub skip: Vec<String>,
+}
+
+/// Runs the comparisons of `plan` (cached below `out`) and returns their reports, each
+/// opened by a line saying what was left out.
+fn comparisons(
+    plan: &ResultsPlan,
+    out: &Path,
+    progress: bool,
+    control: &RunControl,
+) -> Result<String, RunError> {
+    use crate::diagnosis::{compare, engine, measurements, model_file};
+    let mut text = String::new();
+    for c in &plan.compare {
+        let model = model_file::ComparisonModel::load(&plan.base_dir.join(&c.model))?;
+        let mut data = measurements::Measurements::read(&plan.base_dir.join(&c.measurements))?;
+        data.file = format!("scenarios/{}", c.measurements);
+        let before = data.rows.len();
+        data.rows.retain(|r| {
+            !c.skip.iter().any(|item| match item.split_once(':') {
+                Some((e, o)) => r.experiment == e && r.observable == o,
+                None => r.experiment == *item,
+            })
+        });
+        let root = out.join(format!(
+            "compare-{}",
+            crate::io::plot::file_safe(&model.name)
+        ));
+        let engine = engine::Engine::new(
+            &model,
+            &root,
+            &engine::EngineOptions {
+                progress,
+                control: control.clone(),
+                ..Default::default()
+            },
+            &dem_executor,
+        )?;
+        let variant = model.baseline();
+        let outcome = compare::compare(&engine, &variant, &data, &root.join("compare"))?;
+        let report = compare::report(&model, &variant, &data, &outcome.comparison);
+        // One level down: the document's sections are ##.
+        let report = report.replacen("# ", "## Compare: ", 1);
+        text.push_str(&report);
+        let _ = writeln!(
+            text,
+            "
+Made by `dibble compare scenarios/{} scenarios/{}{}`; {} measured rows left out{}. Plots in `{}`.
+",
+            c.model,
+            c.measurements,
+            if c.skip.is_empty() {
+                String::new()
+            } else {
+                format!(" --skip {}", c.skip.join(","))
+            },
+            before - data.rows.len(),
+            if c.skip.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", c.skip.join(", "))
+            },
+            root.join("compare").display()
+        );
+    }
+    Ok(text)
 }
 
 /// One measured row.
@@ -214,7 +296,8 @@ pub fn write_results(
         )));
     }
     let records = report.records()?;
-    let text = document(&plan, &requests, &records, &measured);
+    let mut text = document(&plan, &requests, &records, &measured);
+    text.push_str(&comparisons(&plan, out, progress, control)?);
     if let Some(parent) = doc.parent() {
         std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
     }

@@ -81,15 +81,10 @@ fn comparisons(
     let mut text = String::new();
     for c in &plan.compare {
         let model = model_file::ComparisonModel::load(&plan.base_dir.join(&c.model))?;
-        let mut data = measurements::Measurements::read(&plan.base_dir.join(&c.measurements))?;
+        let read = measurements::Measurements::read(&plan.base_dir.join(&c.measurements))?;
+        let before = read.rows.len();
+        let (mut data, _) = read.without(&c.skip)?;
         data.file = format!("scenarios/{}", c.measurements);
-        let before = data.rows.len();
-        data.rows.retain(|r| {
-            !c.skip.iter().any(|item| match item.split_once(':') {
-                Some((e, o)) => r.experiment == e && r.observable == o,
-                None => r.experiment == *item,
-            })
-        });
         let root = out.join(format!(
             "compare-{}",
             crate::io::plot::file_safe(&model.name)

@@ -41,38 +41,7 @@ pub struct LoopArgs {
 
 /// Reads the measurements, leaving out the rows `skip` names (each must name some).
 fn read_measurements(path: &Path, skip: &[String]) -> Result<(Measurements, String), RunError> {
-    let mut m = Measurements::read(path)?;
-    let mut notes = Vec::new();
-    for item in skip {
-        let (experiment, observable) = match item.split_once(':') {
-            Some((e, o)) => (e, Some(o)),
-            None => (item.as_str(), None),
-        };
-        let before = m.rows.len();
-        m.rows.retain(|r| {
-            !(r.experiment == experiment && observable.is_none_or(|o| r.observable == o))
-        });
-        let left_out = before - m.rows.len();
-        if left_out == 0 {
-            return Err(RunError::Failed(format!(
-                "--skip {item}: {} has no rows of it",
-                m.file
-            )));
-        }
-        notes.push(format!("{item} ({left_out} rows)"));
-    }
-    if m.rows.is_empty() {
-        return Err(RunError::Failed(format!(
-            "{}: --skip leaves no rows",
-            m.file
-        )));
-    }
-    let note = if notes.is_empty() {
-        String::new()
-    } else {
-        format!("left out: {}\n", notes.join(", "))
-    };
-    Ok((m, note))
+    Ok(Measurements::read(path)?.without(skip)?)
 }
 
 /// `dibble compare MODEL.toml MEASUREMENTS.csv`.

@@ -288,6 +288,37 @@ impl Measurements {
         })
     }
 
+    /// These measurements without the rows `skip` names (`EXPERIMENT` or
+    /// `EXPERIMENT:OBSERVABLE`), each of which must name some; returns them and a line
+    /// saying what was left out (empty when nothing was).
+    pub fn without(mut self, skip: &[String]) -> Result<(Self, String), String> {
+        let mut notes = Vec::new();
+        for item in skip {
+            let (experiment, observable) = match item.split_once(':') {
+                Some((e, o)) => (e, Some(o)),
+                None => (item.as_str(), None),
+            };
+            let before = self.rows.len();
+            self.rows.retain(|r| {
+                !(r.experiment == experiment && observable.is_none_or(|o| r.observable == o))
+            });
+            let left_out = before - self.rows.len();
+            if left_out == 0 {
+                return Err(format!("--skip {item}: {} has no rows of it", self.file));
+            }
+            notes.push(format!("{item} ({left_out} rows)"));
+        }
+        if self.rows.is_empty() {
+            return Err(format!("{}: --skip leaves no rows", self.file));
+        }
+        let note = if notes.is_empty() {
+            String::new()
+        } else {
+            format!("left out: {}\n", notes.join(", "))
+        };
+        Ok((self, note))
+    }
+
     /// Writes `rows` in the format, with these condition columns, as CSV text.
     pub fn to_csv(condition_columns: &[String], rows: &[Measurement]) -> String {
         let mut w = csv::Writer::from_writer(Vec::new());

@@ -17,6 +17,15 @@ const EXIT_UNSTABLE: u8 = 3;
 /// reports a process ended by SIGINT.
 const EXIT_INTERRUPTED: u8 = 130;
 
+/// What a batch command watches: a progress bar when stderr is a terminal, and SIGINT/SIGTERM.
+fn batch_control() -> Result<(bool, RunControl), RunError> {
+    let control = RunControl {
+        interrupt: Some(interrupt_flag()?),
+        ..RunControl::default()
+    };
+    Ok((std::io::stderr().is_terminal(), control))
+}
+
 #[derive(Parser)]
 #[command(
     name = "dibble",
@@ -322,11 +331,7 @@ fn dispatch(cli: Cli) -> Result<(), RunError> {
             Ok(())
         }
         Command::Compare(args) => {
-            let control = RunControl {
-                interrupt: Some(interrupt_flag()?),
-                ..RunControl::default()
-            };
-            let progress = std::io::stderr().is_terminal();
+            let (progress, control) = batch_control()?;
             print!(
                 "{}",
                 dibble::diagnosis::cli::run_compare(&args, progress, &control)?
@@ -334,11 +339,7 @@ fn dispatch(cli: Cli) -> Result<(), RunError> {
             Ok(())
         }
         Command::Diagnose(args) => {
-            let control = RunControl {
-                interrupt: Some(interrupt_flag()?),
-                ..RunControl::default()
-            };
-            let progress = std::io::stderr().is_terminal();
+            let (progress, control) = batch_control()?;
             print!(
                 "{}",
                 dibble::diagnosis::cli::run_diagnose(&args, progress, &control)?
@@ -346,11 +347,7 @@ fn dispatch(cli: Cli) -> Result<(), RunError> {
             Ok(())
         }
         Command::Synth(args) => {
-            let control = RunControl {
-                interrupt: Some(interrupt_flag()?),
-                ..RunControl::default()
-            };
-            let progress = std::io::stderr().is_terminal();
+            let (progress, control) = batch_control()?;
             print!(
                 "{}",
                 dibble::diagnosis::cli::run_synth(&args, progress, &control)?

@@ -25,6 +25,7 @@ pub mod moisture;
 pub mod plastic_soil_surface;
 pub mod pot_mass_bias;
 pub mod root_reinforcement;
+pub mod velocity_dependent_restitution;
 
 use crate::batch::overrides::BaseScenario;
 use std::collections::BTreeMap;

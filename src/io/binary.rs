@@ -143,6 +143,15 @@ macro_rules! persist_number {
 }
 persist_number!(u8, u16, u32, u64, i64);
 
+impl Persist for f32 {
+    fn save(&self, out: &mut Encoder) {
+        out.raw(&self.to_bits().to_le_bytes());
+    }
+    fn load(input: &mut Decoder) -> Result<Self, String> {
+        Ok(f32::from_bits(u32::from_le_bytes(input.array()?)))
+    }
+}
+
 impl Persist for f64 {
     fn save(&self, out: &mut Encoder) {
         out.raw(&self.to_bits().to_le_bytes());

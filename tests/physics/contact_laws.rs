@@ -348,3 +348,29 @@ fn constant_torque_stops_a_spin_held_by_several_contacts_and_never_reverses_it()
         "spin after stopping up to {worst} rad/s: the four contacts reverse it"
     );
 }
+
+#[test]
+fn velocity_dependent_restitution_follows_its_power_law_within_2_percent() {
+    // e(v) = e0 below v0 and e0 (v/v0)^-alpha above it, read from the rebound of head-on
+    // impacts on a wall and between spheres, free and clamped normal force.
+    let (e0, v0, alpha): (f64, f64, f64) = (0.6, 0.5, 0.25);
+    for clamp in ["free", "clamped"] {
+        let keys = format!(
+            "damping = \"velocity_dependent\"\nrestitution = {e0}\nreference_speed = {v0}\nrestitution_exponent = {alpha}\nnormal_force = \"{clamp}\"\nstatic_friction = 0.0"
+        );
+        for v in [0.2, 1.0, 2.5, 6.0] {
+            let expected = if v <= v0 {
+                e0
+            } else {
+                e0 * (v / v0).powf(-alpha)
+            };
+            for wall in [false, true] {
+                let (_, _, measured) = head_on(&keys, v, wall, 200.0);
+                assert!(
+                    (measured / expected - 1.0).abs() < 0.02,
+                    "{clamp}, wall {wall}, v {v}: expected {expected}, measured {measured}"
+                );
+            }
+        }
+    }
+}

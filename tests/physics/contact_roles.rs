@@ -274,6 +274,7 @@ fn presets_are_bitwise_the_single_piece_laws() {
                 } else {
                     0.0
                 },
+                ..ContactHistory::default()
             }
         } else {
             ContactHistory::default()
@@ -744,7 +745,7 @@ fn role_keys_choose_sub_models_and_errors_list_the_registered_names() {
     for (keys, needles) in [
         ("normal = \"plastik\"", vec!["roles.toml: [[interaction]] #1 (m–m): key 'normal': found \"plastik\", expected one of [\"hertz\", \"hysteretic\", \"plastic\"]"]),
         ("adhesion = \"dmt\"", vec!["key 'adhesion'", "[\"none\", \"jkr\"]"]),
-        ("damping = \"hertzian\"", vec!["key 'damping'", "[\"viscoelastic\"]"]),
+        ("damping = \"hertzian\"", vec!["key 'damping'", "[\"velocity_dependent\", \"viscoelastic\"]"]),
         ("tangential = \"coulomb\"", vec!["key 'tangential'", "[\"mindlin\"]"]),
         ("rolling = \"sds\"", vec!["key 'rolling'", "[\"none\", \"constant_torque\", \"epsd\", \"epsd2\"]"]),
         ("law = \"hertz\"", vec!["key 'law'", "[\"hertz_mindlin\", \"hertz_mindlin_hysteretic\", \"hertz_mindlin_jkr\", \"hertz_mindlin_plastic\"]"]),

@@ -9,8 +9,10 @@
 //!    tangential spring, the indentation kept; the adhesion's attraction alone, if any), or
 //!    pressed, with an elastic force and a contact radius a;
 //! 3. pressed, the damping gives the normal force from the elastic one with q = √(a m*)
-//!    ([`Damping::normal_force`]), the tangential spring its force with the tangential
-//!    damper, capped by that normal force; the contact is marked touched;
+//!    ([`Damping::normal_force`]; a damping that depends on the impact speed reads the
+//!    approach speed of the contact's first pressed step, recorded then), the tangential
+//!    spring its force with the tangential damper, capped by that normal force; the contact
+//!    is marked touched;
 //! 4. the adhesion's attraction is subtracted from the normal force.
 //!
 //! The roles are enums over the built-in sub-models, and [`Composed`] itself evaluates
@@ -214,8 +216,17 @@ where
             let n = g.normal;
             let q = (contact_radius * g.effective_mass).sqrt();
             let approach = g.relative_velocity.dot(n);
-            let fnorm = damping.normal_force(elastic, q, approach);
-            let factor = damping.tangential_factor(q);
+            let impact_speed = if damping.uses_impact_speed() {
+                if history.flags & ContactHistory::IMPACT_RECORDED == 0 {
+                    history.impact_speed = approach.max(0.0) as f32;
+                    history.flags |= ContactHistory::IMPACT_RECORDED;
+                }
+                f64::from(history.impact_speed)
+            } else {
+                0.0
+            };
+            let fnorm = damping.normal_force(elastic, q, approach, impact_speed);
+            let factor = damping.tangential_factor(q, impact_speed);
             let (ft, st) = tangential.force(g, contact_radius, factor, fnorm, history);
             history.flags |= ContactHistory::TOUCHED;
             let mut contact = ContactForce {

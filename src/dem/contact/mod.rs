@@ -8,7 +8,7 @@
 //! | --- | --- | --- | --- |
 //! | normal curve | `normal` | `hertz` (default), `plastic`, `hysteretic` | elastic normal force and contact radius at an overlap, and what the curve keeps (the largest overlap) |
 //! | adhesion | `adhesion` | `none` (default), `jkr` | whether the pair interacts, the overlap the normal curve sees, the attraction, the interaction range |
-//! | damping | `damping` | `viscoelastic` (default) | the normal and tangential dampers from `restitution`, the clamp of the normal force |
+//! | damping | `damping` | `viscoelastic` (default), `velocity_dependent` | the normal and tangential dampers from `restitution` (at the contact's impact speed for `velocity_dependent`), the clamp of the normal force |
 //! | tangential | `tangential` | `mindlin` (default) | the tangential spring and its Coulomb cap (`static_friction`, `friction_cap`) |
 //! | rolling | `rolling` | `none` (default), `constant_torque`, `epsd`, `epsd2` | rolling torques, a [`RollingLaw`] of its own |
 //!
@@ -141,8 +141,13 @@ pub struct ContactHistory {
     pub tangential: Vec3,
     /// Rolling spring torque on i (elastic–plastic rolling laws).
     pub rolling: Vec3,
-    /// Law-specific flags (bit 0: the surfaces have touched since the contact began).
+    /// Law-specific flags (bit 0: the surfaces have touched since the contact began; bit 1:
+    /// `impact_speed` holds the approach speed of the first pressed step).
     pub flags: u32,
+    /// Normal approach speed (m/s) of the contact's first pressed step, kept for dampings
+    /// whose restitution depends on the impact speed (0 otherwise). Single precision fills
+    /// the padding after `flags`, so the history keeps its 64 bytes.
+    pub impact_speed: f32,
     /// Largest overlap the contact has reached, m (elasto-plastic laws; 0 otherwise).
     pub max_overlap: f64,
 }
@@ -150,6 +155,8 @@ pub struct ContactHistory {
 impl ContactHistory {
     /// Flag: the pair has touched (δ ≥ 0) since the contact began.
     pub const TOUCHED: u32 = 1;
+    /// Flag: `impact_speed` has been recorded.
+    pub const IMPACT_RECORDED: u32 = 2;
 
     /// True when the history holds nothing worth keeping across a rebuild.
     #[inline]
@@ -263,4 +270,15 @@ pub fn rotate_onto_plane(v: Vec3, normal: Vec3) -> Vec3 {
         return Vec3::ZERO;
     }
     projected * (mag2 / p2).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ContactHistory;
+
+    #[test]
+    fn a_contact_history_fills_one_cache_line() {
+        // Every pair of the neighbour list carries one: the impact speed lives in padding.
+        assert_eq!(std::mem::size_of::<ContactHistory>(), 64);
+    }
 }

@@ -45,6 +45,7 @@ persist_fields!(ContactHistory {
     tangential,
     rolling,
     flags,
+    impact_speed,
     max_overlap
 });
 persist_fields!(WallContactLoad {

@@ -5,8 +5,10 @@
 //! effective mass: the normal stiffness of a Hertzian contact is S_n = 2E*a and the tangential
 //! S_t = 8G*a, so √(S m*) is √(2E*) q and √(8G*) q.
 //!
-//! Built in: [`viscoelastic`] (default).
+//! Built in: [`viscoelastic`] (default), [`velocity_dependent`] (a restitution that falls
+//! with the impact speed).
 
+pub mod velocity_dependent;
 pub mod viscoelastic;
 
 use std::sync::Arc;
@@ -15,12 +17,17 @@ use std::sync::Arc;
 pub trait Damping: Send + Sync + std::fmt::Debug {
     /// The name model files use (`damping = "..."`).
     fn name(&self) -> &'static str;
-    /// The normal force (repulsive positive) from the elastic force `elastic`, q = √(a m*)
-    /// and the approach speed (relative normal velocity, positive approaching).
-    fn normal_force(&self, elastic: f64, q: f64, approach: f64) -> f64;
+    /// The normal force (repulsive positive) from the elastic force `elastic`, q = √(a m*),
+    /// the approach speed (relative normal velocity, positive approaching) and the speed
+    /// at which the contact began (0 unless [`Damping::uses_impact_speed`]).
+    fn normal_force(&self, elastic: f64, q: f64, approach: f64, impact_speed: f64) -> f64;
     /// The tangential damping force on i per unit relative tangential velocity, for
-    /// q = √(a m*).
-    fn tangential_factor(&self, q: f64) -> f64;
+    /// q = √(a m*) and the contact's impact speed.
+    fn tangential_factor(&self, q: f64, impact_speed: f64) -> f64;
+    /// Whether the damping depends on the impact speed, so that the contact must record it.
+    fn uses_impact_speed(&self) -> bool {
+        false
+    }
     /// The coefficient of restitution asked for, if the damping has one.
     fn restitution(&self) -> Option<f64>;
 }

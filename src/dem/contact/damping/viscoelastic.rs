@@ -18,8 +18,8 @@
 //! use dibble::dem::contact::damping::Damping;
 //! let free = Viscoelastic::new(1.0e6, 4.0e5, 0.5);
 //! // Separating fast, the free damper pulls; the clamped one stops at zero.
-//! assert!(free.normal_force(1e-3, 1e-4, -10.0) < 0.0);
-//! assert_eq!(free.clamped(true).normal_force(1e-3, 1e-4, -10.0), 0.0);
+//! assert!(free.normal_force(1e-3, 1e-4, -10.0, 0.0) < 0.0);
+//! assert_eq!(free.clamped(true).normal_force(1e-3, 1e-4, -10.0, 0.0), 0.0);
 //! ```
 
 use super::{Damping, DampingModel};
@@ -73,7 +73,7 @@ impl Damping for Viscoelastic {
     }
 
     #[inline(always)]
-    fn normal_force(&self, elastic: f64, q: f64, approach: f64) -> f64 {
+    fn normal_force(&self, elastic: f64, q: f64, approach: f64, _impact_speed: f64) -> f64 {
         let fnorm = elastic + self.damping_factor * self.sqrt_2e * q * approach;
         if self.clamp_tensile && fnorm < 0.0 {
             0.0
@@ -83,7 +83,7 @@ impl Damping for Viscoelastic {
     }
 
     #[inline(always)]
-    fn tangential_factor(&self, q: f64) -> f64 {
+    fn tangential_factor(&self, q: f64, _impact_speed: f64) -> f64 {
         -self.damping_factor * self.sqrt_8g * q
     }
 

@@ -19,6 +19,7 @@ pub mod air_drag;
 pub mod bond_damping;
 pub mod film_frame_rate;
 pub mod film_layer;
+pub mod film_spatial_averaging;
 pub mod hysteretic_bonds;
 pub mod hysteretic_contact;
 pub mod moisture;

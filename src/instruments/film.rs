@@ -123,6 +123,9 @@ pub struct FilmConfig {
     pub clock_origin_s: f64,
     /// A sensel counts in the contact area when it reads more than this (Pa).
     pub contact_threshold_pa: f64,
+    /// A sensel whose area-averaged pressure stays below this reads nothing (Pa; 0: an
+    /// ideal sensor that senses any pressure). The force it carried is not recorded.
+    pub sensitivity_pa: f64,
     /// Keep the pressure map of every frame, not only of the peak frame.
     pub keep_frame_maps: bool,
 }
@@ -148,6 +151,7 @@ impl FilmConfig {
             phase: FramePhase::Seeded(0),
             clock_origin_s: 0.0,
             contact_threshold_pa: 0.01 * TEKSCAN_5250_SATURATION_PA,
+            sensitivity_pa: 0.0,
             keep_frame_maps: false,
         }
     }
@@ -217,6 +221,12 @@ impl FilmConfig {
         self
     }
 
+    /// Sets the pressure below which a sensel reads nothing (Pa; 0: senses any pressure).
+    pub fn sensitivity(mut self, sensitivity_pa: f64) -> Self {
+        self.sensitivity_pa = sensitivity_pa;
+        self
+    }
+
     /// Keeps (or not) the pressure map of every frame.
     pub fn keep_frame_maps(mut self, keep: bool) -> Self {
         self.keep_frame_maps = keep;
@@ -257,6 +267,12 @@ impl FilmConfig {
             return Err(format!(
                 "pressure film: contact_threshold_pa must be ≥ 0, got {}",
                 self.contact_threshold_pa
+            ));
+        }
+        if !(self.sensitivity_pa.is_finite() && self.sensitivity_pa >= 0.0) {
+            return Err(format!(
+                "pressure film: sensitivity_pa must be ≥ 0, got {}",
+                self.sensitivity_pa
             ));
         }
         if self.sensels_per_side() > 4096 {
@@ -419,6 +435,8 @@ pub struct PressureFilm {
     loads_across_edge: u64,
     /// Scratch list of (sensel, clipped force) of the frame being formed.
     frame_entries: Vec<(usize, f64)>,
+    /// Force of the last step on sensels below the sensitivity, which read nothing (N).
+    unsensed_force_n: f64,
 }
 
 impl PressureFilm {
@@ -453,6 +471,7 @@ impl PressureFilm {
             loads_outside: 0,
             loads_across_edge: 0,
             frame_entries: Vec::new(),
+            unsensed_force_n: 0.0,
             config,
         })
     }
@@ -514,6 +533,7 @@ impl PressureFilm {
                 }
             }
         }
+        self.unsensed_force_n = self.drop_unsensed();
         self.account_true_force(time_s, applied, lost);
         match self.last_step {
             None => self.start_clock(time_s),
@@ -525,6 +545,30 @@ impl PressureFilm {
             lost_force_n: lost,
         });
         Ok(())
+    }
+
+    /// Force of the last step on sensels whose area-averaged pressure stayed below the
+    /// sensitivity, and so was not recorded (N).
+    pub fn unsensed_force_n(&self) -> f64 {
+        self.unsensed_force_n
+    }
+
+    /// Zeroes the sensels of this step below the sensitivity; returns the force they held.
+    fn drop_unsensed(&mut self) -> f64 {
+        if self.config.sensitivity_pa <= 0.0 {
+            return 0.0;
+        }
+        let floor_force = self.config.sensitivity_pa * self.grid.sensel_area_m2();
+        let mut unsensed = 0.0;
+        let sensels = &mut self.current_forces;
+        for &i in &sensels.touched {
+            let force = sensels.values[i];
+            if force < floor_force {
+                unsensed += force;
+                sensels.values[i] = 0.0;
+            }
+        }
+        unsensed
     }
 
     fn account_true_force(&mut self, time_s: f64, applied: f64, lost: f64) {

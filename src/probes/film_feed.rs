@@ -40,6 +40,17 @@ pub struct FilmSpec {
     /// foundation engineering): each contact presses on a disc of radius slope × thickness.
     #[serde(default = "default_spread_slope")]
     pub layer_spread_slope: f64,
+    /// Sensel density, sensels per cm² (the 5250's 3.2: a 5.6 mm pitch). Each sensel reads
+    /// the pressure averaged over its area.
+    #[serde(default = "default_sensel_density")]
+    pub sensels_per_cm2: f64,
+    /// Pressure below which a sensel reads nothing, Pa (0: it senses any pressure).
+    #[serde(default)]
+    pub sensitivity_pa: f64,
+}
+
+fn default_sensel_density() -> f64 {
+    crate::instruments::film::TEKSCAN_5250_SENSELS_PER_CM2
 }
 
 fn default_spread_slope() -> f64 {
@@ -65,6 +76,8 @@ impl Default for FilmSpec {
             saturation_pa: default_saturation(),
             layer_thickness: 0.0,
             layer_spread_slope: default_spread_slope(),
+            sensels_per_cm2: default_sensel_density(),
+            sensitivity_pa: 0.0,
         }
     }
 }
@@ -81,12 +94,19 @@ impl FilmSpec {
         for (key, value) in [
             ("layer_thickness", self.layer_thickness),
             ("layer_spread_slope", self.layer_spread_slope),
+            ("sensitivity_pa", self.sensitivity_pa),
         ] {
             if !(value >= 0.0 && value.is_finite()) {
                 return Err(format!(
                     "{at}: key '{table}.{key}': found {value}, expected a value ≥ 0"
                 ));
             }
+        }
+        if !(self.sensels_per_cm2 > 0.0 && self.sensels_per_cm2.is_finite()) {
+            return Err(format!(
+                "{at}: key '{table}.sensels_per_cm2': found {}, expected a value > 0",
+                self.sensels_per_cm2
+            ));
         }
         if !matches!(self.sampling.as_str(), "scan" | "exposure") {
             return Err(format!(
@@ -112,6 +132,8 @@ impl FilmSpec {
         let config = FilmConfig::tekscan_5250()
             .centred_at(x, y)
             .phase_seed(self.seed)
+            .sensel_density(self.sensels_per_cm2)
+            .sensitivity(self.sensitivity_pa)
             .sampling(if self.sampling == "scan" {
                 FrameSampling::Scan
             } else {
@@ -233,11 +255,14 @@ impl Probe for FilmFeed {
                     .push(PointLoad::new(wx / w, wy / w, f, self.spread_radius));
             }
         }
-        let total: f64 = self.loads.iter().map(|l| l.normal_force_n).sum();
+        self.film.record_step(at.time, &self.loads)?;
+        // What sensels below the film's sensitivity carried is not recorded.
+        let total: f64 =
+            self.loads.iter().map(|l| l.normal_force_n).sum::<f64>() - self.film.unsensed_force_n();
         self.force_history.push(total);
         self.total = total;
         self.signed_total = signed_total;
-        self.film.record_step(at.time, &self.loads)
+        Ok(())
     }
 
     fn save(&self, out: &mut Encoder) {

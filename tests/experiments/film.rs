@@ -408,3 +408,85 @@ fn a_soil_layer_over_the_film_spreads_the_pot_s_load() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn sensels_average_over_their_area_and_below_the_sensitivity_read_nothing() {
+    // One point load on one sensel: its pressure is the force over the sensel's area, so
+    // the same load on sensels four times larger averages to a quarter of the pressure.
+    let load_n = 0.5;
+    let read = |density: f64, sensitivity_pa: f64| {
+        let config = FilmConfig::tekscan_5250()
+            .every_step()
+            .sensel_density(density)
+            .sensitivity(sensitivity_pa);
+        let grid = config.grid();
+        let (x, y) = (
+            grid.x_min_m + 7.5 * grid.pitch_m,
+            grid.y_min_m + 9.5 * grid.pitch_m,
+        );
+        let mut film = PressureFilm::new(config).unwrap();
+        film.record_step(0.0, &[PointLoad::new(x, y, load_n, 0.0)])
+            .unwrap();
+        (
+            film.frames()[0].total_force_n,
+            film.unsensed_force_n(),
+            load_n / grid.sensel_area_m2(),
+        )
+    };
+    let (fine, _, fine_pressure) = read(3.2, 0.0);
+    let (coarse, _, coarse_pressure) = read(0.8, 0.0);
+    assert!((fine - load_n).abs() < 1e-12 && (coarse - load_n).abs() < 1e-12);
+    assert!((fine_pressure / coarse_pressure - 4.0).abs() < 0.05);
+    // A sensitivity between the two averages: the fine sensel reads it, the coarse one not.
+    let between = (fine_pressure * coarse_pressure).sqrt();
+    let (fine, fine_lost, _) = read(3.2, between);
+    let (coarse, coarse_lost, _) = read(0.8, between);
+    assert!((fine - load_n).abs() < 1e-12 && fine_lost == 0.0);
+    assert!(coarse == 0.0 && (coarse_lost - load_n).abs() < 1e-12);
+}
+
+#[test]
+fn a_film_sensitivity_lowers_the_reading_of_a_drop_not_its_force() {
+    // The coarse drop of scenarios/loop/ read every step by an ideal film and by one whose
+    // sensels read nothing below half the peak sensel pressure: the same impact, a lower
+    // reading.
+    let base =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/loop/drop-coarse.toml");
+    let text = std::fs::read_to_string(&base).unwrap();
+    let dir = scratch_dir("film-sensitivity");
+    let read = |sensitivity: f64| {
+        let path = base.with_file_name(format!(
+            "film-sensitivity-{}-{sensitivity}.toml",
+            std::process::id()
+        ));
+        let edited = text.replacen(
+            "frame_rate_hz = 0.0",
+            &format!("frame_rate_hz = 0.0\nsensitivity_pa = {sensitivity}"),
+            1,
+        );
+        std::fs::write(&path, edited).unwrap();
+        let scenario = dibble::scenario::Scenario::load(&path).unwrap();
+        std::fs::remove_file(&path).ok();
+        let out = dibble::experiments::run(
+            &scenario,
+            &dir.join(sensitivity.to_string()),
+            &dibble::experiments::RunOptions { progress: false },
+        )
+        .unwrap();
+        let o = out.observables;
+        let get = |k: &str| o[k].as_f64().unwrap();
+        (
+            get("impact_force_sensor_n"),
+            get("impact_force_peak_n"),
+            get("sensor_peak_stress_pa"),
+        )
+    };
+    let ideal = read(0.0);
+    let dull = read(0.5 * ideal.2);
+    assert_eq!(ideal.1, dull.1, "the pot lands the same way");
+    assert!(
+        dull.0 < 0.97 * ideal.0 && dull.0 > 0.0,
+        "reading {dull:?} vs {ideal:?}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -91,6 +91,8 @@ impl PressureFilm {
             loads_outside,
             loads_across_edge,
             frame_entries: _,
+            // Read by the feed right after the step that set it.
+            unsensed_force_n: _,
         } = self;
         previous_forces.save(out);
         current_forces.save(out);

@@ -33,8 +33,9 @@ pub struct LoopArgs {
     /// Draw no progress bar.
     #[arg(long)]
     pub no_progress: bool,
-    /// Leave out measured rows the model does not simulate: `EXPERIMENT` or
-    /// `EXPERIMENT:OBSERVABLE`, comma-separated (each must name rows of the file).
+    /// Leave out measured rows the model does not simulate:
+    /// `EXPERIMENT[:OBSERVABLE][@COLUMN=VALUE]`, comma-separated (each must name rows of the
+    /// file).
     #[arg(long, value_delimiter = ',')]
     pub skip: Vec<String>,
 }
@@ -75,6 +76,11 @@ pub struct DiagnoseArgs {
     /// Levenberg–Marquardt iterations of each re-calibration.
     #[arg(long, default_value_t = 3)]
     pub iterations: usize,
+    /// Keep measured rows out of every fit and judge the re-calibrations on predicting them:
+    /// `EXPERIMENT[:OBSERVABLE][@COLUMN=VALUE]`, comma-separated (e.g.
+    /// `drop:impact_force_n@drop_height_mm=50`).
+    #[arg(long = "hold-out", value_delimiter = ',')]
+    pub hold_out: Vec<String>,
     /// Shared options.
     #[command(flatten)]
     pub common: LoopArgs,
@@ -224,7 +230,16 @@ pub fn run_diagnose(
     check_counts(args.common.jobs, args.common.threads)?;
     let started = std::time::Instant::now();
     let model = ComparisonModel::load(&args.model)?;
-    let (measurements, skipped) = read_measurements(&args.measurements, &args.common.skip)?;
+    let (measurements, mut skipped) = read_measurements(&args.measurements, &args.common.skip)?;
+    let (measurements, held_out) = if args.hold_out.is_empty() {
+        (measurements, None)
+    } else {
+        let (fitted, held, note) = measurements.split(&args.hold_out, "--hold-out")?;
+        if let Some(note) = note {
+            let _ = writeln!(skipped, "held out of the fits: {note}");
+        }
+        (fitted, Some(held))
+    };
     let root = root(&model, &args.common.out);
     let engine = Engine::new(
         &model,
@@ -236,6 +251,7 @@ pub fn run_diagnose(
         candidates: args.effects.clone(),
         confirm: args.confirm,
         iterations: args.iterations,
+        held_out,
         ..DiagnoseOptions::default()
     };
     let d = diagnose(&engine, &measurements, &options).map_err(interrupted(control))?;

@@ -22,7 +22,11 @@
 //!    differ most is the experiment that would separate them.
 //! 5. **Confirmation.** The top candidates (significant scores, p < 0.01) are re-calibrated
 //!    for real: Levenberg–Marquardt on (θ, amplitude) with DEM runs, against the same refit of
-//!    θ alone; a nested F-test and AICc decide whether the effect earns its parameter.
+//!    θ alone; a nested F-test and AICc decide whether the effect earns its parameter. With
+//!    measurements held out of the fit ([`DiagnoseOptions::held_out`]), both refits predict
+//!    them, and the effect must lower the held-out χ² instead of the AICc: it has to
+//!    predict, not only fit (with few values AICc's small-sample term alone can refuse a
+//!    parameter the held-out values show to be real).
 //!
 //! Every sensitivity is a secant over DEM runs, so a chaotic observable needs replicates
 //! (`[compare] replicates`) for its scatter to enter σ.
@@ -49,6 +53,9 @@ pub struct DiagnoseOptions {
     pub iterations: usize,
     /// Significance of a score to be a candidate.
     pub alpha: f64,
+    /// Measurements kept out of every fit: the re-calibrations are judged on them too, and
+    /// a confirmed effect must also lower their χ² (a prediction, not a fit).
+    pub held_out: Option<Measurements>,
 }
 
 impl Default for DiagnoseOptions {
@@ -58,6 +65,7 @@ impl Default for DiagnoseOptions {
             confirm: 2,
             iterations: 3,
             alpha: 0.01,
+            held_out: None,
         }
     }
 }
@@ -92,6 +100,8 @@ pub struct Refit {
     pub comparison: Comparison,
     /// Parameters fitted (θ and the amplitude if any).
     pub fitted: usize,
+    /// Its predictions of the held-out measurements, if any were held out.
+    pub held_out: Option<Comparison>,
 }
 
 impl Refit {
@@ -119,7 +129,8 @@ pub struct Confirmation {
     pub f_statistic: f64,
     /// Its p-value.
     pub p_value: f64,
-    /// Whether the effect earns its place (p < 0.05 and a lower AICc).
+    /// Whether the effect earns its place: p < 0.05 and, with held-out measurements, a
+    /// lower χ² on them than the refit of θ alone predicts; without, a lower AICc.
     pub confirmed: bool,
 }
 
@@ -462,6 +473,9 @@ pub fn diagnose(
     diagnosis.recalibrated = Some(theta_only.clone());
     let confirmations = strong.iter().take(options.confirm).count();
     if p > 0 && p_theta > 0.05 && confirmations == 0 {
+        if let Some(held) = &options.held_out {
+            judge_held_out(engine, held, &mut diagnosis)?;
+        }
         diagnosis.verdict = Verdict::Recalibrate;
         diagnosis.verdict_text = format!(
             "Re-calibrate, no new physics: re-fitting the model's own parameters ({}) brings χ² from {} to {} for {n} values (p = {}); {}.",
@@ -503,7 +517,10 @@ pub fn diagnose(
         } else {
             (f64::NAN, f64::NAN)
         };
-        let confirmed = p_value < 0.05 && with.aicc() < theta_only.aicc();
+        // With held-out measurements the prediction of them replaces AICc as the price of
+        // the extra parameter (judged below, once all refits are done).
+        let confirmed =
+            p_value < 0.05 && (options.held_out.is_some() || with.aicc() < theta_only.aicc());
         diagnosis.confirmations.push(Confirmation {
             effect: c.effect.schema.name.to_string(),
             with_effect: with,
@@ -511,6 +528,9 @@ pub fn diagnose(
             p_value,
             confirmed,
         });
+    }
+    if let Some(held) = &options.held_out {
+        judge_held_out(engine, held, &mut diagnosis)?;
     }
     let best = diagnosis
         .confirmations
@@ -525,7 +545,7 @@ pub fn diagnose(
     if let Some(best) = best {
         diagnosis.verdict = Verdict::AddEffect(best.effect.clone());
         diagnosis.verdict_text = format!(
-            "Add {}: with it and the parameters re-fitted χ² falls from {} to {} for {n} values (re-fitting alone: {}; F = {}, p = {}; AICc {} against {}). {}",
+            "Add {}: with it and the parameters re-fitted χ² falls from {} to {} for {n} values (re-fitting alone: {}; F = {}, p = {}; AICc {} against {}){}. {}",
             best.effect,
             significant(chi2, 3),
             significant(best.with_effect.comparison.chi2(), 3),
@@ -534,6 +554,15 @@ pub fn diagnose(
             significant(best.p_value, 2),
             significant(best.with_effect.aicc(), 3),
             significant(theta_only.aicc(), 3),
+            match (&best.with_effect.held_out, diagnosis.recalibrated.as_ref().and_then(|r| r.held_out.as_ref())) {
+                (Some(with), Some(without)) => format!(
+                    "; it predicts the {} held-out values with χ² {} against {} without it",
+                    with.residuals.len(),
+                    significant(with.chi2(), 3),
+                    significant(without.chi2(), 3)
+                ),
+                _ => String::new(),
+            },
             super::compare::describe_variant(model, &best.with_effect.variant).replace("  \n", "; ")
         );
     } else if p > 0 && p_theta > 0.05 {
@@ -972,6 +1001,53 @@ fn refit(
         variant: make(&bx, &tag),
         comparison: bc,
         fitted: dims,
+        held_out: None,
+    })
+}
+
+/// Predicts the held-out measurements with the refit of θ alone and with each confirmation's
+/// refit (one batch), and withdraws a confirmation whose effect does not lower their χ².
+fn judge_held_out(
+    engine: &Engine<'_>,
+    held: &Measurements,
+    diagnosis: &mut Diagnosis,
+) -> Result<(), RunError> {
+    let Some(theta_only) = diagnosis.recalibrated.as_mut() else {
+        return Ok(());
+    };
+    let points = points_of(held);
+    let mut variants = vec![theta_only.variant.clone()];
+    variants.extend(
+        diagnosis
+            .confirmations
+            .iter()
+            .map(|c| c.with_effect.variant.clone()),
+    );
+    let predictions = engine.predict_each(&variants, &points)?;
+    let unreported = engine.model.settings.unreported_uncertainty;
+    let mut judged = predictions.into_iter().map(|r| {
+        r.map(|p| Comparison::of(held, &points, &p, unreported))
+            .map_err(RunError::Failed)
+    });
+    let theta_held = judged.next().expect("θ alone first")?;
+    let theta_chi2 = theta_held.chi2();
+    theta_only.held_out = Some(theta_held);
+    for (c, comparison) in diagnosis.confirmations.iter_mut().zip(judged) {
+        let comparison = comparison?;
+        c.confirmed &= comparison.chi2() < theta_chi2;
+        c.with_effect.held_out = Some(comparison);
+    }
+    Ok(())
+}
+
+/// ", predicting the k held-out values with χ² X" when some were held out.
+fn held_out_text(r: &Refit) -> String {
+    r.held_out.as_ref().map_or(String::new(), |h| {
+        format!(
+            ", predicting the {} held-out values with χ² {}",
+            h.residuals.len(),
+            significant(h.chi2(), 3)
+        )
     })
 }
 
@@ -1013,18 +1089,20 @@ pub fn report(model: &ComparisonModel, m: &Measurements, d: &Diagnosis) -> Strin
     if let Some(r) = &d.recalibrated {
         let _ = writeln!(
             s,
-            "\nRe-calibrated without a new effect (DEM runs): χ² {} — {}.",
+            "\nRe-calibrated without a new effect (DEM runs): χ² {}{} — {}.",
             significant(r.comparison.chi2(), 3),
+            held_out_text(r),
             super::compare::describe_variant(model, &r.variant).replace("  \n", "; ")
         );
     }
     for c in &d.confirmations {
         let _ = writeln!(
             s,
-            "\nConfirmation of {}: re-calibrated with it, χ² {} (AICc {}), F = {}, p = {} → {}. {}.",
+            "\nConfirmation of {}: re-calibrated with it, χ² {} (AICc {}){}, F = {}, p = {} → {}. {}.",
             c.effect,
             significant(c.with_effect.comparison.chi2(), 3),
             significant(c.with_effect.aicc(), 3),
+            held_out_text(&c.with_effect),
             significant(c.f_statistic, 3),
             significant(c.p_value, 2),
             if c.confirmed { "confirmed" } else { "not confirmed" },

@@ -67,6 +67,74 @@ pub struct Measurement {
     pub source: String,
 }
 
+/// Names rows of a measurement file: `EXPERIMENT`, `EXPERIMENT:OBSERVABLE`, either followed
+/// by `@COLUMN=VALUE` (conditions, `,`-separated, all of which must hold; numbers compare
+/// as numbers, so `drop_height_mm=50` matches a cell `50.0`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RowSelector {
+    /// The experiment.
+    pub experiment: String,
+    /// The observable, if named.
+    pub observable: Option<String>,
+    /// Conditions that must hold (column, value).
+    pub conditions: Vec<(String, String)>,
+}
+
+impl RowSelector {
+    /// Reads a selector.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let (names, conditions) = match text.split_once('@') {
+            Some((n, c)) => (n, Some(c)),
+            None => (text, None),
+        };
+        let (experiment, observable) = match names.split_once(':') {
+            Some((e, o)) => (e.trim(), Some(o.trim().to_string())),
+            None => (names.trim(), None),
+        };
+        if experiment.is_empty() || observable.as_deref() == Some("") {
+            return Err("expected EXPERIMENT[:OBSERVABLE][@COLUMN=VALUE,...]".into());
+        }
+        let conditions = match conditions {
+            None => Vec::new(),
+            Some(c) => c
+                .split(',')
+                .map(|pair| match pair.split_once('=') {
+                    Some((k, v)) if !k.trim().is_empty() && !v.trim().is_empty() => {
+                        Ok((k.trim().to_string(), v.trim().to_string()))
+                    }
+                    _ => Err(format!("condition \"{pair}\": expected COLUMN=VALUE")),
+                })
+                .collect::<Result<_, _>>()?,
+        };
+        Ok(Self {
+            experiment: experiment.to_string(),
+            observable,
+            conditions,
+        })
+    }
+
+    /// Whether the row is one of those named.
+    pub fn matches(&self, row: &Measurement) -> bool {
+        row.experiment == self.experiment
+            && self
+                .observable
+                .as_ref()
+                .is_none_or(|o| &row.observable == o)
+            && self.conditions.iter().all(|(column, value)| {
+                row.conditions
+                    .get(column)
+                    .is_some_and(|cell| same_cell(cell, value))
+            })
+    }
+}
+
+fn same_cell(cell: &str, value: &str) -> bool {
+    match (cell.trim().parse::<f64>(), value.parse::<f64>()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => cell.trim() == value,
+    }
+}
+
 impl Measurement {
     /// The standard uncertainty of the measured mean, if the source gives one (see the
     /// module docs).
@@ -288,35 +356,49 @@ impl Measurements {
         })
     }
 
-    /// These measurements without the rows `skip` names (`EXPERIMENT` or
-    /// `EXPERIMENT:OBSERVABLE`), each of which must name some; returns them and a line
-    /// saying what was left out (empty when nothing was).
-    pub fn without(mut self, skip: &[String]) -> Result<(Self, String), String> {
+    /// These measurements without the rows `skip` names (see [`RowSelector`]), each of
+    /// which must name some; returns them and a line saying what was left out (empty when
+    /// nothing was).
+    pub fn without(self, skip: &[String]) -> Result<(Self, String), String> {
+        let (kept, _, note) = self.split(skip, "--skip")?;
+        Ok((
+            kept,
+            note.map_or(String::new(), |n| format!("left out: {n}\n")),
+        ))
+    }
+
+    /// Splits these measurements into the rows no selector names and the rows some does;
+    /// each selector must name some rows and the first part must keep some. `flag` names
+    /// the option the selectors came from, for errors; the note lists what was split off.
+    pub fn split(
+        mut self,
+        selectors: &[String],
+        flag: &str,
+    ) -> Result<(Self, Self, Option<String>), String> {
+        let mut taken = Vec::new();
         let mut notes = Vec::new();
-        for item in skip {
-            let (experiment, observable) = match item.split_once(':') {
-                Some((e, o)) => (e, Some(o)),
-                None => (item.as_str(), None),
-            };
-            let before = self.rows.len();
-            self.rows.retain(|r| {
-                !(r.experiment == experiment && observable.is_none_or(|o| r.observable == o))
-            });
-            let left_out = before - self.rows.len();
-            if left_out == 0 {
-                return Err(format!("--skip {item}: {} has no rows of it", self.file));
+        for item in selectors {
+            let selector = RowSelector::parse(item).map_err(|e| format!("{flag} {item}: {e}"))?;
+            let (hit, rest): (Vec<Measurement>, Vec<Measurement>) =
+                self.rows.into_iter().partition(|r| selector.matches(r));
+            self.rows = rest;
+            if hit.is_empty() {
+                return Err(format!("{flag} {item}: {} has no rows of it", self.file));
             }
-            notes.push(format!("{item} ({left_out} rows)"));
+            notes.push(format!("{item} ({} rows)", hit.len()));
+            taken.extend(hit);
         }
         if self.rows.is_empty() {
-            return Err(format!("{}: --skip leaves no rows", self.file));
+            return Err(format!("{}: {flag} leaves no rows", self.file));
         }
-        let note = if notes.is_empty() {
-            String::new()
-        } else {
-            format!("left out: {}\n", notes.join(", "))
+        taken.sort_by_key(|r| r.line);
+        let split_off = Self {
+            file: self.file.clone(),
+            condition_columns: self.condition_columns.clone(),
+            rows: taken,
         };
-        Ok((self, note))
+        let note = (!notes.is_empty()).then(|| notes.join(", "));
+        Ok((self, split_off, note))
     }
 
     /// Writes `rows` in the format, with these condition columns, as CSV text.
@@ -413,6 +495,36 @@ incline,static_friction,,0.7,,,,
         assert_eq!(m2.rows.len(), 3);
         assert_eq!(m2.rows[1].uncertainty, m.rows[1].uncertainty);
         assert_eq!(m2.rows[0].value, 7.87);
+    }
+
+    #[test]
+    fn selectors_name_rows_by_experiment_observable_and_condition() {
+        let m = Measurements::parse("m.csv", GOOD.as_bytes()).unwrap();
+        let (rest, held, note) = m
+            .clone()
+            .split(&["drop:impact_force@height_mm=350.0".into()], "--hold-out")
+            .unwrap();
+        assert_eq!((rest.rows.len(), held.rows.len()), (2, 1));
+        assert_eq!(held.rows[0].line, 2);
+        assert_eq!(note.unwrap(), "drop:impact_force@height_mm=350.0 (1 rows)");
+        let (rest, _) = m.clone().without(&["bounce".into()]).unwrap();
+        assert!(rest.rows.iter().all(|r| r.experiment != "bounce"));
+        for (selector, needle) in [
+            (
+                "drop@height_mm=50",
+                "--skip drop@height_mm=50: m.csv has no rows of it",
+            ),
+            ("drop@height_mm", "expected COLUMN=VALUE"),
+            (":x", "expected EXPERIMENT"),
+        ] {
+            let err = m.clone().without(&[selector.into()]).unwrap_err();
+            assert!(err.contains(needle), "{selector}: {err}");
+        }
+        let all = ["drop".into(), "bounce".into(), "incline".into()];
+        assert!(m
+            .split(&all, "--hold-out")
+            .unwrap_err()
+            .contains("leaves no rows"));
     }
 
     #[test]

@@ -67,6 +67,19 @@ fn hidden_effects_are_found_and_nulls_are_not() {
     for (truth, effect, strength, tolerance) in hidden {
         let data = data_from(truth, &runs);
         let engine = Engine::new(&model, &runs, &EngineOptions::default(), executor()).unwrap();
+        // Air drag is found on the 50, 250 and 350 mm drops and must predict the 150 mm one.
+        let (data, held_out) = if effect == "air_drag" {
+            let (fitted, held, _) = data
+                .split(&["drop@height_mm=150".to_string()], "--hold-out")
+                .unwrap();
+            (fitted, Some(held))
+        } else {
+            (data, None)
+        };
+        let options = DiagnoseOptions {
+            held_out: held_out.clone(),
+            ..options.clone()
+        };
         let d = diagnose(&engine, &data, &options).unwrap();
         // The baseline fails these data.
         assert!(
@@ -100,6 +113,18 @@ fn hidden_effects_are_found_and_nulls_are_not() {
             after < 2.0,
             "{truth}: χ²/point {after} after adding {effect}"
         );
+        // What was held out is predicted, and better with the effect than without.
+        if held_out.is_some() {
+            let with = confirmed.with_effect.held_out.as_ref().unwrap();
+            let without = d.recalibrated.as_ref().unwrap().held_out.as_ref().unwrap();
+            assert_eq!(with.residuals.len(), 2);
+            assert!(
+                with.chi2_per_point() < 2.0 && with.chi2() < without.chi2(),
+                "{truth}: held-out χ² {} with {effect}, {} without",
+                with.chi2(),
+                without.chi2()
+            );
+        }
         // The ledger shows the fall.
         let first = ledger::entry(
             &model,

@@ -1,6 +1,7 @@
 //! The `dibble` command line: parses arguments, calls the library, prints results.
 
 use clap::{Parser, Subcommand};
+use dibble::batch::engine::EngineArgs;
 use dibble::bench::BoxBench;
 use dibble::checkpoint::CheckpointEvery;
 use dibble::experiments::{self, RunControl, RunError, RunOptions, Summary};
@@ -18,7 +19,9 @@ const EXIT_UNSTABLE: u8 = 3;
 const EXIT_INTERRUPTED: u8 = 130;
 
 /// What a batch command watches: a progress bar when stderr is a terminal, and SIGINT/SIGTERM.
-fn batch_control() -> Result<(bool, RunControl), RunError> {
+/// `engine` (the command's `--engine` and Slurm flags) applies to every batch the command runs.
+fn batch_control(engine: EngineArgs) -> Result<(bool, RunControl), RunError> {
+    dibble::batch::engine::set_command_line(engine);
     let control = RunControl {
         interrupt: Some(interrupt_flag()?),
         ..RunControl::default()
@@ -85,7 +88,12 @@ enum Command {
     Optimize(dibble::calibrate::cli::OptimizeArgs),
     /// A whole calibration: design, batch of DEM runs (cached, resumable), response surfaces
     /// with ANOVA, desirability optimum and feasible set, verification run, report.
-    Calibrate(dibble::calibrate::cli::CalibrateArgs),
+    Calibrate {
+        #[command(flatten)]
+        args: dibble::calibrate::cli::CalibrateArgs,
+        #[command(flatten)]
+        engine: EngineArgs,
+    },
     /// Run the shipped bench-test scenarios (cached) and write the results document: each
     /// scenario's observables beside the study's measurements, stamped with date and commit.
     Results {
@@ -98,19 +106,41 @@ enum Command {
         /// The document written.
         #[arg(long, default_value = "docs/results.md")]
         doc: PathBuf,
+        #[command(flatten)]
+        engine: EngineArgs,
     },
     /// A study: a grid or list of runs over any scenario fields, with replicates, run in
     /// parallel (cached, resumable), tabulated (results.csv, summary.csv) and plotted.
-    Study(dibble::studies::cli::StudyArgs),
+    Study {
+        #[command(flatten)]
+        args: dibble::studies::cli::StudyArgs,
+        #[command(flatten)]
+        engine: EngineArgs,
+    },
     /// Compare a model with measurements: every measured condition re-simulated (cached,
     /// parallel, resumable), residuals, normalised residuals, χ², what fails, plots, a
     /// report, and a row in the ledger.
-    Compare(dibble::diagnosis::cli::CompareArgs),
+    Compare {
+        #[command(flatten)]
+        args: dibble::diagnosis::cli::CompareArgs,
+        #[command(flatten)]
+        engine: EngineArgs,
+    },
     /// Which physical effect the model misses: sensitivities, score statistics,
     /// identifiability, confirmation by re-calibration, a ranked report.
-    Diagnose(dibble::diagnosis::cli::DiagnoseArgs),
+    Diagnose {
+        #[command(flatten)]
+        args: dibble::diagnosis::cli::DiagnoseArgs,
+        #[command(flatten)]
+        engine: EngineArgs,
+    },
     /// Synthetic measurements from a truth model, with noise, in the measurement format.
-    Synth(dibble::diagnosis::cli::SynthArgs),
+    Synth {
+        #[command(flatten)]
+        args: dibble::diagnosis::cli::SynthArgs,
+        #[command(flatten)]
+        engine: EngineArgs,
+    },
     /// Print the ledger of comparisons and plot the error against revision.
     Ledger(dibble::diagnosis::cli::LedgerArgs),
     /// List the physical effects a model can switch on, with their parameters.
@@ -119,6 +149,44 @@ enum Command {
     Bench {
         #[command(subcommand)]
         which: BenchCommand,
+    },
+    /// The runs of a batch submitted to a cluster (`--engine slurm`): where they are, and
+    /// finishing the command that submitted them.
+    Batch {
+        #[command(subcommand)]
+        which: BatchCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum BatchCommand {
+    /// The batch directory's Slurm jobs: runs finished, running, queued, and those that
+    /// ended without a result, with the end of their stderr.
+    Status {
+        /// The batch directory (a calibration's or study's `--out`).
+        dir: PathBuf,
+    },
+    /// Finishes the command that submitted the directory's jobs (with `--no-wait`): runs it
+    /// again, which waits for the queued runs, submits again those that failed, then
+    /// tabulates and analyses as it would have.
+    Collect {
+        /// The batch directory.
+        dir: PathBuf,
+    },
+    /// One task of a Slurm array: the manifest's run at SLURM_ARRAY_TASK_ID, into DIR (what
+    /// a submitted script calls).
+    #[command(hide = true)]
+    Task {
+        /// The batch directory.
+        dir: PathBuf,
+        /// The submission's manifest (`DIR/slurm/tasks-<n>.json`).
+        manifest: PathBuf,
+        /// The task index (default SLURM_ARRAY_TASK_ID).
+        #[arg(long)]
+        index: Option<usize>,
+        /// Worker threads (the task's CPUs).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
     },
 }
 
@@ -188,8 +256,29 @@ fn set_threads(threads: Option<usize>) -> Result<(), String> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // `batch collect` ends as the command it runs again ends (which printed its own errors).
+    if let Command::Batch {
+        which: BatchCommand::Collect { dir },
+    } = &cli.command
+    {
+        return match dibble::batch::slurm::collect(dir) {
+            Ok(status) => ExitCode::from(status.code().map_or(1, |c| c.clamp(0, 255) as u8)),
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     match dispatch(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        // `--no-wait`: the batch is queued and the command ends there, as asked.
+        Err(_) if dibble::batch::slurm::left_in_queue().is_some() => {
+            println!(
+                "{}",
+                dibble::batch::slurm::left_in_queue().unwrap_or_default()
+            );
+            ExitCode::SUCCESS
+        }
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(match e {
@@ -294,60 +383,53 @@ fn dispatch(cli: Cli) -> Result<(), RunError> {
             print!("{}", dibble::calibrate::cli::run_optimize(&args)?);
             Ok(())
         }
-        Command::Calibrate(args) => {
-            let progress = std::io::stderr().is_terminal();
-            let control = RunControl {
-                interrupt: Some(interrupt_flag()?),
-                ..RunControl::default()
-            };
+        Command::Calibrate { args, engine } => {
+            let (progress, control) = batch_control(engine)?;
             print!(
                 "{}",
                 dibble::calibrate::cli::run_calibrate(&args, progress, &control)?
             );
             Ok(())
         }
-        Command::Results { plan, out, doc } => {
-            let progress = std::io::stderr().is_terminal();
-            let control = RunControl {
-                interrupt: Some(interrupt_flag()?),
-                ..RunControl::default()
-            };
+        Command::Results {
+            plan,
+            out,
+            doc,
+            engine,
+        } => {
+            let (progress, control) = batch_control(engine)?;
             print!(
                 "{}",
                 dibble::results::write_results(&plan, &out, &doc, progress, &control)?
             );
             Ok(())
         }
-        Command::Study(args) => {
-            let progress = std::io::stderr().is_terminal();
-            let control = RunControl {
-                interrupt: Some(interrupt_flag()?),
-                ..RunControl::default()
-            };
+        Command::Study { args, engine } => {
+            let (progress, control) = batch_control(engine)?;
             print!(
                 "{}",
                 dibble::studies::cli::run_study_command(&args, progress, &control)?
             );
             Ok(())
         }
-        Command::Compare(args) => {
-            let (progress, control) = batch_control()?;
+        Command::Compare { args, engine } => {
+            let (progress, control) = batch_control(engine)?;
             print!(
                 "{}",
                 dibble::diagnosis::cli::run_compare(&args, progress, &control)?
             );
             Ok(())
         }
-        Command::Diagnose(args) => {
-            let (progress, control) = batch_control()?;
+        Command::Diagnose { args, engine } => {
+            let (progress, control) = batch_control(engine)?;
             print!(
                 "{}",
                 dibble::diagnosis::cli::run_diagnose(&args, progress, &control)?
             );
             Ok(())
         }
-        Command::Synth(args) => {
-            let (progress, control) = batch_control()?;
+        Command::Synth { args, engine } => {
+            let (progress, control) = batch_control(engine)?;
             print!(
                 "{}",
                 dibble::diagnosis::cli::run_synth(&args, progress, &control)?
@@ -416,6 +498,29 @@ fn dispatch(cli: Cli) -> Result<(), RunError> {
             }
             Ok(())
         }
+        Command::Batch { which } => match which {
+            BatchCommand::Status { dir } => {
+                print!("{}", dibble::batch::slurm::status(&dir)?);
+                Ok(())
+            }
+            BatchCommand::Collect { .. } => unreachable!("`batch collect` is run by main"),
+            BatchCommand::Task {
+                dir,
+                manifest,
+                index,
+                threads,
+            } => {
+                let control = RunControl {
+                    interrupt: Some(interrupt_flag()?),
+                    ..RunControl::default()
+                };
+                println!(
+                    "{}",
+                    dibble::batch::slurm::run_task(&dir, &manifest, index, threads, &control)?
+                );
+                Ok(())
+            }
+        },
         Command::Bench { which } => match which {
             BenchCommand::Soak {
                 layers,

@@ -11,14 +11,14 @@
 use super::backend::{Backend, BackendSchema};
 use super::results::ResultsWriter;
 use super::runner::{
-    BatchDir, BatchOptions, BatchReport, Executor, RunRecord, RunRequest, RECORD_FORMAT,
+    run_and_record, BatchDir, BatchOptions, BatchReport, Executor, RunRecord, RunRequest,
 };
 use crate::run::RunError;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::collections::{BTreeSet, HashMap, VecDeque};
 use std::path::{Path, PathBuf};
 use std::sync::{Condvar, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// The name this backend registers under.
 pub const NAME: &str = "local";
@@ -51,7 +51,7 @@ inventory::submit! {
 }
 
 /// A claim on a run: `runs/<hash>.lock`, removed when dropped.
-struct RunLock {
+pub(crate) struct RunLock {
     path: PathBuf,
 }
 
@@ -61,7 +61,7 @@ impl Drop for RunLock {
     }
 }
 
-enum Claim {
+pub(crate) enum Claim {
     Mine(RunLock),
     HeldElsewhere,
 }
@@ -80,7 +80,8 @@ fn process_start(pid: u32) -> Option<String> {
     fields.nth(18).map(str::to_string)
 }
 
-fn lock_text() -> String {
+/// What a lock file holds: this process's id and start time.
+pub(crate) fn lock_text() -> String {
     let pid = std::process::id();
     format!(
         "{pid} {}\n",
@@ -89,7 +90,7 @@ fn lock_text() -> String {
 }
 
 /// True when the lock text names a live process (the same pid with the same start time).
-fn lock_is_live(text: &str) -> bool {
+pub(crate) fn lock_is_live(text: &str) -> bool {
     let mut parts = text.split_whitespace();
     let (Some(pid), Some(start)) = (parts.next(), parts.next()) else {
         return false;
@@ -104,7 +105,8 @@ fn lock_is_live(text: &str) -> bool {
     process_start(pid).is_some_and(|s| s == start)
 }
 
-fn claim(dir: &BatchDir, hash: &str) -> Result<Claim, String> {
+/// Claims the run `hash` of `dir` for this process, unless a live process holds it.
+pub(crate) fn claim(dir: &BatchDir, hash: &str) -> Result<Claim, String> {
     let path = dir.lock_path(hash);
     for _ in 0..3 {
         match std::fs::OpenOptions::new()
@@ -266,37 +268,14 @@ fn run_here(
             *elsewhere.lock().expect("counter") += 1;
             return Some(Ok(record));
         }
-        let out = dir.output_dir(hash);
-        let started = Instant::now();
-        let result = pool.install(|| executor(&request.resolved, &out, &options.control));
-        let wall_seconds = started.elapsed().as_secs_f64();
+        let result = pool.install(|| run_and_record(dir, request, &options.control, executor));
         if matches!(
             result,
             Err(RunError::Interrupted { .. } | RunError::StoppedInSetup(_))
         ) {
             *interrupted.lock().expect("flag") = true;
         }
-        let record = result
-            .map_err(|e| e.to_string())
-            .map(|output| RunRecord {
-                format: RECORD_FORMAT,
-                hash: hash.clone(),
-                scenario: request.resolved.scenario.spec.name.clone(),
-                label: request.label.clone(),
-                overrides: request.overrides.clone(),
-                observables: output.observables,
-                particles: output.particles,
-                steps: output.steps,
-                simulated_time_s: output.simulated_time_s,
-                wall_seconds,
-                resolved: request.resolved.text.clone(),
-            })
-            .and_then(|record| {
-                let json = serde_json::to_string_pretty(&record).map_err(|e| e.to_string())?;
-                crate::io::write_atomic(&dir.record_path(hash), json.as_bytes())?;
-                Ok(record)
-            })
-            .map_err(|e| format!("run {}: {e}", request.label));
+        let record = result.map_err(|e| format!("run {}: {e}", request.label));
         drop(lock);
         *executed.lock().expect("counter") += 1;
         Some(result_with_csv(record, &csv_lock, table, dir))

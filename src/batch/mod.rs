@@ -6,7 +6,8 @@
 //!   atomic `runs/<hash>.json`, a repeated or interrupted batch re-running nothing it
 //!   already has, and runs interrupted mid-way resumed from their checkpoints;
 //! - [`backend`]: what executes the runs, registered by name; [`local`] (this machine's
-//!   cores) is the default;
+//!   cores) is the default, [`slurm`] submits them to a cluster as job arrays; [`engine`]
+//!   is the command line's choice of one;
 //! - [`results`]: the results table (`results.csv`) regenerated from the run files;
 //! - [`replicates`]: the seeds that make the replicates of a point differ physically;
 //! - [`settings`]: the `[fixed]` and `[batch]` tables of a plan of runs;
@@ -16,9 +17,11 @@
 
 pub mod backend;
 pub mod data;
+pub mod engine;
 pub mod local;
 pub mod overrides;
 pub mod replicates;
 pub mod results;
 pub mod runner;
 pub mod settings;
+pub mod slurm;

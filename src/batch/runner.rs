@@ -158,6 +158,37 @@ pub fn dem_executor(
     })
 }
 
+/// Runs `request` into `dir` with `executor` (its outputs in `runs/<hash>/`) and writes its
+/// record, `runs/<hash>.json`, atomically: what every backend does with a run it executes,
+/// on this machine or in a cluster task, so that a run's record is the same wherever it ran.
+/// The caller holds the run's lock and chooses the thread pool.
+pub fn run_and_record(
+    dir: &BatchDir,
+    request: &RunRequest,
+    control: &RunControl,
+    executor: &Executor<'_>,
+) -> Result<RunRecord, RunError> {
+    let hash = &request.resolved.hash;
+    let started = std::time::Instant::now();
+    let output = executor(&request.resolved, &dir.output_dir(hash), control)?;
+    let record = RunRecord {
+        format: RECORD_FORMAT,
+        hash: hash.clone(),
+        scenario: request.resolved.scenario.spec.name.clone(),
+        label: request.label.clone(),
+        overrides: request.overrides.clone(),
+        observables: output.observables,
+        particles: output.particles,
+        steps: output.steps,
+        simulated_time_s: output.simulated_time_s,
+        wall_seconds: started.elapsed().as_secs_f64(),
+        resolved: request.resolved.text.clone(),
+    };
+    let json = serde_json::to_string_pretty(&record).map_err(|e| e.to_string())?;
+    crate::io::write_atomic(&dir.record_path(hash), json.as_bytes())?;
+    Ok(record)
+}
+
 /// One run asked of the batch.
 #[derive(Debug, Clone)]
 pub struct RunRequest {
@@ -211,6 +242,8 @@ pub struct BatchOptions {
     pub control: RunControl,
     /// The backend that runs them, by its registered name (default `local`).
     pub backend: String,
+    /// The plan's `[batch.slurm]` table, for the `slurm` backend.
+    pub slurm: super::slurm::SlurmSpec,
 }
 
 impl BatchOptions {
@@ -226,6 +259,7 @@ impl BatchOptions {
             progress,
             control: RunControl::default(),
             backend: super::local::NAME.to_string(),
+            slurm: Default::default(),
         }
     }
 
@@ -233,6 +267,16 @@ impl BatchOptions {
     pub fn with_backend(mut self, name: Option<&str>) -> Self {
         if let Some(name) = name {
             self.backend = name.to_string();
+        }
+        self
+    }
+
+    /// These options with the plan's choice of backend and its settings (`[batch] backend`,
+    /// `[batch.slurm]`).
+    pub fn with_spec(mut self, spec: &super::settings::BatchSpec) -> Self {
+        self = self.with_backend(spec.backend.as_deref());
+        if let Some(slurm) = &spec.slurm {
+            self.slurm = slurm.clone();
         }
         self
     }
@@ -292,8 +336,9 @@ impl BatchReport {
     }
 }
 
-/// Runs `requests` with the backend `options.backend` names (see [`super::backend`]),
-/// regenerating `table` as results.csv after every finished run.
+/// Runs `requests` with the backend the command line's `--engine` names, else the one
+/// `options.backend` names (see [`super::backend`], [`super::engine`]), regenerating
+/// `table` as results.csv after every finished run.
 pub fn run_batch(
     dir: &BatchDir,
     requests: &[RunRequest],
@@ -301,5 +346,6 @@ pub fn run_batch(
     options: &BatchOptions,
     executor: &Executor<'_>,
 ) -> Result<BatchReport, String> {
-    super::backend::backend(&options.backend)?.run(dir, requests, table, options, executor)
+    let name = super::engine::backend_name(&options.backend);
+    super::backend::backend(&name)?.run(dir, requests, table, options, executor)
 }

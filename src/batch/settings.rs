@@ -1,6 +1,6 @@
 //! The tables every plan of many runs shares (a calibration file, a study plan): `[fixed]`,
 //! settings written into every run by path, and `[batch]`, how the runs are spread over the
-//! cores and whether they keep ParaView frames.
+//! cores (or a cluster, `[batch.slurm]`) and whether they keep ParaView frames.
 
 use super::overrides::{BaseScenario, Override, TargetPath};
 use serde::Deserialize;
@@ -15,19 +15,27 @@ pub struct BatchSpec {
     /// Worker threads of each run (default 1).
     pub threads_per_run: Option<usize>,
     /// The backend that executes the runs, by registered name (default `local`, this
-    /// machine; see [`super::backend`]).
+    /// machine; `slurm`, a cluster; see [`super::backend`]). `engine` is the same key, as
+    /// the command line's `--engine` names it.
+    #[serde(alias = "engine")]
     pub backend: Option<String>,
+    /// Settings of the `slurm` backend: partition, time limit, memory, account, extra
+    /// sbatch lines, array cap and throttle, retries.
+    pub slurm: Option<super::slurm::SlurmSpec>,
     /// Keep the ParaView frames of every run (default false: `output.frame_interval = 0`).
     #[serde(default)]
     pub frames: bool,
 }
 
 impl BatchSpec {
-    /// Checks what can be checked before any run: the backend is a registered one. `at`
-    /// names the plan file.
+    /// Checks what can be checked before any run: the backend is a registered one and the
+    /// Slurm settings are well formed. `at` names the plan file.
     pub fn check(&self, at: &str) -> Result<(), String> {
         if let Some(name) = &self.backend {
             super::backend::backend(name).map_err(|e| format!("{at}: {e}"))?;
+        }
+        if let Some(slurm) = &self.slurm {
+            slurm.check().map_err(|e| format!("{at}: {e}"))?;
         }
         Ok(())
     }

@@ -197,7 +197,7 @@ pub fn run_calibration(
         options.threads_per_run.or(study.spec.batch.threads_per_run),
         options.progress,
     )
-    .with_backend(study.spec.batch.backend.as_deref())
+    .with_spec(&study.spec.batch)
     .with_control(options.control.clone());
     match study.spec.method {
         Method::Rsm => rsm_flow(&study, &dir, &batch, executor),

@@ -95,7 +95,7 @@ pub fn run_plan(
         options.threads_per_run.or(plan.spec.batch.threads_per_run),
         options.progress,
     )
-    .with_backend(plan.spec.batch.backend.as_deref())
+    .with_spec(&plan.spec.batch)
     .with_control(options.control.clone());
     let table = StudyTable::of(plan);
     let requests: Vec<RunRequest> = plan.runs.iter().map(request_of).collect();

@@ -1081,8 +1081,7 @@ impl Driver<'_> {
 
     /// Appends the task's stderr to `runs/<hash>.slurm.err`; returns its last lines, quoted.
     fn keep_stderr(&self, hash: &str, f: &Followed, how: &str) -> String {
-        let log = std::fs::read_to_string(self.layout.task_log(&f.task.job, f.task.index))
-            .unwrap_or_else(|e| format!("(no stderr: {e})\n"));
+        let log = task_stderr(&self.layout, &f.task);
         let path = self.layout.stderr_path(hash);
         let mut text = std::fs::read_to_string(&path).unwrap_or_default();
         text.push_str(&format!(
@@ -1113,6 +1112,16 @@ impl Driver<'_> {
             jobs.join(", ")
         ));
         Ok(())
+    }
+}
+
+/// What a task wrote to stderr (Slurm's own messages among it: a cancellation, a time
+/// limit), or why there is nothing.
+fn task_stderr(layout: &Layout, task: &TaskId) -> String {
+    match std::fs::read_to_string(layout.task_log(&task.job, task.index)) {
+        Ok(text) if !text.trim().is_empty() => text,
+        Ok(_) => "(its stderr is empty)\n".into(),
+        Err(_) => "(no stderr: the task never started)\n".into(),
     }
 }
 
@@ -1268,7 +1277,7 @@ fn drive(
         from_elsewhere: 0,
         scenarios,
     };
-    if driver.followed.len() > 0 {
+    if !driver.followed.is_empty() {
         driver.say(&format!(
             "slurm: {} runs already queued by an earlier command are followed, not submitted again",
             driver.followed.len()
@@ -1500,8 +1509,7 @@ pub fn status(dir: &Path) -> Result<String, String> {
             }
         } else {
             let how = queue.state(task).unwrap_or("left the queue");
-            let log =
-                std::fs::read_to_string(layout.task_log(&task.job, task.index)).unwrap_or_default();
+            let log = task_stderr(&layout, task);
             failed.push(format!(
                 "  {hash} (task {task}, {how}):\n{}",
                 quote_tail(&log, STDERR_LINES)

@@ -53,10 +53,10 @@ const SQUEUE_FAILURES: usize = 8;
 const STDERR_LINES: usize = 8;
 
 /// Particle-steps per second of one thread of a task, for the time limit when no earlier run
-/// of the scenario in the batch directory measured it. Measured here with
-/// `dibble bench box --threads 1` (the LIGGGHTS box benchmark, 2-core VM of the project's
-/// development, release build): 1.3 M particle-steps/s; taken lower, as a slow cluster
-/// core would be.
+/// of the scenario in the batch directory measured it. Measured on the project's 2-core VM
+/// (release build): the first drop of `scenarios/calibration-small.toml`, alone on one
+/// thread, took 17.1 s for 2860 particles × 7345 steps, 1.2 M particle-steps/s with its
+/// set-up; taken lower, as a slower cluster core would be.
 const PARTICLE_STEPS_PER_THREAD_SECOND: f64 = 0.8e6;
 /// Time limit = estimated run time × this, plus [`START_UP_SECONDS`].
 const TIME_MARGIN: f64 = 3.0;

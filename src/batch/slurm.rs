@@ -1,5 +1,7 @@
 //! The `slurm` batch backend: the runs of a batch submitted to a Slurm cluster as one
-//! `sbatch --array` job (several when the batch is larger than the array cap), each task
+//! `sbatch --array` job (several when the batch is larger than the array cap; and, when no
+//! run of its scenario is in the directory yet, a first job of one run per replicate group
+//! that builds the cached soil bed and pot, as a local batch's first run does), each task
 //! running one resolved scenario with `dibble batch task`, which writes the run's outputs
 //! and its record into the shared batch directory exactly as a local run does (the same
 //! [`super::runner::run_and_record`], hash, files and cache).
@@ -163,7 +165,7 @@ pub struct SlurmArgs {
     #[arg(long, value_name = "NAME", value_parser = parse_word)]
     pub slurm_account: Option<String>,
     /// A further sbatch option (--qos=long); repeat for more.
-    #[arg(long, value_name = "OPTION", value_parser = sbatch_line)]
+    #[arg(long, value_name = "OPTION", value_parser = sbatch_line, allow_hyphen_values = true)]
     pub slurm_sbatch: Vec<String>,
     /// Largest array of one job (default 1000).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
@@ -314,7 +316,7 @@ fn checked_memory(text: &str) -> Result<String, String> {
 
 /// Options the driver sets itself: another value for one of them would break the task's
 /// link to its run.
-const MANAGED_OPTIONS: [&str; 7] = [
+const MANAGED_OPTIONS: [&str; 8] = [
     "--array",
     "--job-name",
     "--output",
@@ -322,6 +324,7 @@ const MANAGED_OPTIONS: [&str; 7] = [
     "--chdir",
     "--cpus-per-task",
     "--parsable",
+    "--dependency",
 ];
 
 /// An extra sbatch option as its `#SBATCH` line.
@@ -377,14 +380,18 @@ impl Layout {
             .canonicalize()
             .map_err(|e| format!("{}: {e}", dir.root.display()))?;
         let slurm = root.join("slurm");
-        std::fs::create_dir_all(slurm.join("logs"))
-            .map_err(|e| format!("{}: cannot create directory: {e}", slurm.display()))?;
         let job_name = format!("dibble-{}", &run_hash(&root.display().to_string())[..12]);
         Ok(Self {
             dir: BatchDir { root },
             slurm,
             job_name,
         })
+    }
+
+    /// Creates `slurm/logs`, before the first submission.
+    fn create(&self) -> Result<(), String> {
+        std::fs::create_dir_all(self.slurm.join("logs"))
+            .map_err(|e| format!("{}: cannot create directory: {e}", self.slurm.display()))
     }
 
     fn state_path(&self) -> PathBuf {
@@ -730,6 +737,8 @@ struct Submission {
     program: PathBuf,
     batch_dir: PathBuf,
     manifest: PathBuf,
+    /// Jobs that must have ended before this one starts.
+    after: Vec<String>,
 }
 
 /// Quotes `s` for a POSIX shell.
@@ -764,6 +773,12 @@ fn sbatch_script(s: &Submission) -> String {
     }
     if let Some(a) = &s.account {
         lines.push(format!("#SBATCH --account={a}"));
+    }
+    if !s.after.is_empty() {
+        lines.push(format!(
+            "#SBATCH --dependency=afterany:{}",
+            s.after.join(":")
+        ));
     }
     lines.extend(s.extra.iter().cloned());
     lines.push("# One run of the batch: the manifest's entry at this task's index.".to_string());
@@ -932,8 +947,10 @@ impl Driver<'_> {
     }
 
     /// Submits `hashes` (their scenarios already in `runs/<hash>.toml`) as array jobs of at
-    /// most `max_array` tasks, each submission's attempt count one more than before.
-    fn submit(&mut self, hashes: &[String]) -> Result<(), String> {
+    /// most `max_array` tasks, each submission's attempt count one more than before; with
+    /// `after`, they start once those jobs have ended. Returns the job ids.
+    fn submit(&mut self, hashes: &[String], after: &[String]) -> Result<Vec<String>, String> {
+        let mut ids = Vec::new();
         let program = std::env::current_exe()
             .map_err(|e| format!("cannot tell where the dibble binary is: {e}"))?;
         let workdir = std::env::current_dir()
@@ -961,6 +978,7 @@ impl Driver<'_> {
                 program: program.clone(),
                 batch_dir: self.layout.dir.root.clone(),
                 manifest: manifest.clone(),
+                after: after.to_vec(),
             };
             crate::io::write_atomic(&script_path, sbatch_script(&submission).as_bytes())?;
             let started = Instant::now();
@@ -990,8 +1008,13 @@ impl Driver<'_> {
                 );
             }
             self.say(&format!(
-                "slurm: submitted job {id}: {} task{}{}, {} CPU{} each, {time_note} (sbatch took {seconds:.2} s)",
+                "slurm: submitted job {id}: {} task{}{}{}, {} CPU{} each, {time_note} (sbatch took {seconds:.2} s)",
                 chunk.len(),
+                if after.is_empty() {
+                    String::new()
+                } else {
+                    format!(" to start after job{} {}", if after.len() == 1 { "" } else { "s" }, after.join(", "))
+                },
                 if chunk.len() == 1 { "" } else { "s" },
                 self.settings
                     .throttle
@@ -1000,8 +1023,9 @@ impl Driver<'_> {
                 self.settings.threads_per_task,
                 if self.settings.threads_per_task == 1 { "" } else { "s" },
             ));
+            ids.push(id);
         }
-        Ok(())
+        Ok(ids)
     }
 
     /// Looks at the queue once: finished runs are taken in, runs whose task left without
@@ -1125,6 +1149,21 @@ fn task_stderr(layout: &Layout, task: &TaskId) -> String {
     }
 }
 
+/// `hashes` split into the first of each group (by `group_of`) and the others, in order.
+fn first_of_each_group(
+    hashes: &[String],
+    group_of: &HashMap<String, String>,
+) -> (Vec<String>, Vec<String>) {
+    let mut groups = BTreeSet::new();
+    let (first, rest): (Vec<&String>, Vec<&String>) = hashes
+        .iter()
+        .partition(|h| groups.insert(group_of.get(*h).cloned().unwrap_or_default()));
+    (
+        first.into_iter().cloned().collect(),
+        rest.into_iter().cloned().collect(),
+    )
+}
+
 /// The last `n` lines of `text`, indented for a report.
 fn quote_tail(text: &str, n: usize) -> String {
     let lines: Vec<&str> = text.lines().collect();
@@ -1207,6 +1246,7 @@ fn drive(
     }
 
     let layout = Layout::of(dir)?;
+    layout.create()?;
     let _lock = DriverLock::take(&layout)?;
     let mut state = State::load(&layout)?;
     let queue = squeue(&layout.job_name)?;
@@ -1232,6 +1272,10 @@ fn drive(
     let scenarios = missing
         .iter()
         .map(|r| (r.resolved.hash.clone(), &r.resolved.scenario))
+        .collect();
+    let group_of: HashMap<String, String> = missing
+        .iter()
+        .map(|r| (r.resolved.hash.clone(), r.group.clone()))
         .collect();
     let to_submit: Vec<String> = missing
         .iter()
@@ -1283,7 +1327,33 @@ fn drive(
             driver.followed.len()
         ));
     }
-    driver.submit(&to_submit)?;
+    // As a local batch runs its first run alone, for the soil bed and pot it builds to be
+    // cached before the others start (one run per replicate group, whose seeds decide
+    // them), a batch with no earlier run of its scenario here goes in two jobs: one run
+    // per group, then the rest once those ended (`afterany`: they start even if one failed).
+    let earlier_run = std::fs::read_dir(dir.runs())
+        .into_iter()
+        .flatten()
+        .flatten()
+        .any(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            name.strip_suffix(".json")
+                .and_then(|h| dir.read_record(h))
+                .is_some_and(|r| {
+                    missing
+                        .iter()
+                        .any(|m| m.resolved.scenario.spec.name == r.scenario)
+                })
+        });
+    let (first, rest) = if earlier_run {
+        (to_submit, Vec::new())
+    } else {
+        first_of_each_group(&to_submit, &group_of)
+    };
+    let first_jobs = driver.submit(&first, &[])?;
+    if !rest.is_empty() {
+        driver.submit(&rest, &first_jobs)?;
+    }
     if driver.settings.no_wait {
         let root = driver.layout.dir.root.display().to_string();
         let message = format!(
@@ -1331,7 +1401,7 @@ fn drive(
         };
         let (changed, retry) = driver.look(&queue)?;
         if !retry.is_empty() {
-            driver.submit(&retry)?;
+            driver.submit(&retry, &[])?;
         }
         if changed {
             table.write_results(dir)?;
@@ -1594,6 +1664,7 @@ mod tests {
             program: "/opt/dibble/bin/dibble".into(),
             batch_dir: "/data/study".into(),
             manifest: "/data/study/slurm/tasks-0.json".into(),
+            after: Vec::new(),
         }
     }
 
@@ -1618,6 +1689,7 @@ mod tests {
             assert!(lines.contains(&expected), "{expected} missing from\n{script}");
         }
         assert!(!script.contains("--account"));
+        assert!(!script.contains("--dependency"));
         // Every option comes before the first command, as sbatch reads them.
         let first_command = lines.iter().position(|l| l.starts_with("exec")).unwrap();
         assert!(lines[first_command + 1..]
@@ -1632,8 +1704,10 @@ mod tests {
         s.time = None;
         s.tasks = 1;
         s.program = "/tmp/it's here/dibble".into();
+        s.after = vec!["41".into(), "42".into()];
         let script = sbatch_script(&s);
         assert!(script.contains("#SBATCH --array=0-0\n"));
+        assert!(script.contains("#SBATCH --dependency=afterany:41:42\n"));
         assert!(!script.contains("--time"));
         assert!(script.contains(r"exec '/tmp/it'\''s here/dibble'"));
     }
@@ -1665,6 +1739,19 @@ mod tests {
         assert!(!view.is_active(&t("99", 0)));
         assert!(parse_squeue("garbage").is_err());
         assert!(parse_squeue("12_x|RUNNING").is_err());
+    }
+
+    #[test]
+    fn first_wave_is_one_run_per_group() {
+        let hashes: Vec<String> = ["a", "b", "c", "d", "e"].map(String::from).to_vec();
+        let group_of: HashMap<String, String> =
+            [("a", "0"), ("b", "0"), ("c", "1"), ("d", "1"), ("e", "2")]
+                .map(|(h, g)| (h.to_string(), g.to_string()))
+                .into_iter()
+                .collect();
+        let (first, rest) = first_of_each_group(&hashes, &group_of);
+        assert_eq!(first, ["a", "c", "e"]);
+        assert_eq!(rest, ["b", "d"]);
     }
 
     #[test]

@@ -260,7 +260,7 @@ fn calibration_on_slurm_equals_local_survives_a_cancelled_task_and_reruns_nothin
         .unwrap();
     check(&status, "batch status");
     assert!(
-        text(&status.stdout).contains("14 runs submitted in 1 job"),
+        text(&status.stdout).contains("14 runs submitted in 2 jobs"),
         "{}",
         text(&status.stdout)
     );

@@ -1007,21 +1007,26 @@ impl Driver<'_> {
                     },
                 );
             }
+            let plural = |n: usize| if n == 1 { "" } else { "s" };
+            let throttle = self
+                .settings
+                .throttle
+                .map(|t| format!(" ({t} at a time)"))
+                .unwrap_or_default();
+            let after_note = if after.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    " to start after job{} {}",
+                    plural(after.len()),
+                    after.join(", ")
+                )
+            };
+            let (tasks, cpus) = (chunk.len(), self.settings.threads_per_task);
             self.say(&format!(
-                "slurm: submitted job {id}: {} task{}{}{}, {} CPU{} each, {time_note} (sbatch took {seconds:.2} s)",
-                chunk.len(),
-                if after.is_empty() {
-                    String::new()
-                } else {
-                    format!(" to start after job{} {}", if after.len() == 1 { "" } else { "s" }, after.join(", "))
-                },
-                if chunk.len() == 1 { "" } else { "s" },
-                self.settings
-                    .throttle
-                    .map(|t| format!(" ({t} at a time)"))
-                    .unwrap_or_default(),
-                self.settings.threads_per_task,
-                if self.settings.threads_per_task == 1 { "" } else { "s" },
+                "slurm: submitted job {id}: {tasks} task{}{throttle}{after_note}, {cpus} CPU{} each, {time_note} (sbatch took {seconds:.2} s)",
+                plural(tasks),
+                plural(cpus),
             ));
             ids.push(id);
         }

@@ -261,6 +261,12 @@ fn main() -> ExitCode {
         which: BatchCommand::Collect { dir },
     } = &cli.command
     {
+        // The command run again handles Ctrl-C itself (cancelling its jobs): this process
+        // only waits for it, so the first SIGINT must not end it.
+        if let Err(e) = interrupt_flag() {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
         return match dibble::batch::slurm::collect(dir) {
             Ok(status) => ExitCode::from(status.code().map_or(1, |c| c.clamp(0, 255) as u8)),
             Err(e) => {

@@ -14,7 +14,6 @@ use super::runner::{
     run_and_record, BatchDir, BatchOptions, BatchReport, Executor, RunRecord, RunRequest,
 };
 use crate::run::RunError;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::collections::{BTreeSet, HashMap, VecDeque};
 use std::path::{Path, PathBuf};
 use std::sync::{Condvar, Mutex};
@@ -222,20 +221,8 @@ fn run_here(
         .collect();
     let groups: Vec<String> = unique.iter().map(|&i| requests[i].group.clone()).collect();
 
-    let bar = if options.progress && !to_run.is_empty() {
-        let bar =
-            ProgressBar::with_draw_target(Some(to_run.len() as u64), ProgressDrawTarget::stderr());
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:30}] {pos}/{len} runs (eta {eta}) {msg}",
-            )
-            .map_err(|e| e.to_string())?
-            .progress_chars("=> "),
-        );
-        bar
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar =
+        super::runner::runs_bar(options.progress && !to_run.is_empty(), to_run.len(), "runs")?;
 
     let queue = Mutex::new(Queue {
         pending: to_run.iter().copied().collect(),

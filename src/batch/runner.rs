@@ -349,3 +349,25 @@ pub fn run_batch(
     let name = super::engine::backend_name(&options.backend);
     super::backend::backend(&name)?.run(dir, requests, table, options, executor)
 }
+
+/// The progress bar of a batch: `len` runs, `what` after the count ("runs", "runs on
+/// Slurm"); hidden unless `show`.
+pub(crate) fn runs_bar(
+    show: bool,
+    len: usize,
+    what: &str,
+) -> Result<indicatif::ProgressBar, String> {
+    use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+    if !show {
+        return Ok(ProgressBar::hidden());
+    }
+    let bar = ProgressBar::with_draw_target(Some(len as u64), ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "{{elapsed_precise}} [{{bar:30}}] {{pos}}/{{len}} {what} (eta {{eta}}) {{msg}}"
+        ))
+        .map_err(|e| e.to_string())?
+        .progress_chars("=> "),
+    );
+    Ok(bar)
+}

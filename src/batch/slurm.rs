@@ -30,7 +30,7 @@ use super::runner::{
 };
 use crate::run::{RunControl, RunError};
 use crate::scenario::Scenario;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
@@ -1299,20 +1299,7 @@ fn drive(
     followed.retain(|h, _| entries.contains_key(h));
     state.command = Some(this_command()?);
 
-    let bar = if options.progress {
-        let bar =
-            ProgressBar::with_draw_target(Some(missing.len() as u64), ProgressDrawTarget::stderr());
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:30}] {pos}/{len} runs on Slurm (eta {eta}) {msg}",
-            )
-            .map_err(|e| e.to_string())?
-            .progress_chars("=> "),
-        );
-        bar
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = super::runner::runs_bar(options.progress, missing.len(), "runs on Slurm")?;
     let mut driver = Driver {
         layout,
         settings,

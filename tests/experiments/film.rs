@@ -32,6 +32,37 @@ fn scratch_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// The observables of the coarse drop of scenarios/loop/ read every step, with `film_keys`
+/// added to its film table; outputs under `out`.
+fn coarse_drop_with_film(
+    film_keys: &str,
+    out: &std::path::Path,
+) -> serde_json::Map<String, serde_json::Value> {
+    let base =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/loop/drop-coarse.toml");
+    let text = std::fs::read_to_string(&base).unwrap();
+    let tag: String = film_keys
+        .chars()
+        .filter(|c| c.is_ascii_alphanumeric())
+        .collect();
+    let path = base.with_file_name(format!("film-{}-{tag}.toml", std::process::id()));
+    let edited = text.replacen(
+        "frame_rate_hz = 0.0",
+        &format!("frame_rate_hz = 0.0\n{film_keys}"),
+        1,
+    );
+    std::fs::write(&path, edited).unwrap();
+    let scenario = dibble::scenario::Scenario::load(&path).unwrap();
+    std::fs::remove_file(&path).ok();
+    dibble::experiments::run(
+        &scenario,
+        out,
+        &dibble::experiments::RunOptions { progress: false },
+    )
+    .unwrap()
+    .observables
+}
+
 const IMPULSE_PEAK_N: f64 = 8.0;
 const IMPULSE_START_S: f64 = 0.010;
 const IMPULSE_DURATION_S: f64 = 0.010;
@@ -362,27 +393,9 @@ fn a_soil_layer_over_the_film_spreads_the_pot_s_load() {
     // The coarse drop of scenarios/loop/ read every step, bare and under a 6 mm layer: the
     // same pot lands the same way; the film sees its load over a larger area at a lower
     // pressure, and the same total (nothing saturates or leaves the film here).
-    let base =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/loop/drop-coarse.toml");
-    let text = std::fs::read_to_string(&base).unwrap();
     let dir = scratch_dir("film-layer");
     let read = |layer: &str| {
-        let path = base.with_file_name(format!("film-layer-{}-{layer}.toml", std::process::id()));
-        let edited = text.replacen(
-            "frame_rate_hz = 0.0",
-            &format!("frame_rate_hz = 0.0\nlayer_thickness = {layer}"),
-            1,
-        );
-        std::fs::write(&path, edited).unwrap();
-        let scenario = dibble::scenario::Scenario::load(&path).unwrap();
-        std::fs::remove_file(&path).ok();
-        let out = dibble::experiments::run(
-            &scenario,
-            &dir.join(layer),
-            &dibble::experiments::RunOptions { progress: false },
-        )
-        .unwrap();
-        let o = out.observables;
+        let o = coarse_drop_with_film(&format!("layer_thickness = {layer}"), &dir.join(layer));
         let get = |k: &str| o[k].as_f64().unwrap();
         (
             get("impact_force_sensor_n"),
@@ -450,30 +463,12 @@ fn a_film_sensitivity_lowers_the_reading_of_a_drop_not_its_force() {
     // The coarse drop of scenarios/loop/ read every step by an ideal film and by one whose
     // sensels read nothing below half the peak sensel pressure: the same impact, a lower
     // reading.
-    let base =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/loop/drop-coarse.toml");
-    let text = std::fs::read_to_string(&base).unwrap();
     let dir = scratch_dir("film-sensitivity");
     let read = |sensitivity: f64| {
-        let path = base.with_file_name(format!(
-            "film-sensitivity-{}-{sensitivity}.toml",
-            std::process::id()
-        ));
-        let edited = text.replacen(
-            "frame_rate_hz = 0.0",
-            &format!("frame_rate_hz = 0.0\nsensitivity_pa = {sensitivity}"),
-            1,
-        );
-        std::fs::write(&path, edited).unwrap();
-        let scenario = dibble::scenario::Scenario::load(&path).unwrap();
-        std::fs::remove_file(&path).ok();
-        let out = dibble::experiments::run(
-            &scenario,
+        let o = coarse_drop_with_film(
+            &format!("sensitivity_pa = {sensitivity}"),
             &dir.join(sensitivity.to_string()),
-            &dibble::experiments::RunOptions { progress: false },
-        )
-        .unwrap();
-        let o = out.observables;
+        );
         let get = |k: &str| o[k].as_f64().unwrap();
         (
             get("impact_force_sensor_n"),

@@ -486,6 +486,12 @@ fn dispatch(cli: Cli) -> Result<(), RunError> {
                     scenario.display(),
                     s.spec.kind,
                 );
+                if let Some(size) = s.settings.size(&s) {
+                    println!(
+                        "  size: about {} particles, at most {} steps (the bed and pot counted from the cache once built, else from their volumes)",
+                        size.particles, size.steps
+                    );
+                }
                 return Ok(());
             }
             let (world, ts) = s.build_world()?;

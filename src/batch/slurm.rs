@@ -820,10 +820,9 @@ struct Workload {
 
 /// The workload of `scenario` with `threads` per task: from the runs of the same scenario
 /// already in `dir` (a batch varies parameters, not the size: their particles × steps,
-/// scaled to this run's duration, at the slowest rate they ran at), else from its world if
-/// it builds one directly (particles × duration / time step, at the measured
-/// [`PARTICLE_STEPS_PER_THREAD_SECOND`]). None when neither tells (a kind that builds its
-/// bed at run time, with no run of it yet).
+/// scaled to this run's duration, at the slowest rate they ran at), else from the size its
+/// kind tells before running ([`crate::scenario::kinds::KindSettings::size`]: particles ×
+/// steps, at the measured [`PARTICLE_STEPS_PER_THREAD_SECOND`]). None when neither tells.
 fn workload(scenario: &Scenario, earlier: &[RunRecord], threads: usize) -> Option<Workload> {
     let duration = scenario.spec.time.duration;
     let measured: Vec<(f64, f64)> = earlier
@@ -844,12 +843,12 @@ fn workload(scenario: &Scenario, earlier: &[RunRecord], threads: usize) -> Optio
             rate: measured.iter().map(|m| m.1).fold(f64::INFINITY, f64::min),
         });
     }
-    let (world, report) = scenario.build_world().ok()?;
-    if world.particles.is_empty() || report.dt <= 0.0 {
+    let size = scenario.settings.size(scenario)?;
+    if size.particles == 0 || size.steps.is_nan() || size.steps <= 0.0 {
         return None;
     }
     Some(Workload {
-        particle_steps: world.particles.len() as f64 * (duration / report.dt).ceil(),
+        particle_steps: size.particles as f64 * size.steps,
         rate: PARTICLE_STEPS_PER_THREAD_SECOND * threads as f64,
     })
 }
@@ -930,7 +929,7 @@ impl Driver<'_> {
                     return (
                         None,
                         format!(
-                            "time limit: the partition's default (no earlier run of \"{}\" here to estimate it from; --slurm-time sets one)",
+                            "time limit: the partition's default (the size of \"{}\" cannot be told before it runs, and no earlier run of it is here; --slurm-time sets one)",
                             scenario.spec.name
                         ),
                     )

@@ -330,6 +330,67 @@ pub struct PotOnSoil {
     pub relax_seconds: f64,
 }
 
+/// The particles and the time step of a run on this recipe, told without building
+/// anything (what a batch backend sets a task's time limit by): the bed and the pot counted
+/// from their cached snapshots when built, else from their volumes (the bed at its
+/// compaction target's solid fraction, else 0.6; the pot at 0.6, its particle density the
+/// one that gives it its mass); the step chosen as [`assemble`] chooses it, for one sphere of
+/// each at its smallest radius.
+pub fn estimated_size(scenario: &Scenario, spec: &PotOnSoilSpec) -> Result<(usize, f64), String> {
+    const LOOSE_PACKING: f64 = 0.6;
+    let table = scenario.model.build(&scenario.model_origin)?;
+    let material = |name: &str| {
+        table
+            .index_of(name)
+            .ok_or_else(|| format!("{}: material '{name}' is not in the model", scenario.origin))
+    };
+    let (soil_m, pot_m) = (
+        material(&spec.soil.material)?,
+        material(&spec.pot.material)?,
+    );
+    let soil_density = table.material(soil_m).density;
+    let cache = cache_dir(scenario, spec);
+    let sphere = |r: f64| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let soil_path = snapshot::cached_path(&cache, "soil", &soil_recipe(scenario, &spec.soil));
+    let soil_particles = match snapshot::load(&soil_path) {
+        Ok(built) => built.len(),
+        Err(_) => {
+            let fraction = spec
+                .soil
+                .compaction
+                .as_ref()
+                .map_or(LOOSE_PACKING, |c| c.target_bulk_density / soil_density);
+            let box_volume = spec.soil.length * spec.soil.width * spec.soil.depth;
+            (fraction * box_volume / sphere(spec.soil.radius)).ceil() as usize
+        }
+    };
+    let pot_recipe = format!(
+        "pot-v1 {:?} {}",
+        spec.pot,
+        material_recipe(scenario, &table.material(pot_m).name)
+    );
+    let pot_path = snapshot::cached_path(&cache, "pot", &pot_recipe);
+    let built_pot = std::fs::read_to_string(pot_path.with_extension("json"))
+        .ok()
+        .and_then(|text| serde_json::from_str::<pot::PotReport>(&text).ok());
+    let (pot_particles, pot_density) = match built_pot {
+        Some(report) => (report.particles, report.particle_density),
+        None => {
+            let solid = LOOSE_PACKING * spec.pot.volume();
+            (
+                (solid / sphere(spec.pot.radius)).ceil() as usize,
+                spec.pot.mass / solid,
+            )
+        }
+    };
+    let mut probe = Particles::new();
+    let smallest_soil = spec.soil.radius * (1.0 - spec.soil.radius_spread);
+    probe.push(Vec3::ZERO, smallest_soil, soil_m, soil_density);
+    probe.push(Vec3::ZERO, spec.pot.radius, pot_m, pot_density);
+    let dt = scenario.time_step(&table, &probe)?.dt;
+    Ok((soil_particles + pot_particles, dt))
+}
+
 /// Builds (or reads from the cache) the bed and the pot, bonds them and lets the bed come to
 /// rest with the pot held still above it, `release_height` over the surface as far as its
 /// release speed goes ([`PotOnSoil::release`] lets it fall). `stop` (an interrupt) ends the
@@ -668,6 +729,43 @@ pub fn bond_and_relax(
 
 #[cfg(test)]
 mod tests {
+    use crate::scenario::{Scenario, DEFAULT_MODEL, DEFAULT_SCENARIO};
+    use std::path::Path;
+
+    #[test]
+    fn a_drop_not_built_yet_is_sized_from_its_volumes() {
+        // The shipped drop's bed and pot, never built (an empty cache): the built ones hold
+        // 19,373 spheres; the estimate from the volumes comes within a fifth of that.
+        let empty = std::env::temp_dir().join(format!("dibble-no-cache-{}", std::process::id()));
+        let text = DEFAULT_SCENARIO.replacen(
+            "[drop]\n",
+            &format!("[drop]\ncache_dir = {:?}\n", empty.display().to_string()),
+            1,
+        );
+        let scenario = Scenario::from_str(
+            &text,
+            "fresh drop",
+            Path::new("scenarios"),
+            Some(DEFAULT_MODEL),
+        )
+        .unwrap();
+        let spec = &scenario
+            .settings
+            .as_any()
+            .downcast_ref::<crate::experiments::drop::DropSettings>()
+            .unwrap()
+            .drop
+            .assembly;
+        let (particles, dt) = super::estimated_size(&scenario, spec).unwrap();
+        assert!(
+            (15_500..=23_300).contains(&particles),
+            "{particles} particles estimated"
+        );
+        // The step is the run's: 0.2 of the pot's Rayleigh time, a few microseconds.
+        assert!(dt > 1e-6 && dt < 2e-5, "dt {dt}");
+        assert!(!empty.exists(), "sizing built nothing");
+    }
+
     #[test]
     fn air_drag_speed_is_the_integrated_fall() {
         // m dv/dt = m g − k v², integrated in small midpoint steps, against the closed form.

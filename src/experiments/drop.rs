@@ -14,7 +14,7 @@
 //! [`ReboundTracker`], [`RestDetector`] and [`Balance`] (see [`crate::probes`]).
 
 use super::run_loop::{self, Experiment, Finished, Flow, Stepping};
-use crate::builders::pot_on_soil::{assemble, AirDrag, PotOnSoil, PotOnSoilSpec};
+use crate::builders::pot_on_soil::{assemble, estimated_size, AirDrag, PotOnSoil, PotOnSoilSpec};
 use crate::dem::particles::Particles;
 use crate::dem::world::{Proximity, World};
 use crate::io::binary::{Decoder, Encoder, Persist};
@@ -25,7 +25,7 @@ use crate::probes::film_feed::{scan_reading_over_phases, FilmFeed, FilmSpec};
 use crate::probes::rebound::{ReboundTracker, RestDetector};
 use crate::probes::{Moment, Probe};
 use crate::run::{RunControl, RunError, RunOptions, Summary};
-use crate::scenario::kinds::{from_table, KindSchema, KindSettings};
+use crate::scenario::kinds::{from_table, KindSchema, KindSettings, RunSize};
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
@@ -262,6 +262,10 @@ impl KindSettings for DropSettings {
     ) -> Result<Summary, RunError> {
         let mut drop = PotDrop::new(scenario, &self.drop, self.mode);
         run_loop::run(&mut drop, scenario, out, options, control)
+    }
+
+    fn size(&self, scenario: &Scenario) -> Option<RunSize> {
+        assembly_size(scenario, &self.drop.assembly)
     }
 
     fn as_any(&self) -> &dyn std::any::Any {
@@ -578,6 +582,18 @@ impl Experiment for PotDrop<'_> {
         on.force_curve = Persist::load(input)?;
         Ok(())
     }
+}
+
+/// The size of a run that starts from the pot-on-soil assembly `spec` (drop, bounce,
+/// transplant): its particles, and its steps over the scenario's duration after the bed's
+/// relaxation under the held pot (up to that relaxation's limit).
+pub fn assembly_size(scenario: &Scenario, spec: &PotOnSoilSpec) -> Option<RunSize> {
+    let (particles, dt) = estimated_size(scenario, spec).ok()?;
+    let time = scenario.spec.time.duration + spec.soil_relax_time;
+    Some(RunSize {
+        particles,
+        steps: (time / dt).ceil(),
+    })
 }
 
 /// Sets `reach[id − n_soil]` of every pot particle to `distance` × (its bonded piece's share

@@ -20,7 +20,7 @@ use crate::batch::runner::{dem_executor, run_batch, BatchDir, BatchOptions, RunR
 use crate::dem::timestep::TimeStepReport;
 use crate::io::plot::{line_plot, Curve};
 use crate::run::{RunControl, RunError, RunOptions, Summary, WallReport};
-use crate::scenario::kinds::{from_table, KindSchema, KindSettings};
+use crate::scenario::kinds::{from_table, KindSchema, KindSettings, RunSize};
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
@@ -84,6 +84,15 @@ impl KindSettings for SeriesSettings {
         control: &RunControl,
     ) -> Result<Summary, RunError> {
         run_series(scenario, &self.series, out, options, control)
+    }
+
+    fn size(&self, scenario: &Scenario) -> Option<RunSize> {
+        // One drop per height, one after another at worst.
+        let one = super::drop::assembly_size(scenario, &self.drop.assembly)?;
+        Some(RunSize {
+            particles: one.particles,
+            steps: one.steps * self.series.heights.len() as f64,
+        })
     }
 
     fn as_any(&self) -> &dyn std::any::Any {

@@ -20,7 +20,7 @@ use crate::io::binary::{Decoder, Encoder, Persist};
 use crate::io::plot::{line_plot, Curve};
 use crate::probes::Moment;
 use crate::run::{RunControl, RunError, RunOptions, Summary};
-use crate::scenario::kinds::{from_table, KindSchema, KindSettings};
+use crate::scenario::kinds::{from_table, KindSchema, KindSettings, RunSize};
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
@@ -231,6 +231,21 @@ impl KindSettings for InclineSettings {
             on: None,
         };
         run_loop::run(&mut tilt, scenario, out, options, control)
+    }
+
+    fn size(&self, scenario: &Scenario) -> Option<RunSize> {
+        // After the set-down (the assembly's relaxation and the settling), the tilt to its
+        // largest angle.
+        let (particles, dt) =
+            crate::builders::pot_on_soil::estimated_size(scenario, &self.drop.assembly).ok()?;
+        let tilt = &self.incline;
+        let time = self.drop.assembly.soil_relax_time
+            + tilt.settle_time
+            + (tilt.max_angle_deg - tilt.start_angle_deg) / tilt.rate_deg_s;
+        Some(RunSize {
+            particles,
+            steps: (time / dt).ceil(),
+        })
     }
 
     fn as_any(&self) -> &dyn std::any::Any {

@@ -10,7 +10,7 @@ use crate::io::binary::{Decoder, Encoder, Persist};
 use crate::io::plot::{line_plot, Curve};
 use crate::probes::Moment;
 use crate::run::{RunControl, RunError, RunOptions, Summary};
-use crate::scenario::kinds::{parse_tables, KindSchema, KindTables};
+use crate::scenario::kinds::{parse_tables, KindSchema, KindTables, RunSize};
 use crate::scenario::{Scenario, WallSpec};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
@@ -34,6 +34,15 @@ impl KindTables for SettleSettings {
         control: &RunControl,
     ) -> Result<Summary, RunError> {
         run_loop::run(&mut Settle::new(scenario), scenario, out, options, control)
+    }
+
+    fn size(&self, scenario: &Scenario) -> Option<RunSize> {
+        // Placing the blocks is quick: the world is built, not stepped.
+        let (world, report) = scenario.build_world().ok()?;
+        Some(RunSize {
+            particles: world.particles.len(),
+            steps: (scenario.spec.time.duration / report.dt).ceil(),
+        })
     }
 }
 

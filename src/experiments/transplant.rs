@@ -45,7 +45,7 @@ use crate::probes::body::BodyTracker;
 use crate::probes::{Moment, Probe};
 use crate::rng::SplitMix64;
 use crate::run::{RunControl, RunError, RunOptions, Summary};
-use crate::scenario::kinds::{from_table, KindSchema, KindSettings};
+use crate::scenario::kinds::{from_table, KindSchema, KindSettings, RunSize};
 use crate::scenario::Scenario;
 use parry3d_f64::math::{Pose, Rotation};
 use parry3d_f64::shape::Cuboid;
@@ -352,6 +352,10 @@ impl KindSettings for TransplantSettings {
             on: None,
         };
         run_loop::run(&mut run, scenario, out, options, control)
+    }
+
+    fn size(&self, scenario: &Scenario) -> Option<RunSize> {
+        super::drop::assembly_size(scenario, &self.transplant.assembly)
     }
 
     fn as_any(&self) -> &dyn std::any::Any {

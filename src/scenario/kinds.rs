@@ -36,8 +36,22 @@ pub trait KindSettings: Any + Debug + Send + Sync {
         options: &RunOptions,
         control: &RunControl,
     ) -> Result<Summary, RunError>;
+    /// The particles and steps of a run, as far as they can be told before it runs (a
+    /// batch backend sets a task's time limit by them); `None` when they cannot be.
+    fn size(&self, _scenario: &Scenario) -> Option<RunSize> {
+        None
+    }
     /// The settings, for the kind's experiment to take back its own type.
     fn as_any(&self) -> &dyn Any;
+}
+
+/// How big a run is: [`KindSettings::size`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunSize {
+    /// Particles simulated (the most at any time).
+    pub particles: usize,
+    /// Time steps, at most.
+    pub steps: f64,
 }
 
 /// Settings read with serde: one field per table, each table rejecting unknown keys.
@@ -56,6 +70,10 @@ pub trait KindTables: DeserializeOwned + Serialize + Debug + Send + Sync + 'stat
         options: &RunOptions,
         control: &RunControl,
     ) -> Result<Summary, RunError>;
+    /// See [`KindSettings::size`].
+    fn size(&self, _scenario: &Scenario) -> Option<RunSize> {
+        None
+    }
 }
 
 impl<T: KindTables> KindSettings for T {
@@ -76,6 +94,9 @@ impl<T: KindTables> KindSettings for T {
         control: &RunControl,
     ) -> Result<Summary, RunError> {
         KindTables::run(self, scenario, out, options, control)
+    }
+    fn size(&self, scenario: &Scenario) -> Option<RunSize> {
+        KindTables::size(self, scenario)
     }
     fn as_any(&self) -> &dyn Any {
         self

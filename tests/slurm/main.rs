@@ -18,68 +18,22 @@ fn dibble() -> Command {
     Command::new(env!("CARGO_BIN_EXE_dibble"))
 }
 
+/// The shipped plan of this test (scenarios/calibration-slurm-small.toml), its scenario made
+/// absolute and its bed and pot cached in `cache`, for a run from a temporary directory.
 fn calibration(cache: &Path) -> String {
-    let scenario = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/drop-350mm.toml");
-    format!(
-        r#"
-name = "slurm-small"
-scenario = "{}"
-responses = ["impact_force_peak_n"]
-
-[fixed]
-"time.duration" = 0.03
-"time.rayleigh_fraction" = 0.1
-"drop.cache_dir" = "{}"
-"drop.soil.length" = 0.07
-"drop.soil.width" = 0.07
-"drop.soil.depth" = 0.024
-"drop.pot.radius" = 0.002
-"drop.film.frame_rate_hz" = 0.0
-"output.series_interval" = 0.002
-
-[batch]
-backend = "slurm"
-
-[batch.slurm]
-# Two at a time on the two CPUs, the rest pending: one of them is cancelled while running.
-throttle = 2
-
-[design]
-kind = "box_behnken"
-centre_points = 2
-
-[analysis]
-feasible_samples = 300
-
-[[factor]]
-name = "A"
-target = "interaction.pot/soil.restitution"
-low = 0.26
-mid = 0.37
-high = 0.48
-
-[[factor]]
-name = "B"
-target = "interaction.pot/soil.static_friction"
-low = 0.75
-mid = 0.84
-high = 0.92
-
-[[factor]]
-name = "D"
-target = "interaction.pot/soil.surface_energy"
-low = 1.0
-high = 2.0
-unit = "J/m2"
-
-[[target]]
-response = "impact_force_sensor_n"
-value = 7.87
-tolerance = 0.39
-"#,
-        scenario.display(),
-        cache.display()
-    )
+    let scenarios = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let plan = std::fs::read_to_string(scenarios.join("calibration-slurm-small.toml")).unwrap();
+    let scenario = format!(
+        "scenario = {:?}",
+        scenarios.join("drop-350mm.toml").display().to_string()
+    );
+    let cache = format!(
+        "[fixed]\n\"drop.cache_dir\" = {:?}\n",
+        cache.display().to_string()
+    );
+    assert!(plan.contains("scenario = \"drop-350mm.toml\"") && plan.contains("[fixed]\n"));
+    plan.replacen("scenario = \"drop-350mm.toml\"", &scenario, 1)
+        .replacen("[fixed]\n", &cache, 1)
 }
 
 fn text(bytes: &[u8]) -> String {

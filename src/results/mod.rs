@@ -8,7 +8,10 @@
 //! whose conditions match (a drop's `height_mm`): the film's reading (mean over frame phases)
 //! beside the measured impact force, the matrix loss, the restitution beside the measured
 //! range, the static friction of the incline. A measured range `lo-hi` is met when the
-//! simulated value lies in it.
+//! simulated value lies in it. The plan's comparisons add `dibble compare` reports, and its
+//! `[cluster]` table the Slurm section ([`cluster`], measured anew each time, not cached).
+
+pub mod cluster;
 
 use crate::batch::overrides::BaseScenario;
 use crate::batch::results::{ResultRow, ResultsTable};
@@ -34,6 +37,10 @@ pub struct ResultsPlan {
     /// into the document (runs kept in `<out>/compare-<model name>/`).
     #[serde(default)]
     pub compare: Vec<ComparePlan>,
+    /// The Slurm section: a calibration run locally and through the Slurm controller that
+    /// answers here, measured anew each time ([`cluster`]).
+    #[serde(default)]
+    pub cluster: Option<cluster::ClusterPlan>,
     #[serde(skip)]
     base_dir: PathBuf,
 }
@@ -293,6 +300,9 @@ pub fn write_results(
     let records = report.records()?;
     let mut text = document(&plan, &requests, &records, &measured);
     text.push_str(&comparisons(&plan, out, progress, control)?);
+    if let Some(c) = &plan.cluster {
+        text.push_str(&cluster::section(&plan.base_dir, c, out));
+    }
     if let Some(parent) = doc.parent() {
         std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
     }

@@ -77,7 +77,10 @@ fn controller() -> Result<String, String> {
         .ok()
         .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
         .unwrap_or_default();
-    Ok(format!("{version}; node, CPUs, state: {}", text.replace('\n', "; ")))
+    Ok(format!(
+        "{version}; node, CPUs, state: {}",
+        text.replace('\n', "; ")
+    ))
 }
 
 /// The seconds each `sbatch` call took, as the driver reports them.
@@ -89,13 +92,20 @@ fn sbatch_seconds(stderr: &str) -> Vec<f64> {
         .collect()
 }
 
-fn runs_in(dir: &Path) -> usize {
-    std::fs::read_dir(dir.join("runs")).map_or(0, |entries| {
-        entries
-            .flatten()
-            .filter(|e| e.file_name().to_string_lossy().ends_with(".json"))
-            .count()
-    })
+/// The tasks the driver submitted, as its lines say (`submitted job ID: N tasks`).
+fn tasks_submitted(stderr: &str) -> usize {
+    stderr
+        .lines()
+        .filter_map(|l| l.split("submitted job ").nth(1))
+        .filter_map(|rest| {
+            rest.split(": ")
+                .nth(1)?
+                .split(' ')
+                .next()?
+                .parse::<usize>()
+                .ok()
+        })
+        .sum()
 }
 
 /// The section, measured now (a few minutes), or saying why it could not be.
@@ -119,7 +129,7 @@ pub fn section(plan_dir: &Path, cluster: &ClusterPlan, out: &Path) -> String {
         Ok(m) => {
             let _ = writeln!(
                 text,
-                "The calibration `{shown}` ({} runs) run by `dibble calibrate` on this machine \
+                "The calibration `{shown}` ({} distinct runs) run by `dibble calibrate` on this machine \
                  and then through the Slurm controller that answers here ({node}), each into a \
                  fresh directory, measured while this document was made.\n",
                 m.tasks
@@ -185,7 +195,7 @@ fn measure(plan: &Path, dir: &Path) -> Result<Measured, String> {
         local_first: first.seconds,
         local: local.seconds,
         slurm: slurm.seconds,
-        tasks: runs_in(&dir.join("slurm")),
+        tasks: tasks_submitted(&slurm.stderr),
         sbatch: sbatch_seconds(&slurm.stderr),
         differ,
     })
@@ -199,5 +209,6 @@ mod tests {
                       other line\n\
                       slurm: submitted job 13: 1 task, after job 12, 1 CPU each (sbatch took 0.015 s)\n";
         assert_eq!(super::sbatch_seconds(stderr), vec![0.02, 0.015]);
+        assert_eq!(super::tasks_submitted(stderr), 15);
     }
 }

@@ -73,8 +73,9 @@ pub struct DiagnoseArgs {
     /// Significant candidates confirmed by re-calibration.
     #[arg(long, default_value_t = 2)]
     pub confirm: usize,
-    /// Levenberg–Marquardt iterations of each re-calibration.
-    #[arg(long, default_value_t = 3)]
+    /// Levenberg–Marquardt iterations of each re-calibration (each one variant's runs: the
+    /// Jacobian is the sensed one, updated by each trial point).
+    #[arg(long, default_value_t = 5)]
     pub iterations: usize,
     /// Keep measured rows out of every fit and judge the re-calibrations on predicting them:
     /// `EXPERIMENT[:OBSERVABLE][@COLUMN=VALUE]`, comma-separated (e.g.

@@ -5,8 +5,10 @@
 //! (rows in file order), weighted by W = diag(1/σ²):
 //! 1. **Sensitivities.** The model's own parameters θ (normalised to their bounds) by forward
 //!    differences, J; each candidate effect k (every registered effect the model does not
-//!    have on) by the secant from absent to its typical strength, s_k = f(effect at amplitude
-//!    1) − f. One batch of runs: 1 + p + K variants at every measured condition.
+//!    have on) by the secant from absent to its typical strength (amplitude 1),
+//!    s_k = f(effect at 1) − f. One batch of runs: the model over its replicates, and the
+//!    p + K variants on its first replicate only, each read against the model's run of the
+//!    same seed (common random numbers: the packing's scatter cancels from the difference).
 //! 2. **Re-calibration alone.** The linearised refit of θ: χ²_θ = min_δ |W^½ (y − f − J δ)|².
 //!    When χ² is already consistent with the noise (p > 0.05 for n values), nothing is
 //!    missing; when χ²_θ is (for n − p values), re-calibrating explains the data and no effect
@@ -22,17 +24,24 @@
 //!    differ most is the experiment that would separate them.
 //! 5. **Confirmation.** The top candidates (significant scores, p < 0.01) are re-calibrated
 //!    for real: Levenberg–Marquardt on (θ, amplitude) with DEM runs, against the same refit of
-//!    θ alone; a nested F-test and AICc decide whether the effect earns its parameter. With
-//!    measurements held out of the fit ([`DiagnoseOptions::held_out`]), both refits predict
+//!    θ alone, its Jacobian [J s_k] from step 1 updated by each trial point (Broyden), so
+//!    each iteration is one variant's runs; a nested F-test and AICc decide whether the effect
+//!    earns its parameter. With measurements held out of the fit
+//!    ([`DiagnoseOptions::held_out`]), both refits predict
 //!    them, and the effect must lower the held-out χ² instead of the AICc: it has to
 //!    predict, not only fit (with few values AICc's small-sample term alone can refuse a
 //!    parameter the held-out values show to be real).
 //!
 //! Every sensitivity is a secant over DEM runs, so a chaotic observable needs replicates
-//! (`[compare] replicates`) for its scatter to enter σ.
+//! (`[compare] replicates`) for its scatter to enter σ. The runs of a diagnosis: the model's
+//! R replicates and p + K single runs at each of the C measured conditions (more for a
+//! candidate probed again at its best amplitude), then R runs per condition for each point a
+//! re-calibration tries: C (R + p + K) + C R (I + m (I + 1)) for m confirmations of I
+//! iterations (the θ-only refit starts at the model, already run), and R runs per held-out
+//! condition for each of the 1 + m refits — linear in conditions and in effects.
 
 use super::compare::{point_of, points_of, Comparison};
-use super::engine::{Engine, Point, PointPrediction};
+use super::engine::{Engine, Point, PointPrediction, Prediction};
 use super::measurements::Measurements;
 use super::model_file::{ComparisonModel, Variant};
 use crate::effects::{effects, EffectSetting};
@@ -49,7 +58,7 @@ pub struct DiagnoseOptions {
     pub candidates: Option<Vec<String>>,
     /// How many significant candidates to confirm by re-calibration.
     pub confirm: usize,
-    /// Levenberg–Marquardt iterations of each confirmation.
+    /// Levenberg–Marquardt iterations of each re-calibration (one variant's runs each).
     pub iterations: usize,
     /// Significance of a score to be a candidate.
     pub alpha: f64,
@@ -63,7 +72,7 @@ impl Default for DiagnoseOptions {
         Self {
             candidates: None,
             confirm: 2,
-            iterations: 3,
+            iterations: 5,
             alpha: 0.01,
             held_out: None,
         }
@@ -272,10 +281,14 @@ pub fn diagnose(
             .map(|e| EffectSetting::typical(e.name).expect("registered"))
             .collect(),
     };
-    // 1. One batch: the model, each parameter stepped, each candidate at amplitude 1.
+    // 1. One batch: the model over its replicates and, on its first replicate only, each
+    // parameter stepped and each candidate at amplitude 1. A change is read against the
+    // model's run of the same seed (common random numbers): the packing's scatter, which
+    // the replicates are there to show, cancels from the difference, so one replicate
+    // senses as well as all of them at a fraction of the runs.
     let u0 = normalised(model, &baseline.values);
     let steps: Vec<f64> = u0.iter().map(|&u| step_for(u)).collect();
-    let mut variants = vec![baseline.clone()];
+    let mut variants = Vec::new();
     for (j, p) in model.parameters.iter().enumerate() {
         let mut u = u0.clone();
         u[j] += steps[j];
@@ -293,7 +306,11 @@ pub fn diagnose(
             &format!("+ {}", c.schema.name),
         ));
     }
-    let each = engine.predict_each(&variants, &points)?;
+    let (model_prediction, sensed) = sense_paired(engine, &baseline, &variants, &points)?;
+    let each: Vec<Result<Vec<PointPrediction>, String>> = std::iter::once(Ok(model_prediction))
+        .chain(sensed)
+        .collect();
+    variants.insert(0, baseline.clone());
     // The model and its parameter steps must run; a candidate whose runs fail is reported.
     for (k, r) in each.iter().enumerate().take(1 + model.parameters.len()) {
         if let Err(e) = r {
@@ -311,10 +328,14 @@ pub fn diagnose(
     let f0 = row_vector(&comparison, &predictions[0]);
     let y = DVector::from_iterator(n, comparison.residuals.iter().map(|r| r.measured.value));
     let b = (&y - &f0).component_mul(&sqrt_w);
+    // The rows' change per unit of each normalised parameter, and weighted.
+    let mut a_rows = DMatrix::zeros(n, p);
     let mut a = DMatrix::zeros(n, p);
     for j in 0..p {
         let fj = row_vector(&comparison, &predictions[1 + j]);
-        a.set_column(j, &((fj - &f0) / steps[j]).component_mul(&sqrt_w));
+        let column = (fj - &f0) / steps[j];
+        a.set_column(j, &column.component_mul(&sqrt_w));
+        a_rows.set_column(j, &column);
     }
     let chi2 = b.norm_squared();
     let b_off = project_off(&a, &b);
@@ -383,7 +404,7 @@ pub fn diagnose(
                 )
             })
             .collect();
-        let each = engine.predict_each(&variants, &points)?;
+        let (_, each) = sense_paired(engine, &baseline, &variants, &points)?;
         for ((k, amp), result) in again.into_iter().zip(each) {
             match result {
                 Ok(pred) => {
@@ -465,6 +486,7 @@ pub fn diagnose(
         &points,
         &baseline,
         None,
+        a_rows.clone(),
         options.iterations,
     )?;
     let chi2_refit = theta_only.comparison.chi2();
@@ -499,12 +521,29 @@ pub fn diagnose(
         } else {
             0.05
         });
+        // The effect's column: its sensed change per unit amplitude.
+        let sensed = at_probe[i]
+            .as_deref()
+            .expect("a strong candidate was sensed");
+        let column = (row_vector(&comparison, sensed) - &f0) / probes[i];
+        let jacobian = DMatrix::from_fn(
+            n,
+            p + 1,
+            |r, j| {
+                if j < p {
+                    a_rows[(r, j)]
+                } else {
+                    column[r]
+                }
+            },
+        );
         let with = refit(
             engine,
             measurements,
             &points,
             &baseline,
             Some((&c.effect, start)),
+            jacobian,
             options.iterations,
         )?;
         let chi2_with = with.comparison.chi2();
@@ -657,6 +696,63 @@ impl Sensing<'_> {
             s_off,
         )
     }
+}
+
+/// Predictions of `variants` for sensing, each run on the first replicate only and read
+/// against the model's run of the same seed: a variant's prediction is the model's (over
+/// all its replicates) plus the paired change, its own first replicate minus the model's.
+/// With one replicate the pairing is the plain prediction. Returns the model's own
+/// prediction too.
+type Sensed = (
+    Vec<PointPrediction>,
+    Vec<Result<Vec<PointPrediction>, String>>,
+);
+fn sense_paired(
+    engine: &Engine<'_>,
+    model: &Variant,
+    variants: &[Variant],
+    points: &[Point],
+) -> Result<Sensed, RunError> {
+    let all = engine.model.settings.replicates;
+    let mut batch = vec![model.clone(), model.clone()];
+    batch.extend(variants.iter().cloned());
+    let mut replicates = vec![all, 1];
+    replicates.extend(std::iter::repeat_n(1, variants.len()));
+    let mut each = engine.predict_replicates(&batch, &replicates, points)?;
+    let sensed = each.split_off(2);
+    let first = each.pop().expect("two model predictions");
+    let full = each.pop().expect("two model predictions");
+    let (full, first) = match (full, first) {
+        (Ok(full), Ok(first)) => (full, first),
+        (Err(e), _) | (_, Err(e)) => {
+            return Err(RunError::Failed(format!("{}: {e}", model.label)));
+        }
+    };
+    let sensed = sensed
+        .into_iter()
+        .map(|r| {
+            r.map(|own| {
+                own.iter()
+                    .zip(&first)
+                    .zip(&full)
+                    .map(|((own, first), full)| {
+                        own.iter()
+                            .map(|(name, x)| {
+                                let (f, m) = (&first[name], &full[name]);
+                                let paired = Prediction {
+                                    mean: m.mean + (x.mean - f.mean),
+                                    sd: m.sd,
+                                    n: x.n,
+                                };
+                                (name.clone(), paired)
+                            })
+                            .collect()
+                    })
+                    .collect()
+            })
+        })
+        .collect();
+    Ok((full, sensed))
 }
 
 /// A candidate whose runs failed.
@@ -829,20 +925,26 @@ fn separating(
     )
 }
 
-/// Levenberg–Marquardt on θ (normalised) and, with `effect`, its amplitude, by DEM runs:
-/// each iteration one batch of the current point and its forward differences.
+/// A real re-calibration by Levenberg–Marquardt: θ (and the effect's amplitude, started at
+/// `effect.1`) moved to lower χ², each trial point run over all replicates. The Jacobian
+/// is not re-differenced at every iteration: it starts from the sensed one (`jacobian`, the
+/// rows' change per unit of each normalised parameter and of the amplitude, found in the
+/// sensing round) and each trial point updates it (Broyden's rank-one secant), so an
+/// iteration costs one variant's runs, not one per fitted dimension plus one.
 fn refit(
     engine: &Engine<'_>,
     measurements: &Measurements,
     points: &[Point],
     baseline: &Variant,
     effect: Option<(&EffectSetting, f64)>,
+    jacobian: DMatrix<f64>,
     iterations: usize,
 ) -> Result<Refit, RunError> {
     let model = engine.model;
     let unreported = model.settings.unreported_uncertainty;
     let p = model.parameters.len();
     let dims = p + usize::from(effect.is_some());
+    assert_eq!(jacobian.ncols(), dims, "one column per fitted dimension");
     let make = |x: &[f64], label: &str| -> Variant {
         let mut v = Variant {
             label: label.to_string(),
@@ -863,143 +965,151 @@ fn refit(
             x[p] = x[p].clamp(lo, hi);
         }
     };
+    let tag = effect.map_or("refit".to_string(), |(e, _)| {
+        format!("refit + {}", e.schema.name)
+    });
+    let evaluate =
+        |x: &[f64], label: &str| -> Result<Result<(Comparison, DVector<f64>), String>, RunError> {
+            let mut each = engine.predict_each(&[make(x, label)], points)?;
+            Ok(each.remove(0).map(|pred| {
+                let c = Comparison::of(measurements, points, &pred, unreported);
+                let f = row_vector(&c, &pred);
+                (c, f)
+            }))
+        };
     let mut x: Vec<f64> = normalised(model, &baseline.values);
     if let Some((_, a0)) = effect {
         x.push(if a0.is_finite() { a0 } else { 1.0 });
     }
     clamp(&mut x);
-    let tag = effect.map_or("refit".to_string(), |(e, _)| {
-        format!("refit + {}", e.schema.name)
-    });
-    let mut lambda: f64 = 1e-2;
+    // The start; one the solver cannot run (an effect too strong for the time step) has its
+    // amplitude halved, a few times.
     let mut start_tries = 0;
-    let mut best: Option<(Vec<f64>, Comparison)> = None;
-    let mut it_counter = 0;
-    while it_counter <= iterations {
-        let it = it_counter;
-        it_counter += 1;
-        // The current point and, unless this is the last evaluation, its differences.
-        let last = it == iterations;
-        let mut variants = vec![make(&x, &format!("{tag} {it}"))];
-        let mut hs = Vec::new();
-        if !last {
-            for j in 0..dims {
-                let h = if j < p {
-                    step_for(x[j])
-                } else {
-                    // Inside the effect's valid amplitudes, stepping back from the top.
-                    let h = 0.1 * x[p].abs().max(0.5);
-                    let (_, hi) = amplitudes.expect("an effect's dimension");
-                    if x[p] + h > hi {
-                        -h
-                    } else {
-                        h
-                    }
-                };
-                let mut xj = x.clone();
-                xj[j] += h;
-                hs.push(h);
-                variants.push(make(&xj, &format!("{tag} {it} d{j}")));
+    let (mut best_c, mut best_f) = loop {
+        match evaluate(&x, &format!("{tag} 0"))? {
+            Ok(found) => break found,
+            Err(e) if effect.is_some() && start_tries < 4 => {
+                let _ = e;
+                start_tries += 1;
+                x[p] *= 0.5;
             }
-        }
-        let mut each = engine.predict_each(&variants, points)?;
-        if each[0].is_err() {
-            // A point the solver cannot run (an effect too strong for the time step) is no
-            // better than the best so far: step back towards it.
-            let Some((bx, _)) = &best else {
-                // The start itself fails: halve the effect's amplitude, a few times.
-                if effect.is_some() && start_tries < 4 {
-                    // Retries of the start do not count as iterations.
-                    start_tries += 1;
-                    x[p] *= 0.5;
-                    it_counter -= 1;
-                    continue;
-                }
-                let e = each[0].as_ref().err().cloned().unwrap_or_default();
+            Err(e) => {
                 return Err(RunError::Failed(format!(
                     "{tag}: the starting point fails: {e}"
-                )));
-            };
-            x = bx.iter().zip(&x).map(|(b, c)| 0.5 * (b + c)).collect();
-            clamp(&mut x);
-            continue;
-        }
-        if !last && each[1..].iter().any(|r| r.is_err()) {
-            // A difference that fails (a stronger effect the step cannot take) is taken
-            // the other way.
-            let failed: Vec<usize> = (0..dims).filter(|&j| each[1 + j].is_err()).collect();
-            let retry: Vec<Variant> = failed
-                .iter()
-                .map(|&j| {
-                    hs[j] = -hs[j];
-                    let mut xj = x.clone();
-                    xj[j] += hs[j];
-                    make(&xj, &format!("{tag} {it} d{j} back"))
-                })
-                .collect();
-            for (j, r) in failed.into_iter().zip(engine.predict_each(&retry, points)?) {
-                each[1 + j] = r;
+                )))
             }
         }
-        if each.iter().any(|r| r.is_err()) && !last {
-            // Without every difference there is no step to take: keep the best point.
-            let current = each[0].as_ref().expect("checked above");
-            let c = Comparison::of(measurements, points, current, unreported);
-            if best.as_ref().is_none_or(|(_, b)| c.chi2() < b.chi2()) {
-                best = Some((x.clone(), c));
-            }
+    };
+    let mut best_x = x;
+    let mut jac = jacobian;
+    let debug = std::env::var_os("DIBBLE_DEBUG_REFIT").is_some();
+    if debug {
+        eprintln!("{tag} 0: x {best_x:?} chi2 {}", best_c.chi2());
+    }
+    if let Some((_, hi)) = amplitudes {
+        // An effect's response is far from linear in its strength (a yield pressure
+        // saturates): its column is differenced here, at the start, not taken from the
+        // secant through absent; θ's columns from the sensing round serve.
+        let h = 0.1 * best_x[p].abs().max(0.5);
+        let h = if best_x[p] + h > hi { -h } else { h };
+        let mut stepped = best_x.clone();
+        stepped[p] += h;
+        if let Ok((_, f)) = evaluate(&stepped, &format!("{tag} 0 d{p}"))? {
+            jac.set_column(p, &((f - &best_f) / h));
+        }
+    }
+    let mut lambda: f64 = 1e-2;
+    // How far a step may go, as a share of the trust box (0.25 of θ's range; the effect's
+    // amplitude by its own size): halved by a step that fails or does not improve.
+    let mut reach = 1.0;
+    for it in 1..=iterations {
+        if dims == 0 {
             break;
         }
-        let preds: Vec<Vec<PointPrediction>> =
-            each.into_iter().map(|r| r.unwrap_or_default()).collect();
-        let c = Comparison::of(measurements, points, &preds[0], unreported);
-        let improved = best.as_ref().is_none_or(|(_, b)| c.chi2() < b.chi2());
-        if std::env::var_os("DIBBLE_DEBUG_REFIT").is_some() {
-            eprintln!("{tag} {it}: x {x:?} chi2 {} improved {improved}", c.chi2());
-        }
-        if improved {
-            best = Some((x.clone(), c.clone()));
-            lambda = (lambda * 0.3).max(1e-6);
-        } else {
-            lambda *= 10.0;
-        }
-        if last {
-            break;
-        }
-        // Step from the best point so far (its differences were just run when it improved;
-        // otherwise shrink the step by raising λ).
-        let (bx, bc) = best.clone().expect("set above");
-        if !improved {
-            // Retry between the best point and this one.
-            x = bx.iter().zip(&x).map(|(b, c)| 0.5 * (b + c)).collect();
-            clamp(&mut x);
-            continue;
-        }
-        let n = bc.residuals.len();
-        let sqrt_w = DVector::from_iterator(n, bc.residuals.iter().map(|r| 1.0 / r.sigma));
-        let f0 = row_vector(&bc, &preds[0]);
-        let y = DVector::from_iterator(n, bc.residuals.iter().map(|r| r.measured.value));
-        let b = (&y - &f0).component_mul(&sqrt_w);
-        let mut jac = DMatrix::zeros(n, dims);
+        // The damped Gauss–Newton step from the best point, in the rows' own weights.
+        let n = best_c.residuals.len();
+        let sqrt_w = DVector::from_iterator(n, best_c.residuals.iter().map(|r| 1.0 / r.sigma));
+        let y = DVector::from_iterator(n, best_c.residuals.iter().map(|r| r.measured.value));
+        let b = (&y - &best_f).component_mul(&sqrt_w);
+        let mut jw = jac.clone();
         for j in 0..dims {
-            let fj = row_vector(&bc, &preds[1 + j]);
-            jac.set_column(j, &((fj - &f0) / hs[j]).component_mul(&sqrt_w));
+            let col = jac.column(j).component_mul(&sqrt_w);
+            jw.set_column(j, &col);
         }
-        let jtj = jac.transpose() * &jac;
+        let jtj = jw.transpose() * &jw;
         let damped = &jtj + DMatrix::from_diagonal(&jtj.diagonal().map(|d| lambda * d.max(1e-12)));
-        let rhs = jac.transpose() * &b;
+        let rhs = jw.transpose() * &b;
         let delta = damped
             .clone()
             .lu()
             .solve(&rhs)
             .unwrap_or_else(|| least_squares(&damped, &rhs));
-        x = bx.iter().zip(delta.iter()).map(|(u, d)| u + d).collect();
-        clamp(&mut x);
+        let limits: Vec<f64> = (0..dims)
+            .map(|j| {
+                reach
+                    * if j < p {
+                        0.25
+                    } else {
+                        best_x[p].abs().max(0.5)
+                    }
+            })
+            .collect();
+        let shrink = delta
+            .iter()
+            .zip(&limits)
+            .map(|(d, l)| if d.abs() > *l { l / d.abs() } else { 1.0 })
+            .fold(1.0, f64::min);
+        let mut trial: Vec<f64> = best_x
+            .iter()
+            .zip(delta.iter())
+            .map(|(u, d)| u + shrink * d)
+            .collect();
+        clamp(&mut trial);
+        let dx = DVector::from_iterator(dims, trial.iter().zip(&best_x).map(|(t, b)| t - b));
+        if dx.norm() < 1e-9 {
+            if debug {
+                eprintln!("{tag} {it}: no step from {best_x:?}");
+            }
+            // Against the bounds, or at the minimum of the secant model: nowhere to go.
+            break;
+        }
+        match evaluate(&trial, &format!("{tag} {it}"))? {
+            Ok((c, f)) => {
+                // Broyden: the secant through the best point and the trial one.
+                let predicted = &jac * &dx;
+                let correction = (&f - &best_f - predicted) * dx.transpose() / dx.norm_squared();
+                jac += correction;
+                let improved = c.chi2() < best_c.chi2();
+                if debug {
+                    eprintln!(
+                        "{tag} {it}: x {trial:?} chi2 {} improved {improved}",
+                        c.chi2()
+                    );
+                }
+                if improved {
+                    best_x = trial;
+                    best_c = c;
+                    best_f = f;
+                    lambda = (lambda * 0.3).max(1e-6);
+                    reach = (2.0 * reach).min(1.0);
+                } else {
+                    lambda *= 10.0;
+                    reach *= 0.5;
+                }
+            }
+            // A point the solver cannot run is no better than the best: a shorter step.
+            Err(e) => {
+                if debug {
+                    eprintln!("{tag} {it}: x {trial:?} fails: {e}");
+                }
+                lambda *= 10.0;
+                reach *= 0.5;
+            }
+        }
     }
-    let (bx, bc) = best.expect("at least one evaluation");
     Ok(Refit {
-        variant: make(&bx, &tag),
-        comparison: bc,
+        variant: make(&best_x, &tag),
+        comparison: best_c,
         fitted: dims,
         held_out: None,
     })

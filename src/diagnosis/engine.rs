@@ -138,7 +138,18 @@ impl<'a> Engine<'a> {
         variants: &[Variant],
         points: &[Point],
     ) -> Result<Vec<Result<Vec<PointPrediction>, String>>, RunError> {
-        let replicates = self.model.settings.replicates;
+        let all = vec![self.model.settings.replicates; variants.len()];
+        self.predict_replicates(variants, &all, points)
+    }
+
+    /// As [`Self::predict_each`], variant `v` over its first `replicates[v]` replicates only
+    /// (the same seeds, so the same runs, as those of a full prediction), in one batch.
+    pub fn predict_replicates(
+        &self,
+        variants: &[Variant],
+        replicates: &[usize],
+        points: &[Point],
+    ) -> Result<Vec<Result<Vec<PointPrediction>, String>>, RunError> {
         let mut requests = Vec::new();
         let mut slots = Vec::new();
         for (v, variant) in variants.iter().enumerate() {
@@ -149,7 +160,7 @@ impl<'a> Engine<'a> {
                         self.model.origin, point.experiment
                     ))
                 })?;
-                for r in 0..replicates {
+                for r in 0..replicates[v] {
                     let resolved = self
                         .model
                         .scenario(variant, experiment, &point.conditions, r)

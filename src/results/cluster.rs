@@ -83,8 +83,8 @@ fn controller() -> Result<String, String> {
     ))
 }
 
-/// The seconds each `sbatch` call took, as the driver reports them.
-fn sbatch_seconds(stderr: &str) -> Vec<f64> {
+/// The seconds each `sbatch` call took, as the driver reports them on its stderr.
+pub fn sbatch_seconds(stderr: &str) -> Vec<f64> {
     stderr
         .lines()
         .filter_map(|l| l.split("(sbatch took ").nth(1))
@@ -178,8 +178,12 @@ struct Measured {
 }
 
 fn measure(plan: &Path, dir: &Path) -> Result<Measured, String> {
-    let program: PathBuf = std::env::current_exe()
+    let mut program: PathBuf = std::env::current_exe()
         .map_err(|e| format!("cannot tell where the dibble binary is: {e}"))?;
+    // Rebuilt while this ran, the binary Linux names is the replaced one's: run its successor.
+    if let Some(live) = program.to_str().and_then(|p| p.strip_suffix(" (deleted)")) {
+        program = PathBuf::from(live);
+    }
     let first = calibrate(&program, plan, &dir.join("local-first"), "local")?;
     let local = calibrate(&program, plan, &dir.join("local"), "local")?;
     let slurm = calibrate(&program, plan, &dir.join("slurm"), "slurm")?;

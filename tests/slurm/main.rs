@@ -76,15 +76,6 @@ fn same_files(a: &Path, b: &Path) {
     }
 }
 
-/// The seconds each `sbatch` call took, as the driver reports them.
-fn sbatch_seconds(stderr: &str) -> Vec<f64> {
-    stderr
-        .lines()
-        .filter_map(|l| l.split("sbatch took ").nth(1))
-        .filter_map(|rest| rest.split(' ').next()?.parse().ok())
-        .collect()
-}
-
 /// The first array task of `job_name` squeue shows running, once one is.
 fn running_task(job_name: &str, deadline: Instant) -> Option<String> {
     while Instant::now() < deadline {
@@ -231,7 +222,7 @@ fn calibration_on_slurm_equals_local_survives_a_cancelled_task_and_reruns_nothin
     );
     same_files(&dir.join("local"), &dir.join("slurm-later"));
 
-    let sbatch = sbatch_seconds(&stderr);
+    let sbatch = dibble::results::cluster::sbatch_seconds(&stderr);
     eprintln!(
         "figures: local {local_s:.1} s (with the bed and pot builds), {local_cached_s:.1} s cached; \
          Slurm {slurm_s:.1} s with one task cancelled and submitted again ({:+.2} s per task over local for 15 tasks); \

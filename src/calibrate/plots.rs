@@ -3,8 +3,7 @@
 //! objective per run.
 
 use crate::io::plot::{
-    colour_bar_px, colour_scale, draw_colour_bar, value_range, x_area_px, Axis, TICK_FONT_PX,
-    TITLE_FONT_PX,
+    colour_bar_px, colour_scale, draw_colour_bar, framed_chart, value_range, Axis, Frame,
 };
 use plotters::prelude::*;
 use std::path::Path;
@@ -29,24 +28,15 @@ pub fn predicted_vs_actual(
         let pad = 0.06 * (hi - lo);
         let (lo, hi) = (lo - pad, hi + pad);
         let axis = Axis::linear(lo, hi, 8);
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(14)
-            .margin_right(axis.x_overhang_px().max(14))
-            .x_label_area_size(x_area_px())
-            .y_label_area_size(axis.y_area_px(true))
-            .build_cartesian_2d(axis.coord(), axis.coord())
-            .map_err(|e| f(e.to_string()))?;
-        chart
-            .configure_mesh()
-            .x_desc("actual (DEM)")
-            .y_desc("predicted (response surface)")
-            .x_label_formatter(&|v| axis.label(*v))
-            .y_label_formatter(&|v| axis.label(*v))
-            .label_style(("sans-serif", TICK_FONT_PX))
-            .axis_desc_style(("sans-serif", TITLE_FONT_PX))
-            .draw()
-            .map_err(|e| f(e.to_string()))?;
+        let frame = Frame {
+            title,
+            title_px: 20,
+            margin: 14,
+            x_label: "actual (DEM)",
+            y_label: "predicted (response surface)",
+            grid: true,
+        };
+        let mut chart = framed_chart(&root, &frame, &axis, &axis).map_err(&f)?;
         chart
             .draw_series(LineSeries::new(
                 vec![(lo, lo), (hi, hi)],
@@ -151,25 +141,15 @@ pub fn contour(
         let root = SVGBackend::with_string(&mut svg, (660 + bar_px, 600)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| f(e.to_string()))?;
         let (main, bar) = root.split_horizontally(660);
-        let mut chart = ChartBuilder::on(&main)
-            .caption(plot.title, ("sans-serif", 18))
-            .margin(12)
-            .margin_right(x_axis.x_overhang_px().max(12))
-            .x_label_area_size(x_area_px())
-            .y_label_area_size(y_axis.y_area_px(true))
-            .build_cartesian_2d(x_axis.coord(), y_axis.coord())
-            .map_err(|e| f(e.to_string()))?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc(plot.x_label)
-            .y_desc(plot.y_label)
-            .x_label_formatter(&|v| x_axis.label(*v))
-            .y_label_formatter(&|v| y_axis.label(*v))
-            .label_style(("sans-serif", TICK_FONT_PX))
-            .axis_desc_style(("sans-serif", TITLE_FONT_PX))
-            .draw()
-            .map_err(|e| f(e.to_string()))?;
+        let frame = Frame {
+            title: plot.title,
+            title_px: 18,
+            margin: 12,
+            x_label: plot.x_label,
+            y_label: plot.y_label,
+            grid: false,
+        };
+        let mut chart = framed_chart(&main, &frame, &x_axis, &y_axis).map_err(&f)?;
         let (dx, dy) = ((x1 - x0) / (n - 1) as f64, (y1 - y0) / (n - 1) as f64);
         let mut cells = Vec::new();
         for (i, &x) in xs.iter().enumerate() {

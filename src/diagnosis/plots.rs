@@ -2,7 +2,7 @@
 //! points with error bars in both directions, optionally joined, optionally with the 1:1
 //! diagonal or horizontal guide lines (z = ±2), and the ledger's error against revision.
 
-use crate::io::plot::{value_range, x_area_px, Axis, CURVE_COLOURS, TICK_FONT_PX, TITLE_FONT_PX};
+use crate::io::plot::{framed_chart, value_range, Axis, Frame, CURVE_COLOURS};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -69,24 +69,15 @@ pub fn points_plot(
     {
         let root = SVGBackend::with_string(&mut svg, (900, 560)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(12)
-            .margin_right(x_axis.x_overhang_px().max(12))
-            .x_label_area_size(x_area_px())
-            .y_label_area_size(y_axis.y_area_px(true))
-            .build_cartesian_2d(x_axis.coord(), y_axis.coord())
-            .map_err(|e| fail(e.to_string()))?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
-            .y_desc(y_label)
-            .x_label_formatter(&|v| x_axis.label(*v))
-            .y_label_formatter(&|v| y_axis.label(*v))
-            .label_style(("sans-serif", TICK_FONT_PX))
-            .axis_desc_style(("sans-serif", TITLE_FONT_PX))
-            .draw()
-            .map_err(|e| fail(e.to_string()))?;
+        let frame = Frame {
+            title,
+            title_px: 20,
+            margin: 12,
+            x_label,
+            y_label,
+            grid: true,
+        };
+        let mut chart = framed_chart(&root, &frame, &x_axis, &y_axis).map_err(&fail)?;
         let grey = RGBColor(120, 120, 120);
         if guides.diagonal {
             let (lo, hi) = (x0 - xp, x1 + xp);

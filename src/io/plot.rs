@@ -469,6 +469,57 @@ fn extent(curves: &[Curve], log_y: bool) -> (f64, f64, f64, f64) {
     (x0, x1, y0, y1)
 }
 
+/// How [`framed_chart`] frames a chart.
+pub struct Frame<'a> {
+    /// The caption above the chart.
+    pub title: &'a str,
+    /// Its font size, px.
+    pub title_px: u32,
+    /// The margin round the chart, px (on the right at least the x labels' overhang).
+    pub margin: u32,
+    /// The axes' titles.
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    /// Grid lines at the ticks (off: only the axes, for maps that fill the area).
+    pub grid: bool,
+}
+
+/// The chart [`framed_chart`] makes: linear x and y axes with an [`Axis`]'s ticks.
+pub type FramedChart<'a, DB> =
+    ChartContext<'a, DB, Cartesian2d<Ticked<RangedCoordf64>, Ticked<RangedCoordf64>>>;
+
+/// An x–y chart on `area` framed as every chart of the project is: the caption, margins and
+/// label areas that fit the axes' labels, the axes' own ticks in the house fonts, the mesh
+/// drawn.
+pub fn framed_chart<'a, DB: DrawingBackend + 'a>(
+    area: &'a DrawingArea<DB, plotters::coord::Shift>,
+    frame: &Frame<'_>,
+    x_axis: &Axis,
+    y_axis: &Axis,
+) -> Result<FramedChart<'a, DB>, String> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(frame.title, ("sans-serif", frame.title_px))
+        .margin(frame.margin)
+        .margin_right(x_axis.x_overhang_px().max(frame.margin))
+        .x_label_area_size(x_area_px())
+        .y_label_area_size(y_axis.y_area_px(true))
+        .build_cartesian_2d(x_axis.coord(), y_axis.coord())
+        .map_err(|e| e.to_string())?;
+    let mut mesh = chart.configure_mesh();
+    if !frame.grid {
+        mesh.disable_mesh();
+    }
+    mesh.x_desc(frame.x_label)
+        .y_desc(frame.y_label)
+        .x_label_formatter(&|v| x_axis.label(*v))
+        .y_label_formatter(&|v| y_axis.label(*v))
+        .label_style(("sans-serif", TICK_FONT_PX))
+        .axis_desc_style(("sans-serif", TITLE_FONT_PX))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(chart)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,8 +6,8 @@
 use super::tables::Stats;
 use crate::io::numbers::significant;
 use crate::io::plot::{
-    colour_bar_px, colour_scale, draw_colour_bar, value_range, x_area_px, Axis, CURVE_COLOURS,
-    TICK_FONT_PX, TITLE_FONT_PX,
+    colour_bar_px, colour_scale, draw_colour_bar, framed_chart, value_range, Axis, Frame,
+    CURVE_COLOURS, TICK_FONT_PX,
 };
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -50,24 +50,15 @@ pub fn response_lines(
     {
         let root = SVGBackend::with_string(&mut svg, (900, 560)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(12)
-            .margin_right(x_axis.x_overhang_px().max(12))
-            .x_label_area_size(x_area_px())
-            .y_label_area_size(y_axis.y_area_px(true))
-            .build_cartesian_2d(x_axis.coord(), y_axis.coord())
-            .map_err(|e| fail(e.to_string()))?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
-            .y_desc(y_label)
-            .x_label_formatter(&|v| x_axis.label(*v))
-            .y_label_formatter(&|v| y_axis.label(*v))
-            .label_style(("sans-serif", TICK_FONT_PX))
-            .axis_desc_style(("sans-serif", TITLE_FONT_PX))
-            .draw()
-            .map_err(|e| fail(e.to_string()))?;
+        let frame = Frame {
+            title,
+            title_px: 20,
+            margin: 12,
+            x_label,
+            y_label,
+            grid: true,
+        };
+        let mut chart = framed_chart(&root, &frame, &x_axis, &y_axis).map_err(&fail)?;
         for (k, c) in curves.iter().enumerate() {
             let colour = CURVE_COLOURS[k % CURVE_COLOURS.len()];
             let means: Vec<(f64, f64)> = c.points.iter().map(|(x, s)| (*x, s.mean)).collect();
@@ -143,25 +134,15 @@ pub fn heat_map(path: &Path, map: &HeatMap<'_>) -> Result<(), String> {
         let root = SVGBackend::with_string(&mut svg, (660 + bar_px, 600)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
         let (main, bar) = root.split_horizontally(660);
-        let mut chart = ChartBuilder::on(&main)
-            .caption(map.title, ("sans-serif", 18))
-            .margin(12)
-            .margin_right(x_axis.x_overhang_px().max(12))
-            .x_label_area_size(x_area_px())
-            .y_label_area_size(y_axis.y_area_px(true))
-            .build_cartesian_2d(x_axis.coord(), y_axis.coord())
-            .map_err(|e| fail(e.to_string()))?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc(map.x_label)
-            .y_desc(map.y_label)
-            .x_label_formatter(&|v| x_axis.label(*v))
-            .y_label_formatter(&|v| y_axis.label(*v))
-            .label_style(("sans-serif", TICK_FONT_PX))
-            .axis_desc_style(("sans-serif", TITLE_FONT_PX))
-            .draw()
-            .map_err(|e| fail(e.to_string()))?;
+        let frame = Frame {
+            title: map.title,
+            title_px: 18,
+            margin: 12,
+            x_label: map.x_label,
+            y_label: map.y_label,
+            grid: false,
+        };
+        let mut chart = framed_chart(&main, &frame, &x_axis, &y_axis).map_err(&fail)?;
         let mut cells = Vec::new();
         let mut labels = Vec::new();
         for (i, column) in map.cells.iter().enumerate() {

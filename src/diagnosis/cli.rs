@@ -158,22 +158,57 @@ fn root(model: &ComparisonModel, out: &Option<PathBuf>) -> PathBuf {
         .unwrap_or_else(|| Path::new("out").join(crate::io::plot::file_safe(&model.name)))
 }
 
+/// What `compare` and `diagnose` open with: the counts checked, the model and the
+/// measurements read (with the line on what `--skip` left out) and the directory of runs.
+struct Opened {
+    model: ComparisonModel,
+    measurements: Measurements,
+    skipped: String,
+    root: PathBuf,
+}
+
+fn open(common: &LoopArgs, model: &Path, measurements: &Path) -> Result<Opened, RunError> {
+    check_counts(common.jobs, common.threads)?;
+    let model = ComparisonModel::load(model)?;
+    let (measurements, skipped) = read_measurements(measurements, &common.skip)?;
+    let root = root(&model, &common.out);
+    Ok(Opened {
+        model,
+        measurements,
+        skipped,
+        root,
+    })
+}
+
+/// The engine of a loop command over `model`, its runs below `root`.
+fn loop_engine<'a>(
+    model: &'a ComparisonModel,
+    root: &Path,
+    common: &LoopArgs,
+    progress: bool,
+    control: &RunControl,
+) -> Result<Engine<'a>, RunError> {
+    Ok(Engine::new(
+        model,
+        root,
+        &engine_options(common, progress, control),
+        &crate::batch::runner::dem_executor,
+    )?)
+}
+
 /// Runs `dibble compare`.
 pub fn run_compare(
     args: &CompareArgs,
     progress: bool,
     control: &RunControl,
 ) -> Result<String, RunError> {
-    check_counts(args.common.jobs, args.common.threads)?;
-    let model = ComparisonModel::load(&args.model)?;
-    let (measurements, skipped) = read_measurements(&args.measurements, &args.common.skip)?;
-    let root = root(&model, &args.common.out);
-    let engine = Engine::new(
-        &model,
-        &root,
-        &engine_options(&args.common, progress, control),
-        &crate::batch::runner::dem_executor,
-    )?;
+    let Opened {
+        model,
+        measurements,
+        skipped,
+        root,
+    } = open(&args.common, &args.model, &args.measurements)?;
+    let engine = loop_engine(&model, &root, &args.common, progress, control)?;
     let variant = model.baseline();
     let outcome = compare(&engine, &variant, &measurements, &root.join("compare"))
         .map_err(interrupted(control))?;
@@ -228,10 +263,13 @@ pub fn run_diagnose(
     progress: bool,
     control: &RunControl,
 ) -> Result<String, RunError> {
-    check_counts(args.common.jobs, args.common.threads)?;
     let started = std::time::Instant::now();
-    let model = ComparisonModel::load(&args.model)?;
-    let (measurements, mut skipped) = read_measurements(&args.measurements, &args.common.skip)?;
+    let Opened {
+        model,
+        measurements,
+        mut skipped,
+        root,
+    } = open(&args.common, &args.model, &args.measurements)?;
     let (measurements, held_out) = if args.hold_out.is_empty() {
         (measurements, None)
     } else {
@@ -241,13 +279,7 @@ pub fn run_diagnose(
         }
         (fitted, Some(held))
     };
-    let root = root(&model, &args.common.out);
-    let engine = Engine::new(
-        &model,
-        &root,
-        &engine_options(&args.common, progress, control),
-        &crate::batch::runner::dem_executor,
-    )?;
+    let engine = loop_engine(&model, &root, &args.common, progress, control)?;
     let options = DiagnoseOptions {
         candidates: args.effects.clone(),
         confirm: args.confirm,

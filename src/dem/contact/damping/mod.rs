@@ -13,6 +13,31 @@ pub mod viscoelastic;
 
 use std::sync::Arc;
 
+/// −2 √(5/6) β: the normal damper's coefficient per √(S_n m*) for the damping ratio β of
+/// a restitution.
+pub fn damping_factor(beta: f64) -> f64 {
+    -2.0 * (5.0f64 / 6.0).sqrt() * beta
+}
+
+/// The elastic force plus the normal damper `factor` √(2E*) q v_approach, clamped at zero
+/// when `clamp_tensile`.
+#[inline(always)]
+pub fn damped_normal(
+    elastic: f64,
+    factor: f64,
+    sqrt_2e: f64,
+    q: f64,
+    approach: f64,
+    clamp_tensile: bool,
+) -> f64 {
+    let fnorm = elastic + factor * sqrt_2e * q * approach;
+    if clamp_tensile && fnorm < 0.0 {
+        0.0
+    } else {
+        fnorm
+    }
+}
+
 /// Normal and tangential dampers.
 pub trait Damping: Send + Sync + std::fmt::Debug {
     /// The name model files use (`damping = "..."`).

@@ -25,7 +25,7 @@
 //! assert!((law.restitution_at(8.0) - 0.3).abs() < 1e-12); // 0.6 · 16^(−1/4)
 //! ```
 
-use super::{Damping, DampingModel};
+use super::{damped_normal, damping_factor, Damping, DampingModel};
 use crate::dem::contact::registry::{Builder, SubModel};
 use crate::dem::contact::{restitution, LawContext, ParamReader};
 
@@ -65,7 +65,7 @@ impl VelocityDependent {
     ) -> Self {
         let min_restitution = min_restitution.min(restitution);
         let factor =
-            |e: f64| factor_of(restitution::beta_for(e, clamp_tensile, honour_restitution));
+            |e: f64| damping_factor(restitution::beta_for(e, clamp_tensile, honour_restitution));
         let factor_table = if clamp_tensile && min_restitution < restitution {
             (0..TABLE_POINTS)
                 .map(|k| {
@@ -107,7 +107,7 @@ impl VelocityDependent {
         }
         let e = self.restitution_at(impact_speed);
         if !self.clamp_tensile || self.factor_table.is_empty() {
-            return factor_of(restitution::commercial_beta(e));
+            return damping_factor(restitution::commercial_beta(e));
         }
         // Linear in e between the table's points.
         let span = self.restitution - self.min_restitution;
@@ -119,10 +119,6 @@ impl VelocityDependent {
     }
 }
 
-fn factor_of(beta: f64) -> f64 {
-    -2.0 * (5.0f64 / 6.0).sqrt() * beta
-}
-
 impl Damping for VelocityDependent {
     fn name(&self) -> &'static str {
         "velocity_dependent"
@@ -130,12 +126,14 @@ impl Damping for VelocityDependent {
 
     #[inline]
     fn normal_force(&self, elastic: f64, q: f64, approach: f64, impact_speed: f64) -> f64 {
-        let fnorm = elastic + self.factor(impact_speed) * self.sqrt_2e * q * approach;
-        if self.clamp_tensile && fnorm < 0.0 {
-            0.0
-        } else {
-            fnorm
-        }
+        damped_normal(
+            elastic,
+            self.factor(impact_speed),
+            self.sqrt_2e,
+            q,
+            approach,
+            self.clamp_tensile,
+        )
     }
 
     #[inline]
@@ -210,7 +208,7 @@ mod tests {
         let law = VelocityDependent::new(1.0e6, 4.0e5, 0.6, 0.5, 0.25, 0.05, true, true);
         for v in [0.8, 2.0, 5.0, 40.0] {
             let e = law.restitution_at(v);
-            let exact = factor_of(restitution::beta_for(e, true, true));
+            let exact = damping_factor(restitution::beta_for(e, true, true));
             assert!(
                 (law.factor(v) / exact - 1.0).abs() < 2e-3,
                 "v {v}: table {} vs solved {exact}",

@@ -22,7 +22,7 @@
 //! assert_eq!(free.clamped(true).normal_force(1e-3, 1e-4, -10.0, 0.0), 0.0);
 //! ```
 
-use super::{Damping, DampingModel};
+use super::{damped_normal, damping_factor, Damping, DampingModel};
 use crate::dem::contact::registry::{Builder, SubModel};
 use crate::dem::contact::{restitution, LawContext, ParamReader};
 
@@ -63,10 +63,6 @@ impl Viscoelastic {
     }
 }
 
-fn damping_factor(beta: f64) -> f64 {
-    -2.0 * (5.0f64 / 6.0).sqrt() * beta
-}
-
 impl Damping for Viscoelastic {
     fn name(&self) -> &'static str {
         "viscoelastic"
@@ -74,12 +70,14 @@ impl Damping for Viscoelastic {
 
     #[inline(always)]
     fn normal_force(&self, elastic: f64, q: f64, approach: f64, _impact_speed: f64) -> f64 {
-        let fnorm = elastic + self.damping_factor * self.sqrt_2e * q * approach;
-        if self.clamp_tensile && fnorm < 0.0 {
-            0.0
-        } else {
-            fnorm
-        }
+        damped_normal(
+            elastic,
+            self.damping_factor,
+            self.sqrt_2e,
+            q,
+            approach,
+            self.clamp_tensile,
+        )
     }
 
     #[inline(always)]

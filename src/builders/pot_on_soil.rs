@@ -285,6 +285,14 @@ pub fn soil_recipe(scenario: &Scenario, soil: &SoilBedSpec) -> String {
     )
 }
 
+/// The recipe of a scenario's pot: the text its cached snapshot is named by and headed with.
+pub fn pot_recipe(scenario: &Scenario, pot: &PotSpec) -> String {
+    format!(
+        "pot-v1 {pot:?} {}",
+        material_recipe(scenario, &pot.material)
+    )
+}
+
 /// The directory a pot-on-soil scenario caches its built beds and pots in.
 pub fn cache_dir(scenario: &Scenario, spec: &PotOnSoilSpec) -> std::path::PathBuf {
     scenario
@@ -364,11 +372,7 @@ pub fn estimated_size(scenario: &Scenario, spec: &PotOnSoilSpec) -> Result<(usiz
             (fraction * box_volume / sphere(spec.soil.radius)).ceil() as usize
         }
     };
-    let pot_recipe = format!(
-        "pot-v1 {:?} {}",
-        spec.pot,
-        material_recipe(scenario, &table.material(pot_m).name)
-    );
+    let pot_recipe = pot_recipe(scenario, &spec.pot);
     let pot_path = snapshot::cached_path(&cache, "pot", &pot_recipe);
     let built_pot = std::fs::read_to_string(pot_path.with_extension("json"))
         .ok()
@@ -420,11 +424,7 @@ pub fn assemble(
     let (soil_particles, soil_report) = cached(&cache, "soil", &soil_recipe, || {
         soil::build(&spec.soil, &table, stop)
     })?;
-    let pot_recipe = format!(
-        "pot-v1 {:?} {}",
-        spec.pot,
-        material_recipe(scenario, &table.material(pot_m).name)
-    );
+    let pot_recipe = pot_recipe(scenario, &spec.pot);
     let (pot_particles, pot_report) = cached(&cache, "pot", &pot_recipe, || {
         pot::build(&spec.pot, &table, stop)
     })?;

@@ -27,7 +27,7 @@
 use super::run_loop::{self, Experiment, Finished, Flow, Stepping};
 use crate::builders::pot;
 use crate::builders::pot_on_soil::{
-    bond_and_relax, cache_dir, cached, material_recipe, soil_recipe, BondAndRelax, PotOnSoilSpec,
+    bond_and_relax, cache_dir, cached, pot_recipe, soil_recipe, BondAndRelax, PotOnSoilSpec,
 };
 use crate::builders::soil;
 use crate::coupling::PlanterCoupling;
@@ -643,11 +643,7 @@ impl Experiment for Transplant<'_> {
                 soil::build(&recipe.soil, &table, interrupted)
             })
             .map_err(fail)?;
-        let pot_recipe = format!(
-            "pot-v1 {:?} {}",
-            recipe.pot,
-            material_recipe(scenario, &recipe.pot.material)
-        );
+        let pot_recipe = pot_recipe(scenario, &recipe.pot);
         let (pot_particles, pot_report) = cached(&cache, "pot", &pot_recipe, || {
             pot::build(&recipe.pot, &table, interrupted)
         })

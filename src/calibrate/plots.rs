@@ -29,12 +29,8 @@ pub fn predicted_vs_actual(
         let (lo, hi) = (lo - pad, hi + pad);
         let axis = Axis::linear(lo, hi, 8);
         let frame = Frame {
-            title,
-            title_px: 20,
             margin: 14,
-            x_label: "actual (DEM)",
-            y_label: "predicted (response surface)",
-            grid: true,
+            ..Frame::lines(title, "actual (DEM)", "predicted (response surface)")
         };
         let mut chart = framed_chart(&root, &frame, &axis, &axis).map_err(&f)?;
         chart
@@ -141,14 +137,7 @@ pub fn contour(
         let root = SVGBackend::with_string(&mut svg, (660 + bar_px, 600)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| f(e.to_string()))?;
         let (main, bar) = root.split_horizontally(660);
-        let frame = Frame {
-            title: plot.title,
-            title_px: 18,
-            margin: 12,
-            x_label: plot.x_label,
-            y_label: plot.y_label,
-            grid: false,
-        };
+        let frame = Frame::map(plot.title, plot.x_label, plot.y_label);
         let mut chart = framed_chart(&main, &frame, &x_axis, &y_axis).map_err(&f)?;
         let (dx, dy) = ((x1 - x0) / (n - 1) as f64, (y1 - y0) / (n - 1) as f64);
         let mut cells = Vec::new();

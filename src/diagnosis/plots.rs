@@ -69,14 +69,7 @@ pub fn points_plot(
     {
         let root = SVGBackend::with_string(&mut svg, (900, 560)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
-        let frame = Frame {
-            title,
-            title_px: 20,
-            margin: 12,
-            x_label,
-            y_label,
-            grid: true,
-        };
+        let frame = Frame::lines(title, x_label, y_label);
         let mut chart = framed_chart(&root, &frame, &x_axis, &y_axis).map_err(&fail)?;
         let grey = RGBColor(120, 120, 120);
         if guides.diagonal {

@@ -484,6 +484,30 @@ pub struct Frame<'a> {
     pub grid: bool,
 }
 
+impl<'a> Frame<'a> {
+    /// A chart of lines or points: a 20 px caption, 12 px margins, grid lines.
+    pub fn lines(title: &'a str, x_label: &'a str, y_label: &'a str) -> Self {
+        Self {
+            title,
+            title_px: 20,
+            margin: 12,
+            x_label,
+            y_label,
+            grid: true,
+        }
+    }
+
+    /// A map that fills its area with cells (a colour bar beside it): an 18 px caption,
+    /// 12 px margins, no grid lines.
+    pub fn map(title: &'a str, x_label: &'a str, y_label: &'a str) -> Self {
+        Self {
+            title_px: 18,
+            grid: false,
+            ..Self::lines(title, x_label, y_label)
+        }
+    }
+}
+
 /// The chart [`framed_chart`] makes: linear x and y axes with an [`Axis`]'s ticks.
 pub type FramedChart<'a, DB> =
     ChartContext<'a, DB, Cartesian2d<Ticked<RangedCoordf64>, Ticked<RangedCoordf64>>>;

@@ -50,14 +50,7 @@ pub fn response_lines(
     {
         let root = SVGBackend::with_string(&mut svg, (900, 560)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
-        let frame = Frame {
-            title,
-            title_px: 20,
-            margin: 12,
-            x_label,
-            y_label,
-            grid: true,
-        };
+        let frame = Frame::lines(title, x_label, y_label);
         let mut chart = framed_chart(&root, &frame, &x_axis, &y_axis).map_err(&fail)?;
         for (k, c) in curves.iter().enumerate() {
             let colour = CURVE_COLOURS[k % CURVE_COLOURS.len()];
@@ -134,14 +127,7 @@ pub fn heat_map(path: &Path, map: &HeatMap<'_>) -> Result<(), String> {
         let root = SVGBackend::with_string(&mut svg, (660 + bar_px, 600)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
         let (main, bar) = root.split_horizontally(660);
-        let frame = Frame {
-            title: map.title,
-            title_px: 18,
-            margin: 12,
-            x_label: map.x_label,
-            y_label: map.y_label,
-            grid: false,
-        };
+        let frame = Frame::map(map.title, map.x_label, map.y_label);
         let mut chart = framed_chart(&main, &frame, &x_axis, &y_axis).map_err(&fail)?;
         let mut cells = Vec::new();
         let mut labels = Vec::new();

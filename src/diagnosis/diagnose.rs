@@ -988,8 +988,7 @@ fn refit(
     let (mut best_c, mut best_f) = loop {
         match evaluate(&x, &format!("{tag} 0"))? {
             Ok(found) => break found,
-            Err(e) if effect.is_some() && start_tries < 4 => {
-                let _ = e;
+            Err(_) if effect.is_some() && start_tries < 4 => {
                 start_tries += 1;
                 x[p] *= 0.5;
             }

@@ -1,9 +1,12 @@
 //! The `local` batch backend: the runs of a batch on this machine's cores, `jobs` at a time,
 //! each in a thread pool of its own.
 //!
+//! - The longest runs start first ([`super::workload`]), so that the batch does not end
+//!   with one core busy on a long run while the others wait.
 //! - The first run goes alone, so that the soil bed and pot it builds are cached before the
-//!   others start; after that, of the runs that share a `group` (the replicate seeds, which
-//!   decide the pot and bed built), one goes before its siblings for the same reason.
+//!   others start (unless every scenario of the batch has run in its directory before, and
+//!   so built them); after that, of the runs that share a `group` (the replicate seeds,
+//!   which decide the pot and bed built), one goes before its siblings for the same reason.
 //! - A run in progress holds `runs/<hash>.lock` (process id and start time). Another batch
 //!   on the same directory skips a run whose lock belongs to a live process and waits for
 //!   its result; a lock left by a process that died is taken over.
@@ -13,7 +16,9 @@ use super::results::ResultsWriter;
 use super::runner::{
     run_and_record, BatchDir, BatchOptions, BatchReport, Executor, RunRecord, RunRequest,
 };
+use super::workload;
 use crate::run::RunError;
+use crate::scenario::Scenario;
 use std::collections::{BTreeSet, HashMap, VecDeque};
 use std::path::{Path, PathBuf};
 use std::sync::{Condvar, Mutex};
@@ -220,16 +225,25 @@ fn run_here(
         .filter(|&u| outcome[u].is_none())
         .collect();
     let groups: Vec<String> = unique.iter().map(|&i| requests[i].group.clone()).collect();
+    let earlier = workload::earlier_records(dir);
+    let scenarios: Vec<&Scenario> = to_run
+        .iter()
+        .map(|&u| &requests[unique[u]].resolved.scenario)
+        .collect();
+    let order = workload::longest_first(&scenarios, &earlier, options.threads_per_run);
+    let built_before = scenarios
+        .iter()
+        .all(|s| earlier.iter().any(|r| r.scenario == s.spec.name));
 
     let bar =
         super::runner::runs_bar(options.progress && !to_run.is_empty(), to_run.len(), "runs")?;
 
     let queue = Mutex::new(Queue {
-        pending: to_run.iter().copied().collect(),
+        pending: order.iter().map(|&k| to_run[k]).collect(),
         in_flight: HashMap::new(),
         running: 0,
         groups_done: BTreeSet::new(),
-        first_done: false,
+        first_done: built_before,
         deferred: Vec::new(),
     });
     let wake = Condvar::new();

@@ -8,6 +8,8 @@
 //! - [`backend`]: what executes the runs, registered by name; [`local`] (this machine's
 //!   cores) is the default, [`slurm`] submits them to a cluster as job arrays; [`engine`]
 //!   is the command line's choice of one;
+//! - [`workload`]: how long a run will take, told before it runs (time limits, longest
+//!   first);
 //! - [`results`]: the results table (`results.csv`) regenerated from the run files;
 //! - [`replicates`]: the seeds that make the replicates of a point differ physically;
 //! - [`settings`]: the `[fixed]` and `[batch]` tables of a plan of runs;
@@ -25,3 +27,4 @@ pub mod results;
 pub mod runner;
 pub mod settings;
 pub mod slurm;
+pub mod workload;

@@ -28,6 +28,7 @@ use super::results::ResultsWriter;
 use super::runner::{
     run_and_record, BatchDir, BatchOptions, BatchReport, Executor, RunRecord, RunRequest,
 };
+use super::workload;
 use crate::run::{RunControl, RunError};
 use crate::scenario::Scenario;
 use indicatif::ProgressBar;
@@ -54,12 +55,6 @@ const SQUEUE_FAILURES: usize = 8;
 /// Lines of a task's stderr quoted in a report.
 const STDERR_LINES: usize = 8;
 
-/// Particle-steps per second of one thread of a task, for the time limit when no earlier run
-/// of the scenario in the batch directory measured it. Measured on the project's 2-core VM
-/// (release build): the first drop of `scenarios/calibration-small.toml`, alone on one
-/// thread, took 17.1 s for 2860 particles × 7345 steps, 1.2 M particle-steps/s with its
-/// set-up; taken lower, as a slower cluster core would be.
-const PARTICLE_STEPS_PER_THREAD_SECOND: f64 = 0.8e6;
 /// Time limit = estimated run time × this, plus [`START_UP_SECONDS`].
 const TIME_MARGIN: f64 = 3.0;
 /// Process start, reading (or building) the cached soil bed and pot.
@@ -810,49 +805,6 @@ fn slurm_time(seconds: u64) -> String {
     )
 }
 
-/// The work of a run and how fast it goes, as far as it can be told before running it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Workload {
-    particle_steps: f64,
-    /// Particle-steps per second of one task.
-    rate: f64,
-}
-
-/// The workload of `scenario` with `threads` per task: from the runs of the same scenario
-/// already in `dir` (a batch varies parameters, not the size: their particles × steps,
-/// scaled to this run's duration, at the slowest rate they ran at), else from the size its
-/// kind tells before running ([`crate::scenario::kinds::KindSettings::size`]: particles ×
-/// steps, at the measured [`PARTICLE_STEPS_PER_THREAD_SECOND`]). None when neither tells.
-fn workload(scenario: &Scenario, earlier: &[RunRecord], threads: usize) -> Option<Workload> {
-    let duration = scenario.spec.time.duration;
-    let measured: Vec<(f64, f64)> = earlier
-        .iter()
-        .filter(|r| r.scenario == scenario.spec.name && r.wall_seconds > 0.0)
-        .filter(|r| r.simulated_time_s > 0.0 && r.steps > 0)
-        .map(|r| {
-            let work = r.particles as f64 * r.steps as f64;
-            (
-                work * (duration / r.simulated_time_s).max(1.0),
-                work / r.wall_seconds,
-            )
-        })
-        .collect();
-    if !measured.is_empty() {
-        return Some(Workload {
-            particle_steps: measured.iter().map(|m| m.0).fold(0.0, f64::max),
-            rate: measured.iter().map(|m| m.1).fold(f64::INFINITY, f64::min),
-        });
-    }
-    let size = scenario.settings.size(scenario)?;
-    if size.particles == 0 || size.steps.is_nan() || size.steps <= 0.0 {
-        return None;
-    }
-    Some(Workload {
-        particle_steps: size.particles as f64 * size.steps,
-        rate: PARTICLE_STEPS_PER_THREAD_SECOND * threads as f64,
-    })
-}
-
 // ---------------------------------------------------------------------------------------
 // The driver.
 
@@ -903,16 +855,7 @@ impl Driver<'_> {
         if let Some(t) = &self.settings.time {
             return (Some(t.clone()), format!("time limit {t} (given)"));
         }
-        let earlier: Vec<RunRecord> = std::fs::read_dir(self.layout.dir.runs())
-            .into_iter()
-            .flatten()
-            .flatten()
-            .filter_map(|e| {
-                let name = e.file_name().to_string_lossy().into_owned();
-                let hash = name.strip_suffix(".json")?;
-                self.layout.dir.read_record(hash)
-            })
-            .collect();
+        let earlier = workload::earlier_records(&self.layout.dir);
         let mut longest: Option<u64> = None;
         let mut estimates: HashMap<&str, Option<u64>> = HashMap::new();
         for hash in hashes {
@@ -920,7 +863,7 @@ impl Driver<'_> {
                 return (None, "time limit: the partition's default".into());
             };
             let estimate = *estimates.entry(&scenario.spec.name).or_insert_with(|| {
-                workload(scenario, &earlier, self.settings.threads_per_task)
+                workload::workload(scenario, &earlier, self.settings.threads_per_task)
                     .map(|w| time_limit_seconds(w.particle_steps, w.rate))
             });
             match estimate {
@@ -1777,45 +1720,6 @@ mod tests {
         // Rounded up to a whole minute.
         assert_eq!(time_limit_seconds(1e6, 1e6), 360);
         assert_eq!(time_limit_seconds(0.0, 1e6), 300);
-    }
-
-    fn record(
-        scenario: &str,
-        particles: usize,
-        steps: u64,
-        simulated: f64,
-        wall: f64,
-    ) -> RunRecord {
-        RunRecord {
-            format: 1,
-            hash: "h".into(),
-            scenario: scenario.into(),
-            label: "1".into(),
-            overrides: Default::default(),
-            observables: Default::default(),
-            particles,
-            steps,
-            simulated_time_s: simulated,
-            wall_seconds: wall,
-            resolved: String::new(),
-        }
-    }
-
-    #[test]
-    fn workload_comes_from_earlier_runs_of_the_scenario() {
-        let scenario = Scenario::builtin_default();
-        let duration = scenario.spec.time.duration;
-        let name = scenario.spec.name.clone();
-        // A run that stopped at half the duration (the pot came to rest) counts in full;
-        // the slowest rate is taken.
-        let earlier = [
-            record(&name, 1000, 2000, duration / 2.0, 4.0),
-            record(&name, 1000, 1000, duration, 1.0),
-            record("another", 1_000_000, 1_000_000, 1.0, 1.0),
-        ];
-        let w = workload(&scenario, &earlier, 1).unwrap();
-        assert_eq!(w.particle_steps, 4.0e6);
-        assert_eq!(w.rate, 0.5e6);
     }
 
     #[test]

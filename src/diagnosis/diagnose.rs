@@ -33,7 +33,10 @@
 //!    parameter the held-out values show to be real).
 //!
 //! Every sensitivity is a secant over DEM runs, so a chaotic observable needs replicates
-//! (`[compare] replicates`) for its scatter to enter σ. The runs of a diagnosis: the model's
+//! (`[compare] replicates`) for its scatter to enter σ. That scatter is pooled over every
+//! variant the diagnosis runs replicated ([`ScatterPool`]): two replicates of a matrix loss
+//! may agree by chance, and a refit that trusted their own SD would chase the point where
+//! they do; the re-calibrations and their tests all read χ² against the pooled σ. The runs of a diagnosis: the model's
 //! R replicates and p + K single runs at each of the C measured conditions (more for a
 //! candidate probed again at its best amplitude), then R runs per condition for each point a
 //! re-calibration tries: C (R + p + K) + C R (I + m (I + 1)) for m confirmations of I
@@ -41,7 +44,7 @@
 //! condition for each of the 1 + m refits — linear in conditions and in effects.
 
 use super::compare::{point_of, points_of, Comparison};
-use super::engine::{Engine, Point, PointPrediction, Prediction};
+use super::engine::{Engine, Point, PointPrediction, Prediction, ScatterPool};
 use super::measurements::Measurements;
 use super::model_file::{ComparisonModel, Variant};
 use crate::effects::{effects, EffectSetting};
@@ -49,6 +52,7 @@ use crate::io::numbers::significant;
 use crate::run::RunError;
 use nalgebra::{DMatrix, DVector};
 use statrs::distribution::{ChiSquared, ContinuousCDF, FisherSnedecor};
+use std::cell::RefCell;
 use std::fmt::Write as _;
 
 /// Settings of a diagnosis.
@@ -105,8 +109,10 @@ pub struct Candidate {
 pub struct Refit {
     /// The variant it ended at.
     pub variant: Variant,
-    /// Its comparison.
+    /// Its comparison (the simulation's scatter pooled: [`ScatterPool`]).
     pub comparison: Comparison,
+    /// Its predictions at the measured points, SDs its own.
+    pub predictions: Vec<PointPrediction>,
     /// Parameters fitted (θ and the amplitude if any).
     pub fitted: usize,
     /// Its predictions of the held-out measurements, if any were held out.
@@ -322,6 +328,8 @@ pub fn diagnose(
         each.into_iter().map(|r| r.unwrap_or_default()).collect();
     let unreported = model.settings.unreported_uncertainty;
     let comparison = Comparison::of(measurements, &points, &predictions[0], unreported);
+    let pool = RefCell::new(ScatterPool::default());
+    pool.borrow_mut().add(&baseline, &points, &predictions[0]);
     let n = comparison.residuals.len();
     let p = model.parameters.len();
     let sqrt_w = DVector::from_iterator(n, comparison.residuals.iter().map(|r| 1.0 / r.sigma));
@@ -488,6 +496,7 @@ pub fn diagnose(
         None,
         a_rows.clone(),
         options.iterations,
+        &pool,
     )?;
     let chi2_refit = theta_only.comparison.chi2();
     let dof_theta = n.saturating_sub(p);
@@ -496,7 +505,7 @@ pub fn diagnose(
     let confirmations = strong.iter().take(options.confirm).count();
     if p > 0 && p_theta > 0.05 && confirmations == 0 {
         if let Some(held) = &options.held_out {
-            judge_held_out(engine, held, &mut diagnosis)?;
+            judge_held_out(engine, held, &mut diagnosis, &pool)?;
         }
         diagnosis.verdict = Verdict::Recalibrate;
         diagnosis.verdict_text = format!(
@@ -510,6 +519,7 @@ pub fn diagnose(
         diagnosis.runs_executed = engine.executed.get();
         return Ok(diagnosis);
     }
+    let mut confirmed_refits = Vec::new();
     for &i in order
         .iter()
         .filter(|i| strong.contains(i))
@@ -545,7 +555,23 @@ pub fn diagnose(
             Some((&c.effect, start)),
             jacobian,
             options.iterations,
+            &pool,
         )?;
+        confirmed_refits.push((c.effect.schema.name.to_string(), with));
+    }
+    // Every refit judged again with the scatter pooled over all of them, so that the F-tests
+    // compare χ² read against the same σ.
+    let rejudge = |r: &mut Refit| {
+        let pooled = pool.borrow().pooled(&points, &r.predictions);
+        r.comparison = Comparison::of(measurements, &points, &pooled, unreported);
+    };
+    let mut theta_only = theta_only;
+    rejudge(&mut theta_only);
+    let chi2_refit = theta_only.comparison.chi2();
+    let p_theta = chi2_p(chi2_refit, dof_theta);
+    diagnosis.recalibrated = Some(theta_only.clone());
+    for (effect, mut with) in confirmed_refits {
+        rejudge(&mut with);
         let chi2_with = with.comparison.chi2();
         let dof = n.saturating_sub(p + 1);
         let (f_statistic, p_value) = if dof > 0 && chi2_with > 0.0 {
@@ -561,7 +587,7 @@ pub fn diagnose(
         let confirmed =
             p_value < 0.05 && (options.held_out.is_some() || with.aicc() < theta_only.aicc());
         diagnosis.confirmations.push(Confirmation {
-            effect: c.effect.schema.name.to_string(),
+            effect,
             with_effect: with,
             f_statistic,
             p_value,
@@ -569,7 +595,7 @@ pub fn diagnose(
         });
     }
     if let Some(held) = &options.held_out {
-        judge_held_out(engine, held, &mut diagnosis)?;
+        judge_held_out(engine, held, &mut diagnosis, &pool)?;
     }
     let best = diagnosis
         .confirmations
@@ -939,6 +965,7 @@ fn refit(
     effect: Option<(&EffectSetting, f64)>,
     jacobian: DMatrix<f64>,
     iterations: usize,
+    pool: &RefCell<ScatterPool>,
 ) -> Result<Refit, RunError> {
     let model = engine.model;
     let unreported = model.settings.unreported_uncertainty;
@@ -968,15 +995,26 @@ fn refit(
     let tag = effect.map_or("refit".to_string(), |(e, _)| {
         format!("refit + {}", e.schema.name)
     });
-    let evaluate =
-        |x: &[f64], label: &str| -> Result<Result<(Comparison, DVector<f64>), String>, RunError> {
-            let mut each = engine.predict_each(&[make(x, label)], points)?;
-            Ok(each.remove(0).map(|pred| {
-                let c = Comparison::of(measurements, points, &pred, unreported);
-                let f = row_vector(&c, &pred);
-                (c, f)
-            }))
-        };
+    // Every comparison is read with the scatter pooled so far, the best point's again before
+    // each trial is judged against it, so both face the same σ.
+    let judge = |pred: &[PointPrediction]| {
+        Comparison::of(
+            measurements,
+            points,
+            &pool.borrow().pooled(points, pred),
+            unreported,
+        )
+    };
+    type Evaluated = (Vec<PointPrediction>, DVector<f64>);
+    let evaluate = |x: &[f64], label: &str| -> Result<Result<Evaluated, String>, RunError> {
+        let variant = make(x, label);
+        let mut each = engine.predict_each(std::slice::from_ref(&variant), points)?;
+        Ok(each.remove(0).map(|pred| {
+            pool.borrow_mut().add(&variant, points, &pred);
+            let f = row_vector(&judge(&pred), &pred);
+            (pred, f)
+        }))
+    };
     let mut x: Vec<f64> = normalised(model, &baseline.values);
     if let Some((_, a0)) = effect {
         x.push(if a0.is_finite() { a0 } else { 1.0 });
@@ -985,7 +1023,7 @@ fn refit(
     // The start; one the solver cannot run (an effect too strong for the time step) has its
     // amplitude halved, a few times.
     let mut start_tries = 0;
-    let (mut best_c, mut best_f) = loop {
+    let (mut best_pred, mut best_f) = loop {
         match evaluate(&x, &format!("{tag} 0"))? {
             Ok(found) => break found,
             Err(_) if effect.is_some() && start_tries < 4 => {
@@ -1003,7 +1041,7 @@ fn refit(
     let mut jac = jacobian;
     let debug = std::env::var_os("DIBBLE_DEBUG_REFIT").is_some();
     if debug {
-        eprintln!("{tag} 0: x {best_x:?} chi2 {}", best_c.chi2());
+        eprintln!("{tag} 0: x {best_x:?} chi2 {}", judge(&best_pred).chi2());
     }
     if let Some((_, hi)) = amplitudes {
         // An effect's response is far from linear in its strength (a yield pressure
@@ -1026,6 +1064,7 @@ fn refit(
             break;
         }
         // The damped Gauss–Newton step from the best point, in the rows' own weights.
+        let best_c = judge(&best_pred);
         let n = best_c.residuals.len();
         let sqrt_w = DVector::from_iterator(n, best_c.residuals.iter().map(|r| 1.0 / r.sigma));
         let y = DVector::from_iterator(n, best_c.residuals.iter().map(|r| r.measured.value));
@@ -1073,7 +1112,8 @@ fn refit(
             break;
         }
         match evaluate(&trial, &format!("{tag} {it}"))? {
-            Ok((c, f)) => {
+            Ok((pred, f)) => {
+                let (c, best_c) = (judge(&pred), judge(&best_pred));
                 // Broyden: the secant through the best point and the trial one.
                 let predicted = &jac * &dx;
                 let correction = (&f - &best_f - predicted) * dx.transpose() / dx.norm_squared();
@@ -1087,7 +1127,7 @@ fn refit(
                 }
                 if improved {
                     best_x = trial;
-                    best_c = c;
+                    best_pred = pred;
                     best_f = f;
                     lambda = (lambda * 0.3).max(1e-6);
                     reach = (2.0 * reach).min(1.0);
@@ -1108,7 +1148,8 @@ fn refit(
     }
     Ok(Refit {
         variant: make(&best_x, &tag),
-        comparison: best_c,
+        comparison: judge(&best_pred),
+        predictions: best_pred,
         fitted: dims,
         held_out: None,
     })
@@ -1120,6 +1161,7 @@ fn judge_held_out(
     engine: &Engine<'_>,
     held: &Measurements,
     diagnosis: &mut Diagnosis,
+    pool: &RefCell<ScatterPool>,
 ) -> Result<(), RunError> {
     let Some(theta_only) = diagnosis.recalibrated.as_mut() else {
         return Ok(());
@@ -1133,9 +1175,15 @@ fn judge_held_out(
             .map(|c| c.with_effect.variant.clone()),
     );
     let predictions = engine.predict_each(&variants, &points)?;
+    for (v, p) in variants.iter().zip(&predictions) {
+        if let Ok(p) = p {
+            pool.borrow_mut().add(v, &points, p);
+        }
+    }
     let unreported = engine.model.settings.unreported_uncertainty;
+    let pool = pool.borrow();
     let mut judged = predictions.into_iter().map(|r| {
-        r.map(|p| Comparison::of(held, &points, &p, unreported))
+        r.map(|p| Comparison::of(held, &points, &pool.pooled(&points, &p), unreported))
             .map_err(RunError::Failed)
     });
     let theta_held = judged.next().expect("θ alone first")?;

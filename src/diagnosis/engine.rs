@@ -54,6 +54,77 @@ impl Prediction {
 /// Per measured observable name, its prediction.
 pub type PointPrediction = BTreeMap<String, Prediction>;
 
+/// The simulation's own scatter at each point and observable, pooled over every replicated
+/// prediction a diagnosis has made there: Σ (n − 1) s² / Σ (n − 1). A chaotic observable
+/// (matrix loss: one freed corner) read from two replicates has an SD that may be near zero
+/// by chance; its pooled SD, from every variant run there, is the steadier estimate, and it
+/// is one for all variants, so their χ² are read against the same σ. A point no variant
+/// ran replicated keeps its own (none). A variant's runs count once, however often its
+/// prediction is added (a refit starts where the model already ran).
+#[derive(Debug, Clone, Default)]
+pub struct ScatterPool {
+    /// (point, observable) → (Σ (n − 1) s², Σ (n − 1)).
+    sums: BTreeMap<(Point, String), (f64, usize)>,
+    /// (variant, point) pairs already counted.
+    counted: std::collections::BTreeSet<(String, Point)>,
+}
+
+impl ScatterPool {
+    /// Adds the replicate scatter of `variant`'s `predictions` (one per point of `points`).
+    pub fn add(&mut self, variant: &Variant, points: &[Point], predictions: &[PointPrediction]) {
+        let effects: Vec<_> = variant
+            .effects
+            .iter()
+            .map(|e| (e.schema.name, &e.values))
+            .collect();
+        let identity = format!("{:?} {:?}", variant.values, effects);
+        for (point, prediction) in points.iter().zip(predictions) {
+            if !self.counted.insert((identity.clone(), point.clone())) {
+                continue;
+            }
+            for (name, p) in prediction {
+                let Some(sd) = p.sd else { continue };
+                let dof = p.n.saturating_sub(1);
+                let sum = self
+                    .sums
+                    .entry((point.clone(), name.clone()))
+                    .or_insert((0.0, 0));
+                sum.0 += dof as f64 * sd * sd;
+                sum.1 += dof;
+            }
+        }
+    }
+
+    /// The pooled SD at `point` of `observable`, if any replicated prediction was added.
+    pub fn sd(&self, point: &Point, observable: &str) -> Option<f64> {
+        self.sums
+            .get(&(point.clone(), observable.to_string()))
+            .filter(|(_, dof)| *dof > 0)
+            .map(|(sum, dof)| (sum / *dof as f64).sqrt())
+    }
+
+    /// `predictions` with each SD replaced by the pooled one where there is one.
+    pub fn pooled(
+        &self,
+        points: &[Point],
+        predictions: &[PointPrediction],
+    ) -> Vec<PointPrediction> {
+        points
+            .iter()
+            .zip(predictions)
+            .map(|(point, prediction)| {
+                prediction
+                    .iter()
+                    .map(|(name, p)| {
+                        let sd = self.sd(point, name).or(p.sd);
+                        (name.clone(), Prediction { sd, ..*p })
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+}
+
 /// Runs a model's variants at points.
 pub struct Engine<'a> {
     /// The model.
@@ -264,4 +335,47 @@ fn stats(xs: &[f64]) -> Prediction {
     let sd = (n > 1)
         .then(|| (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt());
     Prediction { mean, sd, n }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn variant(value: f64) -> Variant {
+        Variant {
+            label: format!("at {value}"),
+            values: vec![value],
+            effects: Vec::new(),
+        }
+    }
+
+    fn at(xs: &[f64]) -> Vec<PointPrediction> {
+        vec![BTreeMap::from([("matrix_loss".to_string(), stats(xs))])]
+    }
+
+    #[test]
+    fn scatter_is_pooled_over_variants_and_each_counts_once() {
+        let point = Point {
+            experiment: "drop".into(),
+            conditions: BTreeMap::from([("height_mm".to_string(), "350".to_string())]),
+        };
+        let points = [point.clone()];
+        let mut pool = ScatterPool::default();
+        // Two replicates that agree by chance, then a variant whose two disagree.
+        let lucky = at(&[5.0, 5.0]);
+        pool.add(&variant(0.5), &points, &lucky);
+        assert_eq!(pool.sd(&point, "matrix_loss"), Some(0.0));
+        pool.add(&variant(0.6), &points, &at(&[4.0, 6.0]));
+        // s² 0 and 2 with one degree of freedom each: pooled s² = 1.
+        assert!((pool.sd(&point, "matrix_loss").unwrap() - 1.0).abs() < 1e-12);
+        // The same variant again (a refit's start) changes nothing.
+        pool.add(&variant(0.5), &points, &lucky);
+        assert!((pool.sd(&point, "matrix_loss").unwrap() - 1.0).abs() < 1e-12);
+        let pooled = pool.pooled(&points, &lucky);
+        let p = pooled[0]["matrix_loss"];
+        assert_eq!((p.mean, p.n, p.sd), (5.0, 2, Some(1.0)));
+        // An observable no replicated run measured keeps its own (none).
+        let single = vec![BTreeMap::from([("restitution".to_string(), stats(&[0.5]))])];
+        assert_eq!(pool.pooled(&points, &single)[0]["restitution"].sd, None);
+    }
 }

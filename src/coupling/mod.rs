@@ -230,24 +230,39 @@ fn surface_of(shape: &dyn parry3d_f64::shape::Shape) -> (Vec<Vec3>, Vec<[u32; 3]
     }
 }
 
-/// Whether the centre of every particle lies outside every solid collider wall of the
-/// coupling: the check that no particle got inside a link. Returns the first offender
-/// (particle id, wall name) if one did.
-pub fn particle_inside_link(world: &World, coupling: &PlanterCoupling) -> Option<(u32, String)> {
+/// The first particle (id, wall name, depth in m) whose centre lies inside a solid collider
+/// wall of the coupling too deep, if one does: the check that no particle got through a
+/// link's surface. A centre just inside is a deep contact, pushed back out through the face
+/// it came in by; one past the wall's middle would be pushed out the other side. Too deep
+/// is deeper than `allowed_depth_ratio` × its radius (the overlap the run permits beyond one
+/// radius, as between particles) or than a quarter of the wall's thickness (its smallest
+/// extent), whichever is less: half-way to the middle.
+pub fn particle_inside_link(
+    world: &World,
+    coupling: &PlanterCoupling,
+    allowed_depth_ratio: f64,
+) -> Option<(u32, String, f64)> {
     let p = &world.particles;
-    for k in 0..coupling.mechanism.colliders().len() {
+    for (k, collider) in coupling.mechanism.colliders().iter().enumerate() {
         let wall = &world.walls[coupling.wall_index(k)];
         let WallGeometry::Shape { shape, .. } = &wall.geometry else {
             continue;
         };
+        let local = collider.shape.compute_local_aabb();
+        let size = local.maxs - local.mins;
+        let quarter_thickness = 0.25 * size.x.min(size.y).min(size.z);
         let aabb = shape.compute_aabb(&wall.pose);
         for i in 0..p.len() {
             let c = p.position[i];
             if c.cmplt(aabb.mins).any() || c.cmpgt(aabb.maxs).any() {
                 continue;
             }
-            if shape.contains_point(&wall.pose, c) {
-                return Some((p.id[i], wall.name.clone()));
+            if !shape.contains_point(&wall.pose, c) {
+                continue;
+            }
+            let depth = (shape.project_point(&wall.pose, c, false).point - c).length();
+            if depth > quarter_thickness.min(allowed_depth_ratio * p.radius[i]) {
+                return Some((p.id[i], wall.name.clone(), depth));
             }
         }
     }

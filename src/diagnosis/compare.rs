@@ -10,8 +10,10 @@
 //!
 //! Written to the output directory: `comparison.csv` (one row per measured value),
 //! `report.md`, `predicted-vs-measured.svg` (each observable relative to its mean measured
-//! value, on the 1:1 line), `<experiment>-<observable>.svg` against each numeric condition
-//! (measured and predicted with their bars) and `z-vs-<condition>.svg`. Each compare also
+//! value, on the 1:1 line), `<experiment>-<observable>.svg` against each condition that
+//! takes more than one value (a number, or true / false as 1 / 0), measured and predicted
+//! with their bars, one pair of lines per setting of the other conditions, and
+//! `z-vs-<condition>.svg`. Each compare also
 //! appends one row to the ledger ([`super::ledger`]).
 
 use super::engine::{Engine, Point, PointPrediction, Prediction};
@@ -285,11 +287,36 @@ fn observables(c: &Comparison) -> Vec<(String, String)> {
     out
 }
 
+/// The value of condition `column` of `r` on a plot's axis: its number, or 0 / 1 for a
+/// false / true condition (the planter entering the hole or not).
 fn numeric_condition(r: &Residual, column: &str) -> Option<f64> {
+    let text = r.measured.conditions.get(column)?;
+    match text.to_ascii_lowercase().as_str() {
+        "true" => Some(1.0),
+        "false" => Some(0.0),
+        other => other.parse().ok(),
+    }
+}
+
+/// Whether every value of `column` among `rows` is true or false.
+fn is_boolean(rows: &[&&Residual], column: &str) -> bool {
+    rows.iter().all(|r| {
+        r.measured
+            .conditions
+            .get(column)
+            .is_some_and(|t| t.eq_ignore_ascii_case("true") || t.eq_ignore_ascii_case("false"))
+    })
+}
+
+/// The other conditions of `r` than `column`, as `k=v, …` (empty when there are none).
+fn other_conditions(r: &Residual, column: &str) -> String {
     r.measured
         .conditions
-        .get(column)
-        .and_then(|t| t.parse().ok())
+        .iter()
+        .filter(|(k, _)| k.as_str() != column)
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn draw(c: &Comparison, m: &Measurements, dir: &Path) -> Result<Vec<PathBuf>, String> {
@@ -360,6 +387,8 @@ fn draw(c: &Comparison, m: &Measurements, dir: &Path) -> Result<Vec<PathBuf>, St
                     .unwrap()
             });
             let x = |r: &Residual| numeric_condition(r, column).unwrap();
+            let mut values: Vec<f64> = rows.iter().map(|r| x(r)).collect();
+            values.dedup();
             z_series.push(Series {
                 label: format!("{experiment}: {observable}"),
                 points: rows
@@ -371,9 +400,10 @@ fn draw(c: &Comparison, m: &Measurements, dir: &Path) -> Result<Vec<PathBuf>, St
                         y_err: 0.0,
                     })
                     .collect(),
-                joined: rows.len() > 1,
+                // A curve only when each row is at its own value of the condition.
+                joined: rows.len() > 1 && values.len() == rows.len(),
             });
-            if rows.len() > 1 {
+            if values.len() > 1 {
                 let unit = &rows[0].measured.unit;
                 let path = dir.join(format!(
                     "{}-{}-vs-{}.svg",
@@ -381,46 +411,80 @@ fn draw(c: &Comparison, m: &Measurements, dir: &Path) -> Result<Vec<PathBuf>, St
                     file_safe(observable),
                     file_safe(column)
                 ));
-                let measured = Series {
-                    label: "measured".into(),
-                    points: rows
+                // One measured and one predicted line for each setting of the other
+                // conditions: points at other speeds or depths are not one curve.
+                let mut groups: Vec<String> = Vec::new();
+                for r in &rows {
+                    let g = other_conditions(r, column);
+                    if !groups.contains(&g) {
+                        groups.push(g);
+                    }
+                }
+                let mut series = Vec::new();
+                for g in &groups {
+                    let of: Vec<&&&Residual> = rows
                         .iter()
-                        .map(|r| Marked {
-                            x: x(r),
-                            y: r.measured.value,
-                            x_err: 0.0,
-                            y_err: r.measured_sigma,
-                        })
-                        .collect(),
-                    joined: true,
-                };
-                let predicted = Series {
-                    label: "predicted".into(),
-                    points: rows
-                        .iter()
-                        .map(|r| Marked {
-                            x: x(r),
-                            y: r.predicted.mean,
-                            x_err: 0.0,
-                            y_err: r.predicted.sd.unwrap_or(0.0),
-                        })
-                        .collect(),
-                    joined: true,
+                        .filter(|r| &other_conditions(r, column) == g)
+                        .collect();
+                    let named = |what: &str| {
+                        if groups.len() > 1 && !g.is_empty() {
+                            format!("{what}, {g}")
+                        } else {
+                            what.to_string()
+                        }
+                    };
+                    series.push(Series {
+                        label: named("measured"),
+                        points: of
+                            .iter()
+                            .map(|r| Marked {
+                                x: x(r),
+                                y: r.measured.value,
+                                x_err: 0.0,
+                                y_err: r.measured_sigma,
+                            })
+                            .collect(),
+                        joined: of.len() > 1,
+                    });
+                    series.push(Series {
+                        label: named("predicted"),
+                        points: of
+                            .iter()
+                            .map(|r| Marked {
+                                x: x(r),
+                                y: r.predicted.mean,
+                                x_err: 0.0,
+                                y_err: r.predicted.sd.unwrap_or(0.0),
+                            })
+                            .collect(),
+                        joined: of.len() > 1,
+                    });
+                }
+                let x_label = if is_boolean(&rows, column) {
+                    format!("{column} (0 = false, 1 = true)")
+                } else {
+                    column.clone()
                 };
                 points_plot(
                     &path,
                     &format!("{experiment}: {observable}, measured and predicted"),
-                    column,
+                    &x_label,
                     &if unit.is_empty() {
                         observable.clone()
                     } else {
                         format!("{observable} ({unit})")
                     },
-                    &[measured, predicted],
+                    &series,
                     &Guides::default(),
                 )?;
                 files.push(path);
             }
+        }
+        // A condition held at one value by every row says nothing against it.
+        let mut xs = z_series.iter().flat_map(|s| s.points.iter().map(|p| p.x));
+        let first = xs.next();
+        if xs.all(|x| Some(x) == first) {
+            continue;
         }
         let path = dir.join(format!("z-vs-{}.svg", file_safe(column)));
         points_plot(

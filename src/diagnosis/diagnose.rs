@@ -488,15 +488,18 @@ pub fn diagnose(
         return Ok(diagnosis);
     }
     // 5. Real re-calibrations: θ alone, then θ with each top candidate.
+    let target = FitTarget {
+        measurements,
+        points: &points,
+        pool: &pool,
+    };
     let theta_only = refit(
         engine,
-        measurements,
-        &points,
+        &target,
         &baseline,
         None,
         a_rows.clone(),
         options.iterations,
-        &pool,
     )?;
     let chi2_refit = theta_only.comparison.chi2();
     let dof_theta = n.saturating_sub(p);
@@ -549,13 +552,11 @@ pub fn diagnose(
         );
         let with = refit(
             engine,
-            measurements,
-            &points,
+            &target,
             &baseline,
             Some((&c.effect, start)),
             jacobian,
             options.iterations,
-            &pool,
         )?;
         confirmed_refits.push((c.effect.schema.name.to_string(), with));
     }
@@ -957,16 +958,27 @@ fn separating(
 /// rows' change per unit of each normalised parameter and of the amplitude, found in the
 /// sensing round) and each trial point updates it (Broyden's rank-one secant), so an
 /// iteration costs one variant's runs, not one per fitted dimension plus one.
+/// What every re-calibration of a diagnosis fits to: the measurements (held-out rows
+/// removed), their points, and the scatter pooled over all runs so far.
+struct FitTarget<'a> {
+    measurements: &'a Measurements,
+    points: &'a [Point],
+    pool: &'a RefCell<ScatterPool>,
+}
+
 fn refit(
     engine: &Engine<'_>,
-    measurements: &Measurements,
-    points: &[Point],
+    target: &FitTarget<'_>,
     baseline: &Variant,
     effect: Option<(&EffectSetting, f64)>,
     jacobian: DMatrix<f64>,
     iterations: usize,
-    pool: &RefCell<ScatterPool>,
 ) -> Result<Refit, RunError> {
+    let FitTarget {
+        measurements,
+        points,
+        pool,
+    } = *target;
     let model = engine.model;
     let unreported = model.settings.unreported_uncertainty;
     let p = model.parameters.len();

@@ -430,6 +430,9 @@ struct Running {
     hole_centre: Vec3,
     soil_radius: f64,
     dt: f64,
+    /// How deep (× its radius) a centre may lie inside a planter wall: the overlap the
+    /// guards allow beyond one radius ([`crate::coupling::particle_inside_link`]).
+    inside_allowance: f64,
     tip_link: usize,
     jaw_joint: usize,
     rotor_joint: usize,
@@ -782,6 +785,9 @@ impl Experiment for Transplant<'_> {
             .spec
             .guards
             .apply(world_config, &table, &particles, &walls);
+        // A centre may sink into a wall as far as the overlap guard lets two particles
+        // overlap beyond one radius (and no further than a quarter of the wall's thickness).
+        let inside_allowance = (world_config.max_overlap_ratio - 1.0).max(0.0);
         let mut world = World::new(particles, table.clone(), walls, world_config)
             .map_err(|e| format!("{at}: {e}"))?;
         let relaxed = bond_and_relax(
@@ -854,6 +860,7 @@ impl Experiment for Transplant<'_> {
             hole_centre,
             soil_radius,
             dt: ts.dt,
+            inside_allowance,
             tip_link,
             jaw_joint,
             rotor_joint,
@@ -896,10 +903,12 @@ impl Experiment for Transplant<'_> {
         let on = self.running()?;
         on.coupling.after_step(world);
         if spec.inside_check_every > 0 && at.step.is_multiple_of(spec.inside_check_every) {
-            if let Some((id, wall)) = crate::coupling::particle_inside_link(world, &on.coupling) {
+            if let Some((id, wall, depth)) =
+                crate::coupling::particle_inside_link(world, &on.coupling, on.inside_allowance)
+            {
                 return Err(RunError::Unstable(format!(
-                    "{}: step {}: particle {id} is inside the planter's '{wall}': it went through the wall's surface (a smaller time step, [time] rayleigh_fraction, or a thicker part in the URDF keeps it out)",
-                    self.scenario.origin, at.step
+                    "{}: step {}: particle {id}'s centre is {:.2} mm inside the planter's '{wall}', deeper than the overlap the guards allow or a quarter of the wall's thickness: it is going through the wall (a smaller time step, [time] rayleigh_fraction, or a thicker part in the URDF keeps it out)",
+                    self.scenario.origin, at.step, depth * 1e3
                 )));
             }
         }

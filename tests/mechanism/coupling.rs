@@ -144,3 +144,29 @@ fn the_load_on_a_link_is_minus_the_sum_of_the_particle_loads_on_it() {
     }
     assert!(loaded_steps > 100, "loaded for {loaded_steps} steps");
 }
+
+#[test]
+fn a_centre_just_inside_a_link_is_a_deep_contact_and_one_deeper_is_going_through() {
+    // A centre `depth` radii inside the paddle's 4 mm plate (its face at y = 2 mm).
+    let inside = |depth: f64, allowed_depth_ratio: f64| {
+        let mut p = Particles::new();
+        p.push(
+            Vec3::new(ARM, HALF_THICKNESS - depth * RADIUS, 0.0),
+            RADIUS,
+            0,
+            1000.0,
+        );
+        let (w, coupling) = coupled(0.0, "restitution = 0.5\nstatic_friction = 0.0", p, 1e-6);
+        dibble::coupling::particle_inside_link(&w, &coupling, allowed_depth_ratio)
+    };
+    // max_overlap_ratio 1.5 allows 0.5 radius = 1 mm, a quarter of the plate too.
+    assert_eq!(inside(0.3, 0.5), None);
+    let (id, _, depth) = inside(0.8, 0.5).expect("1.6 mm deep is going through");
+    assert_eq!(id, 0);
+    assert!((depth - 0.8 * RADIUS).abs() < 1e-12, "{depth}");
+    // A looser overlap limit does not let a centre past a quarter of the plate.
+    assert!(inside(0.8, 2.0).is_some());
+    assert_eq!(inside(0.45, 2.0), None);
+    // No allowance: any centre inside.
+    assert!(inside(0.05, 0.0).is_some());
+}

@@ -320,6 +320,14 @@ fn other_conditions(r: &Residual, column: &str) -> String {
 }
 
 fn draw(c: &Comparison, m: &Measurements, dir: &Path) -> Result<Vec<PathBuf>, String> {
+    // The plots against conditions of an earlier compare here: which are drawn depends on
+    // the data, so one left from other data would be taken for this one's.
+    for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.ends_with(".svg") && name.contains("-vs-") && name != "predicted-vs-measured.svg" {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
     let mut files = Vec::new();
     let obs = observables(c);
     // Parity: each observable relative to its mean measured value.
@@ -413,6 +421,8 @@ fn draw(c: &Comparison, m: &Measurements, dir: &Path) -> Result<Vec<PathBuf>, St
                 ));
                 // One measured and one predicted line for each setting of the other
                 // conditions: points at other speeds or depths are not one curve.
+                // True and false are two cases, not the ends of a curve.
+                let boolean = is_boolean(&rows, column);
                 let mut groups: Vec<String> = Vec::new();
                 for r in &rows {
                     let g = other_conditions(r, column);
@@ -444,7 +454,7 @@ fn draw(c: &Comparison, m: &Measurements, dir: &Path) -> Result<Vec<PathBuf>, St
                                 y_err: r.measured_sigma,
                             })
                             .collect(),
-                        joined: of.len() > 1,
+                        joined: of.len() > 1 && !boolean,
                     });
                     series.push(Series {
                         label: named("predicted"),
@@ -457,10 +467,10 @@ fn draw(c: &Comparison, m: &Measurements, dir: &Path) -> Result<Vec<PathBuf>, St
                                 y_err: r.predicted.sd.unwrap_or(0.0),
                             })
                             .collect(),
-                        joined: of.len() > 1,
+                        joined: of.len() > 1 && !boolean,
                     });
                 }
-                let x_label = if is_boolean(&rows, column) {
+                let x_label = if boolean {
                     format!("{column} (0 = false, 1 = true)")
                 } else {
                     column.clone()

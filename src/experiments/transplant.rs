@@ -96,6 +96,11 @@ pub struct TransplantSpec {
     /// The bin sleeps from the start (held still, it costs little) and wakes where the
     /// planter's walls touch it or a neighbour moves faster than `[solver] wake_speed`.
     pub soil_sleeps: bool,
+    /// The soil within one sphere diameter of the bin's floor and side walls is held fixed
+    /// once the bed has come to rest: the bin is a cut of a larger soil bin, and the soil
+    /// beyond it holds its edges. Without it the bonded bed is one block a planter gripping
+    /// soil between its jaws lifts and tips out of the bin.
+    pub anchor_bin_edges: bool,
     /// The soil bin, the pot, their bonds and the bin's relaxation.
     #[serde(flatten)]
     pub assembly: PotOnSoilSpec,
@@ -131,6 +136,8 @@ struct TransplantKeys {
     seat_seed: u64,
     #[serde(default)]
     soil_sleeps: bool,
+    #[serde(default = "yes")]
+    anchor_bin_edges: bool,
 }
 
 const TRANSPLANT_KEYS: &[&str] = &[
@@ -148,6 +155,7 @@ const TRANSPLANT_KEYS: &[&str] = &[
     "seat_play",
     "seat_seed",
     "soil_sleeps",
+    "anchor_bin_edges",
 ];
 
 fn yes() -> bool {
@@ -227,6 +235,7 @@ impl TransplantSettings {
             seat_play: keys.seat_play,
             seat_seed: keys.seat_seed,
             soil_sleeps: keys.soil_sleeps,
+            anchor_bin_edges: keys.anchor_bin_edges,
             assembly,
         };
         let settings = Self {
@@ -580,6 +589,24 @@ fn carve_swept_hole(
 
 /// The bin's floor and four side walls; the sides are boxes reaching `rim` above the floor,
 /// so that the pot carried round outside the bin's footprint meets none of them.
+/// Holds fixed the soil particles (ids below `n_soil`) within one diameter of the floor or
+/// the side walls of a `length` × `width` bin; returns how many.
+fn anchor_bin_edges(particles: &mut Particles, n_soil: u32, length: f64, width: f64) -> usize {
+    let mut anchored = 0;
+    for k in 0..particles.len() {
+        if particles.id[k] >= n_soil {
+            continue;
+        }
+        let (c, d) = (particles.position[k], 2.0 * particles.radius[k]);
+        let near_edge = c.z < d || c.x < d || c.x > length - d || c.y < d || c.y > width - d;
+        if near_edge {
+            particles.fix(k);
+            anchored += 1;
+        }
+    }
+    anchored
+}
+
 fn bin(material: u16, length: f64, width: f64, rim: f64) -> Vec<Wall> {
     let t = 0.01;
     let side = |name: &str, centre: Vec3, half: Vec3| {
@@ -806,6 +833,15 @@ impl Experiment for Transplant<'_> {
             interrupted,
         )
         .map_err(|e| fail(format!("{at}: {e}")))?;
+        if spec.anchor_bin_edges {
+            let anchored = anchor_bin_edges(
+                &mut world.particles,
+                n_soil,
+                recipe.soil.length,
+                recipe.soil.width,
+            );
+            facts.insert("soil_anchored_at_bin_edges".into(), json!(anchored));
+        }
         // The feed: the pot wakes at rest relative to its cup.
         world.wake_where(|p, k| p.id[k] >= n_soil);
         if spec.soil_sleeps {
@@ -1268,4 +1304,30 @@ fn hole_size(world: &World, n_soil: u32, surface: f64, centre: Vec3, radius: f64
         length
     };
     (extent(Vec3::X), extent(Vec3::Y))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_soil_at_the_bins_floor_and_sides_is_anchored_and_the_rest_and_the_pot_are_free() {
+        let (r, length, width) = (0.003, 0.1, 0.08);
+        let mut p = Particles::new();
+        let soil = [
+            Vec3::new(0.05, 0.04, 0.004), // on the floor
+            Vec3::new(0.004, 0.04, 0.05), // at x = 0
+            Vec3::new(0.097, 0.04, 0.05), // at x = length
+            Vec3::new(0.05, 0.075, 0.05), // at y = width
+            Vec3::new(0.05, 0.04, 0.05),  // inside
+        ];
+        for c in soil {
+            p.push(c, r, 0, 1500.0);
+        }
+        // A pot sphere on the floor is not soil.
+        p.push(Vec3::new(0.05, 0.04, 0.002), 0.0013, 1, 700.0);
+        assert_eq!(anchor_bin_edges(&mut p, 5, length, width), 4);
+        let fixed: Vec<bool> = (0..p.len()).map(|k| p.inv_mass[k] == 0.0).collect();
+        assert_eq!(fixed, [true, true, true, true, false, false]);
+    }
 }

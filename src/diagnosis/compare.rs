@@ -291,10 +291,15 @@ fn observables(c: &Comparison) -> Vec<(String, String)> {
 /// false / true condition (the planter entering the hole or not).
 fn numeric_condition(r: &Residual, column: &str) -> Option<f64> {
     let text = r.measured.conditions.get(column)?;
+    truth_value(text).or_else(|| text.parse().ok())
+}
+
+/// 1 / 0 for a true / false condition cell, None for any other text.
+fn truth_value(text: &str) -> Option<f64> {
     match text.to_ascii_lowercase().as_str() {
         "true" => Some(1.0),
         "false" => Some(0.0),
-        other => other.parse().ok(),
+        _ => None,
     }
 }
 
@@ -304,7 +309,7 @@ fn is_boolean(rows: &[&&Residual], column: &str) -> bool {
         r.measured
             .conditions
             .get(column)
-            .is_some_and(|t| t.eq_ignore_ascii_case("true") || t.eq_ignore_ascii_case("false"))
+            .is_some_and(|t| truth_value(t).is_some())
     })
 }
 

@@ -8,7 +8,8 @@
 //! dropped on a bonded soil bed, read by the pressure film, the balance and the bounce
 //! tracker) and `bounce` (the same, stopped at the rebound's apex); [`incline`] (the bed
 //! tilted until the pot slides); [`drop_series`] (drops from several heights as one cached,
-//! parallel sweep, beside measured forces).
+//! parallel sweep, beside measured forces); [`firmness`] (the firmness tester: a cone pushed
+//! into the bed, read in N/cm²).
 //!
 //! [`run`] runs a scenario and writes summary.json; [`run_controlled`] does so with
 //! checkpoints and interrupts, and [`resume`] continues a run from its newest checkpoint
@@ -17,6 +18,7 @@
 pub mod control;
 pub mod drop;
 pub mod drop_series;
+pub mod firmness;
 pub mod incline;
 pub mod run_loop;
 pub mod settle;

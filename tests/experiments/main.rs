@@ -1,5 +1,5 @@
 //! The experiments on reduced beds: drops and their physical trends, the sleeping far bed,
-//! bounce and incline trends, checkpoints and resume of every kind, the soil builders and
+//! bounce and incline trends, the firmness tester, checkpoints and resume of every kind, the soil builders and
 //! their cache, the pressure film.
 
 mod checkpoint;
@@ -7,6 +7,7 @@ mod drop;
 mod drop_far_bed;
 mod drop_resume;
 mod film;
+mod firmness;
 mod pot_on_soil;
 mod resume_kinds;
 mod roots;

@@ -175,6 +175,7 @@ fn simulated_name(observable: &str) -> Option<&'static str> {
         "matrix_loss" => "matrix_loss_pct",
         "pot_soil_restitution" => "restitution",
         "pot_soil_static_friction" => "static_friction",
+        "firmness" => "firmness_n_cm2",
         _ => return None,
     })
 }
@@ -438,6 +439,7 @@ fn single_table(out: &mut String, kind: &str, record: &RunRecord, measured: &[Me
         ("bounce_height_mm", " mm"),
         ("slide_angle_deg", "°"),
         ("static_friction", ""),
+        ("peak_firmness_n_cm2", " N/cm²"),
     ] {
         if rows
             .iter()

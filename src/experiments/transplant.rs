@@ -101,6 +101,11 @@ pub struct TransplantSpec {
     /// beyond it holds its edges. Without it the bonded bed is one block a planter gripping
     /// soil between its jaws lifts and tips out of the bin.
     pub anchor_bin_edges: bool,
+    /// A piece of the pot flung this far beyond the bin's footprint (or as far above the
+    /// space a metre over it) and no longer bonded to the pot it broke from is matrix lost
+    /// for good: it is held still where it is, so that it does not fly on out of the guarded
+    /// domain and end the pass, m (0: never).
+    pub stray_beyond: f64,
     /// The soil bin, the pot, their bonds and the bin's relaxation.
     #[serde(flatten)]
     pub assembly: PotOnSoilSpec,
@@ -138,6 +143,8 @@ struct TransplantKeys {
     soil_sleeps: bool,
     #[serde(default = "yes")]
     anchor_bin_edges: bool,
+    #[serde(default = "default_stray_beyond")]
+    stray_beyond: f64,
 }
 
 const TRANSPLANT_KEYS: &[&str] = &[
@@ -156,6 +163,7 @@ const TRANSPLANT_KEYS: &[&str] = &[
     "seat_seed",
     "soil_sleeps",
     "anchor_bin_edges",
+    "stray_beyond",
 ];
 
 fn yes() -> bool {
@@ -183,6 +191,9 @@ fn default_start_above_surface() -> f64 {
 }
 fn default_inside_check_every() -> u64 {
     10
+}
+fn default_stray_beyond() -> f64 {
+    0.3
 }
 fn default_seat_play() -> f64 {
     0.002
@@ -236,6 +247,7 @@ impl TransplantSettings {
             seat_seed: keys.seat_seed,
             soil_sleeps: keys.soil_sleeps,
             anchor_bin_edges: keys.anchor_bin_edges,
+            stray_beyond: keys.stray_beyond,
             assembly,
         };
         let settings = Self {
@@ -463,6 +475,8 @@ struct Running {
     camera: Camera,
     section_y: f64,
     frame_every: u64,
+    /// Beyond it a pot piece no longer bonded to the pot is held still (`stray_beyond`).
+    scene: PlantingSpace,
     facts: serde_json::Map<String, serde_json::Value>,
 }
 
@@ -605,6 +619,57 @@ fn anchor_bin_edges(particles: &mut Particles, n_soil: u32, length: f64, width: 
         }
     }
     anchored
+}
+
+/// Steps between two looks for pot pieces flung out of the scene.
+const STRAY_CHECK_EVERY: u64 = 100;
+
+/// The space a transplant happens in: the bin's footprint and a metre above its surface,
+/// grown by a margin on every side.
+#[derive(Clone, Copy, Debug)]
+struct PlantingSpace {
+    lo: Vec3,
+    hi: Vec3,
+}
+
+impl PlantingSpace {
+    fn new(length: f64, width: f64, surface: f64, margin: f64) -> Self {
+        Self {
+            lo: Vec3::new(-margin, -margin, f64::NEG_INFINITY),
+            hi: Vec3::new(length + margin, width + margin, surface + 1.0 + margin),
+        }
+    }
+
+    fn holds(&self, x: Vec3) -> bool {
+        x.cmpge(self.lo).all() && x.cmple(self.hi).all()
+    }
+}
+
+/// Holds still every pot sphere (id ≥ `n_soil`) outside `scene` whose id is not in `held`
+/// (the sorted ids bonded to the pot's anchor): a piece flung off is lost matrix, and held
+/// where it is it cannot leave the guarded domain. `held` is asked for only when some pot
+/// sphere is outside. Returns how many were newly held.
+fn hold_strays(
+    p: &mut Particles,
+    n_soil: u32,
+    scene: &PlantingSpace,
+    held: impl FnOnce() -> Vec<u32>,
+) -> usize {
+    let out: Vec<usize> = (0..p.len())
+        .filter(|&k| p.id[k] >= n_soil && p.inv_mass[k] > 0.0 && !scene.holds(p.position[k]))
+        .collect();
+    if out.is_empty() {
+        return 0;
+    }
+    let held = held();
+    let mut newly = 0;
+    for k in out {
+        if held.binary_search(&p.id[k]).is_err() {
+            p.fix(k);
+            newly += 1;
+        }
+    }
+    newly
 }
 
 fn bin(material: u16, length: f64, width: f64, rim: f64) -> Vec<Wall> {
@@ -913,6 +978,12 @@ impl Experiment for Transplant<'_> {
             camera: side_view(recipe.soil.length, surface, hole_centre.y),
             section_y: hole_centre.y,
             frame_every,
+            scene: PlantingSpace::new(
+                recipe.soil.length,
+                recipe.soil.width,
+                surface,
+                spec.stray_beyond,
+            ),
             facts,
         });
         Ok(Stepping {
@@ -927,9 +998,17 @@ impl Experiment for Transplant<'_> {
         })
     }
 
-    fn before_step(&mut self, world: &mut World, _at: Moment) -> Result<(), RunError> {
+    fn before_step(&mut self, world: &mut World, at: Moment) -> Result<(), RunError> {
+        let beyond = self.settings.transplant.stray_beyond;
         let on = self.running()?;
         on.coupling.before_step(world, on.dt);
+        if beyond > 0.0 && at.step.is_multiple_of(STRAY_CHECK_EVERY) {
+            let anchor = on.balance.anchor().to_vec();
+            let bonds = &world.bonds;
+            hold_strays(&mut world.particles, on.n_soil, &on.scene, || {
+                bonds.bonded_components(&anchor)
+            });
+        }
         Ok(())
     }
 
@@ -1152,6 +1231,10 @@ impl Experiment for Transplant<'_> {
             json!((on.surface - ph.lowest_tip_z) * 1e3),
         );
         obs.insert("bonds_broken".into(), json!(world.bonds.broken_count()));
+        let flung = (0..p.len())
+            .filter(|&k| p.id[k] >= on.n_soil && p.inv_mass[k] == 0.0)
+            .count();
+        obs.insert("pot_spheres_flung_off".into(), json!(flung));
         obs.insert(
             "soil_awake_at_end".into(),
             json!(on.n_soil as usize - world.sleeping),
@@ -1329,5 +1412,38 @@ mod tests {
         assert_eq!(anchor_bin_edges(&mut p, 5, length, width), 4);
         let fixed: Vec<bool> = (0..p.len()).map(|k| p.inv_mass[k] == 0.0).collect();
         assert_eq!(fixed, [true, true, true, true, false, false]);
+    }
+
+    #[test]
+    fn a_pot_piece_flung_out_of_the_scene_and_broken_off_is_held_still() {
+        // A 0.1 × 0.08 m bin, its surface at 0.05 m, a 0.3 m margin.
+        let scene = PlantingSpace::new(0.1, 0.08, 0.05, 0.3);
+        let mut p = Particles::new();
+        p.push(Vec3::new(-0.5, 0.04, 0.05), 0.003, 0, 1500.0); // soil, out: not pot
+        for (c, v) in [
+            (Vec3::new(0.05, 0.04, 0.30), 1.0),  // in the cup above the bin
+            (Vec3::new(0.45, 0.04, 0.05), 6.0),  // flung off along x, broken off
+            (Vec3::new(0.05, -0.35, 0.05), 6.0), // flung off along y, still bonded
+            (Vec3::new(0.05, 0.04, 1.40), 6.0),  // flung high, broken off
+        ] {
+            let id = p.push(c, 0.0013, 1, 700.0);
+            p.velocity[id as usize] = Vec3::new(v, 0.0, 0.0);
+        }
+        let mut asked = 0;
+        let newly = hold_strays(&mut p, 1, &scene, || {
+            asked += 1;
+            vec![1, 3]
+        });
+        assert_eq!((newly, asked), (2, 1));
+        let fixed: Vec<bool> = (0..p.len()).map(|k| p.inv_mass[k] == 0.0).collect();
+        assert_eq!(fixed, [false, false, true, false, true]);
+        assert_eq!(p.velocity[2], Vec3::ZERO);
+        // Held ones are not counted again; with none outside the bonds are not looked at.
+        let again = hold_strays(&mut p, 1, &scene, || vec![1, 3]);
+        assert_eq!(again, 0);
+        let mut inside = Particles::new();
+        inside.push(Vec3::new(0.05, 0.04, 0.05), 0.0013, 1, 700.0);
+        let none = hold_strays(&mut inside, 0, &scene, || panic!("no bonds needed"));
+        assert_eq!(none, 0);
     }
 }

@@ -3,7 +3,8 @@
 //! Co-simulation of transplanting machines: a discrete-element (DEM) solver of soil and
 //! plug-seedling pots coupled every step to a planter mechanism read from URDF and stepped by
 //! rapier, with the experiments of a planter study built on them (drops on a pressure film,
-//! bounces, the incline, the transplanting pass), the calibration of its contact parameters,
+//! bounces, the incline, the firmness tester, the transplanting pass), the calibration of its
+//! contact parameters,
 //! studies over speeds and depths, and a results document that sets every prediction beside
 //! the study's measurements.
 //!
@@ -44,7 +45,7 @@
 //! - [`scenario`] — the scenario file: the keys every kind shares, their checks, particle
 //!   blocks, walls, the time step and guards; experiment kinds register themselves by name
 //!   in [`scenario::kinds`] and parse their own tables.
-//! - [`experiments`] — the kinds (settle, drop, bounce, incline, drop series, transplant),
+//! - [`experiments`] — the kinds (settle, drop, bounce, incline, drop series, firmness, transplant),
 //!   each a set of hooks on the one loop of [`experiments::run_loop`], which owns cadence,
 //!   series, frames, progress, checkpoints and the summary; [`experiments::control`] steers a run from
 //!   outside (checkpoints, interrupts, resume).

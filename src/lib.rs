@@ -4,9 +4,8 @@
 //! plug-seedling pots coupled every step to a planter mechanism read from URDF and stepped by
 //! rapier, with the experiments of a planter study built on them (drops on a pressure film,
 //! bounces, the incline, the firmness tester, the transplanting pass), the calibration of its
-//! contact parameters,
-//! studies over speeds and depths, and a results document that sets every prediction beside
-//! the study's measurements.
+//! contact parameters, studies over speeds and depths, and a results document that sets
+//! every prediction beside the study's measurements.
 //!
 //! ## Map of modules, from the solver up
 //! - [`dem`] — the solver. It knows nothing of pots, planters or calibration.

@@ -374,3 +374,111 @@ fn velocity_dependent_restitution_follows_its_power_law_within_2_percent() {
         }
     }
 }
+
+/// A sphere of radius R hitting the floor at 1 m/s, `angle_deg` from the normal, through the
+/// contact law `interaction` (gravity off): the tangential and normal impulses the floor gave
+/// it, (J_t, J_n, J_n⁺) with J_n⁺ the impulse of the compressive part of the normal force only.
+fn oblique_impulses(interaction: &str, angle_deg: f64) -> (f64, f64, f64) {
+    let t = table(interaction);
+    let m = t.material(0).clone();
+    let pe = PairElastic::of(&m, &m);
+    let mass = m.density * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
+    let a = angle_deg.to_radians();
+    let v = Vec3::new(a.sin(), 0.0, -a.cos());
+    let tc = hertz_contact_time(mass, R, pe.effective_youngs, a.cos());
+    let dt = tc / 200.0;
+    let mut p = Particles::new();
+    p.push(Vec3::new(0.0, 0.0, R + 0.5 * a.cos() * dt), R, 0, m.density);
+    p.velocity[0] = v;
+    let floor = Wall::plane("floor", 0, Vec3::ZERO, Vec3::Z);
+    let mut w = world(t, p, vec![floor], dt, Vec3::ZERO);
+    let (mut jt, mut jn, mut jn_plus) = (0.0, 0.0, 0.0);
+    for _ in 0..2000 {
+        w.step().unwrap();
+        // The force on the floor is minus the force on the sphere.
+        let f = -w.walls[0].force;
+        jt += f.x.abs() * dt;
+        jn += f.z * dt;
+        jn_plus += f.z.max(0.0) * dt;
+    }
+    assert!(
+        w.particles.velocity[0].z > 0.0,
+        "{interaction} at {angle_deg}°: the sphere must rebound"
+    );
+    (jt, jn, jn_plus)
+}
+
+/// The Coulomb bound over a whole oblique impact: with `friction_cap = "compressive"` the
+/// tangential impulse never exceeds μ_s times the compressive normal impulse, and with the
+/// normal force clamped at zero (nothing pulls) μ_s times the normal impulse itself, at
+/// glancing angles where the contact slides throughout; the default rule (μ_s |F_n|,
+/// "strict") lets the damper's pull late in the contact carry friction and exceeds both.
+#[test]
+fn an_oblique_impact_takes_no_more_tangential_impulse_than_mu_times_the_normal() {
+    let mu = 0.4;
+    for angle in [60.0, 70.0, 80.0] {
+        let law =
+            format!("restitution = 0.45\nstatic_friction = {mu}\nfriction_cap = \"compressive\"");
+        let (jt, jn, jn_plus) = oblique_impulses(&law, angle);
+        eprintln!(
+            "{angle}°: J_t/J_n⁺ {:.4}, J_t/J_n {:.4}",
+            jt / jn_plus,
+            jt / jn
+        );
+        assert!(
+            jt <= mu * jn_plus * (1.0 + 1e-9),
+            "{angle}°: J_t/J_n⁺ = {} > μ {mu} (J_t/J_n = {})",
+            jt / jn_plus,
+            jt / jn
+        );
+        let clamped = format!("{law}\nnormal_force = \"clamped\"");
+        let (jt, jn, jn_plus) = oblique_impulses(&clamped, angle);
+        assert_eq!(jn, jn_plus, "clamped: the normal force never pulls");
+        assert!(
+            jt <= mu * jn * (1.0 + 1e-9),
+            "{angle}°, clamped: J_t/J_n = {} > μ {mu}",
+            jt / jn
+        );
+        // Sliding throughout at these angles: the bound is reached, not merely respected.
+        assert!(jt > 0.95 * mu * jn, "{angle}°: J_t/J_n = {}", jt / jn);
+    }
+    let (jt, _, jn_plus) =
+        oblique_impulses(&format!("restitution = 0.45\nstatic_friction = {mu}"), 80.0);
+    eprintln!("80°, strict: J_t/J_n⁺ {:.4}", jt / jn_plus);
+    assert!(
+        jt > mu * jn_plus * 1.01,
+        "the |F_n| rule at 80°: J_t/J_n⁺ = {}",
+        jt / jn_plus
+    );
+}
+
+/// With JKR adhesion `friction_cap = "commercial"` counts the load from the pull-off, as the
+/// commercial code does: a contact pressed lightly or held at a small gap (net normal force
+/// near zero or pulling) carries friction μ_s (F_n − F_att + 3πγR*) while it slides.
+#[test]
+fn an_adhesive_contact_counts_its_friction_load_from_the_pull_off() {
+    use dibble::dem::contact::ContactHistory;
+    let (mu, gamma) = (0.5, 0.5);
+    let t = table(&format!(
+        "law = \"hertz_mindlin_jkr\"\nrestitution = 0.5\nstatic_friction = {mu}\nsurface_energy = {gamma}\nfriction_cap = \"commercial\""
+    ));
+    let law = t.interaction(0, 0).unwrap().contact.clone();
+    let r = 1e-3;
+    let pull_off = 3.0 * std::f64::consts::PI * gamma * r;
+    // Sliding along x at a small overlap, where the net normal force is about zero.
+    for overlap in [-1e-7, 0.0, 2e-7, 1e-6] {
+        let mut h = ContactHistory::default();
+        h.flags |= ContactHistory::TOUCHED;
+        let g = common::contact_geometry(overlap, r, Vec3::new(1.0, 0.0, 0.0));
+        let f = law.force(&g, &mut h);
+        assert!(f.active, "δ {overlap:e}");
+        let tangential = f.force.x.abs();
+        let bound = mu * (f.normal_force + pull_off);
+        assert!(
+            (tangential - bound).abs() <= 1e-9 * bound.max(1e-12),
+            "δ {overlap:e}: |F_t| {tangential:e} against μ (F_n + F_po) {bound:e} (F_n {:e})",
+            f.normal_force
+        );
+        assert!(tangential > 0.0);
+    }
+}

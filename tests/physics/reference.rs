@@ -15,6 +15,10 @@ use std::f64::consts::PI;
 /// How the Coulomb cap bounds the tangential force.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FrictionCap {
+    /// |spring + damping| ≤ μ_s max(F_n, 0).
+    Compressive,
+    /// |spring + damping| ≤ μ_s max(F_n + adhesive support, 0).
+    FromPullOff,
     /// |spring + damping| ≤ μ_s |F_n|.
     Strict,
     /// |spring| ≤ μ_s |F_n|; damping added only while sticking (LIGGGHTS).
@@ -93,8 +97,9 @@ impl HertzMindlin {
         (2.0 / 3.0 * sn * overlap, sn)
     }
 
-    /// Tangential force on i for a repulsive normal force `normal_force`, updating the spring;
-    /// `sqrt_rd` is √(R*δ) (or the contact radius a), `q` is √(sqrt_rd · m*).
+    /// Tangential force on i for a repulsive normal force `normal_force` and what an
+    /// adhesion adds to the friction load (`support`: pull-off less attraction), updating the
+    /// spring; `sqrt_rd` is √(R*δ) (or the contact radius a), `q` is √(sqrt_rd · m*).
     #[inline]
     pub fn tangential(
         &self,
@@ -102,13 +107,19 @@ impl HertzMindlin {
         sqrt_rd: f64,
         q: f64,
         normal_force: f64,
+        support: f64,
         history: &mut ContactHistory,
     ) -> (Vec3, f64) {
         let n = g.normal;
         let vt = g.relative_velocity - n * g.relative_velocity.dot(n);
         let st = 8.0 * self.effective_shear * sqrt_rd;
         let damping = vt * (-self.damping_factor * self.sqrt_8g * q);
-        let cap = self.static_friction * normal_force.abs();
+        let load = match self.cap {
+            FrictionCap::Compressive => normal_force.max(0.0),
+            FrictionCap::FromPullOff => (normal_force + support).max(0.0),
+            FrictionCap::Strict | FrictionCap::SpringOnly => normal_force.abs(),
+        };
+        let cap = self.static_friction * load;
         let cap2 = cap * cap;
         // `spring` is the spring force on i; `scale_history` maps a change of it back to the
         // stored quantity (the force itself, or the displacement ξ = −F/S_t).
@@ -127,7 +138,7 @@ impl HertzMindlin {
         };
         let mut ratio = 1.0;
         let ft = match self.cap {
-            FrictionCap::Strict => {
+            FrictionCap::Compressive | FrictionCap::FromPullOff | FrictionCap::Strict => {
                 let trial = spring + damping;
                 let t2 = trial.length_squared();
                 if t2 > cap2 {
@@ -173,6 +184,19 @@ impl HertzMindlin {
         contact_radius: f64,
         history: &mut ContactHistory,
     ) -> ContactForce {
+        self.damped_with_support(g, elastic, contact_radius, 0.0, history)
+    }
+
+    /// [`HertzMindlin::damped`] with what an adhesion adds to the friction load (`support`).
+    #[inline]
+    pub fn damped_with_support(
+        &self,
+        g: &ContactGeometry,
+        elastic: f64,
+        contact_radius: f64,
+        support: f64,
+        history: &mut ContactHistory,
+    ) -> ContactForce {
         let n = g.normal;
         let q = (contact_radius * g.effective_mass).sqrt();
         let approach = g.relative_velocity.dot(n);
@@ -180,7 +204,7 @@ impl HertzMindlin {
         if self.clamp_tensile && fnorm < 0.0 {
             fnorm = 0.0;
         }
-        let (ft, st) = self.tangential(g, contact_radius, q, fnorm, history);
+        let (ft, st) = self.tangential(g, contact_radius, q, fnorm, support, history);
         history.flags |= ContactHistory::TOUCHED;
         ContactForce {
             force: ft - n * fnorm,
@@ -366,12 +390,28 @@ impl ContactLaw for HertzMindlinJkr {
         // δ_H = a²/R*, written so that γ = 0 gives δ_H = δ exactly.
         let mut hertz_geometry = *g;
         hertz_geometry.overlap = overlap + self.gap_coefficient * a.sqrt();
-        let mut contact = self.hertz.force(&hertz_geometry, history);
+        // The friction load counts from the pull-off 3πγR*, less the attraction.
+        let adhesion = self.adhesion_coefficient * a * a.sqrt();
+        let support = if self.adhesion_coefficient > 0.0 {
+            3.0 * PI * self.surface_energy * g.effective_radius - adhesion
+        } else {
+            0.0
+        };
+        let mut contact = if hertz_geometry.overlap <= 0.0 {
+            *history = ContactHistory::default();
+            ContactForce::default()
+        } else {
+            let sqrt_rd = (g.effective_radius * hertz_geometry.overlap).sqrt();
+            let (elastic, _) = self
+                .hertz
+                .elastic(hertz_geometry.overlap, g.effective_radius);
+            self.hertz
+                .damped_with_support(&hertz_geometry, elastic, sqrt_rd, support, history)
+        };
         if !contact.active {
             return contact;
         }
         if self.adhesion_coefficient > 0.0 {
-            let adhesion = self.adhesion_coefficient * a * a.sqrt();
             contact.normal_force -= adhesion;
             // The force on i is −n F_n: attraction pulls i along n.
             contact.force += g.normal * adhesion;

@@ -227,7 +227,17 @@ where
             };
             let fnorm = damping.normal_force(elastic, q, approach, impact_speed);
             let factor = damping.tangential_factor(q, impact_speed);
-            let (ft, st) = tangential.force(g, contact_radius, factor, fnorm, history);
+            let attraction = if adhesion.attracts() {
+                adhesion.attraction(&engaged)
+            } else {
+                0.0
+            };
+            let support = if adhesion.attracts() {
+                adhesion.pull_off(g.effective_radius) - attraction
+            } else {
+                0.0
+            };
+            let (ft, st) = tangential.force(g, contact_radius, factor, fnorm, support, history);
             history.flags |= ContactHistory::TOUCHED;
             let mut contact = ContactForce {
                 force: ft - n * fnorm,
@@ -236,7 +246,6 @@ where
                 active: true,
             };
             if adhesion.attracts() {
-                let attraction = adhesion.attraction(&engaged);
                 contact.normal_force -= attraction;
                 // The force on i is −n F_n: attraction pulls i along n.
                 contact.force += n * attraction;

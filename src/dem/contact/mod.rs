@@ -17,7 +17,8 @@
 //! adhesion, the Hertz-equivalent overlap a²/R* with JKR); the normal curve gives the elastic
 //! force and the contact radius a there; the damping adds the normal damper scaled by
 //! √(2E*a m*) (and clamps); the tangential sub-model updates its spring with the tangential
-//! damper and caps it by the repulsive normal force; last the adhesion's attraction is added.
+//! damper and caps it by the repulsive normal force (`friction_cap` says how); last the
+//! adhesion's attraction is added.
 //! The world then hands the resulting force to the rolling law, if any. Twisting has no role
 //! of its own: `epsd` resists twist about the normal with its rolling spring and dashpot
 //! (`rolling_torsion`, on by default); the other rolling laws and the contact leave twist free.

@@ -254,6 +254,13 @@ impl Adhesion for Jkr {
         self.adhesion_coefficient > 0.0
     }
 
+    /// 3πγR*, JKR's pull-off under load control (what the commercial code writes
+    /// 2 F_pullout, with its F_pullout = 3/2 πγR*).
+    #[inline(always)]
+    fn pull_off(&self, effective_radius: f64) -> f64 {
+        3.0 * std::f64::consts::PI * self.surface_energy * effective_radius
+    }
+
     #[inline(always)]
     fn attraction(&self, engaged: &Engaged) -> f64 {
         let a = engaged.contact_radius;

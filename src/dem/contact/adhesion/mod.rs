@@ -47,6 +47,13 @@ pub trait Adhesion: Send + Sync + std::fmt::Debug {
     fn attracts(&self) -> bool;
     /// The attraction (N, ≥ 0) of an engaged contact, subtracted from the normal force.
     fn attraction(&self, engaged: &Engaged) -> f64;
+    /// The pull-off force (N, ≥ 0) of a pair of effective radius `effective_radius`: the
+    /// most tensile net normal force its curve reaches, from which the friction cap counts
+    /// the normal load (see [`crate::dem::contact::tangential::mindlin`]); 0 without
+    /// attraction.
+    fn pull_off(&self, _effective_radius: f64) -> f64 {
+        0.0
+    }
     /// Largest gap (m) at which a pair of particles up to `max_radius` still interacts.
     fn max_gap(&self, max_radius: f64) -> f64;
     /// Upper bound of the kinetic energy (J) one contact between particles up to

@@ -7,12 +7,26 @@
 //! Two choices are explicit parameters because they change results:
 //! - `tangential_spring = "incremental" | "displacement"`: what the history stores, the
 //!   spring force (default) or LIGGGHTS' tangential displacement ξ with F_t = −S_t(δ) ξ.
-//! - `friction_cap = "strict" | "spring"`: "strict" (default) bounds spring + damping by
-//!   μ_s |F_n|; "spring" is LIGGGHTS' rule: the spring alone is compared with μ_s |F_n|; when
-//!   it slides the force is the capped spring, when it sticks the damping is added on top, so
-//!   a sticking contact can carry more than μ_s times the normal force.
+//! - `friction_cap = "strict" | "compressive" | "commercial" | "spring"`: what bounds
+//!   spring + damping. "strict" (default) is μ_s |F_n|: the damper's pull late in an impact
+//!   (F_n < 0) counts as load, so an oblique impact's tangential impulse can exceed μ_s times
+//!   its normal impulse (0.416 of the compressive impulse at μ_s 0.4, 80°).
+//!   "compressive" is μ_s times the compressive normal load,
+//!   max(F_n, 0): late in an impact the normal damper can outweigh the elastic force and pull
+//!   (F_n < 0), and a contact that pulls carries no friction, so an oblique impact's
+//!   tangential impulse stays within μ_s of its compressive normal impulse. "commercial" is
+//!   the same where no adhesion attracts; with one it counts the load from the adhesion's
+//!   pull-off, as the commercial code of the study does with JKR: μ_s max(F_n − F_att + F_po,
+//!   0), F_att the attraction and F_po = 3πγR* (the code's 2 F_pullout), so an adhesive
+//!   contact holds friction until it is pulled to its pull-off. Neither is the default yet:
+//!   every shipped result would move with it, and under "commercial" the calibration
+//!   suite's diagnosis of synthetic data with a hidden plastic soil surface ranks moisture
+//!   first (an adhesion change then also changes friction).
+//!   "spring" is LIGGGHTS' rule: the spring alone is compared with μ_s |F_n|; when it slides
+//!   the force is the capped spring, when it sticks the damping is added on top, so a
+//!   sticking contact can carry more than μ_s times the normal force.
 //!
-//! |F_n| is the repulsive normal force of the contact (elastic + damping, after any clamp),
+//! F_n is the repulsive normal force of the contact (elastic + damping, after any clamp),
 //! without an adhesion's attraction.
 //!
 //! ```
@@ -46,6 +60,10 @@ use crate::dem::contact::{
 /// How the Coulomb cap bounds the tangential force.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FrictionCap {
+    /// |spring + damping| ≤ μ_s max(F_n, 0).
+    Compressive,
+    /// |spring + damping| ≤ μ_s max(F_n + adhesive support, 0): counted from the pull-off.
+    FromPullOff,
     /// |spring + damping| ≤ μ_s |F_n|.
     Strict,
     /// |spring| ≤ μ_s |F_n|; damping added only while sticking (LIGGGHTS).
@@ -113,13 +131,19 @@ impl Tangential for Mindlin {
         contact_radius: f64,
         damping_factor: f64,
         normal_force: f64,
+        adhesive_support: f64,
         history: &mut ContactHistory,
     ) -> (Vec3, f64) {
         let n = g.normal;
         let vt = g.relative_velocity - n * g.relative_velocity.dot(n);
         let st = 8.0 * self.effective_shear * contact_radius;
         let damping = vt * damping_factor;
-        let cap = self.static_friction * normal_force.abs();
+        let load = match self.cap {
+            FrictionCap::Compressive => normal_force.max(0.0),
+            FrictionCap::FromPullOff => (normal_force + adhesive_support).max(0.0),
+            FrictionCap::Strict | FrictionCap::SpringOnly => normal_force.abs(),
+        };
+        let cap = self.static_friction * load;
         let cap2 = cap * cap;
         // `spring` is the spring force on i; `displacement`, in the displacement form, the
         // stored ξ (F = −S_t ξ) that a cap rescales with it.
@@ -138,7 +162,7 @@ impl Tangential for Mindlin {
         };
         let mut ratio = 1.0;
         let ft = match self.cap {
-            FrictionCap::Strict => {
+            FrictionCap::Compressive | FrictionCap::FromPullOff | FrictionCap::Strict => {
                 let trial = spring + damping;
                 let t2 = trial.length_squared();
                 if t2 > cap2 {
@@ -173,15 +197,22 @@ impl Tangential for Mindlin {
 
 fn build(ctx: &LawContext, p: &mut ParamReader) -> Result<TangentialModel, String> {
     let mu = p.number_in("static_friction", 0.0, false, f64::INFINITY)?;
-    let cap = p.choice_or("friction_cap", "strict", &["strict", "spring"])?;
+    let cap = p.choice_or(
+        "friction_cap",
+        "strict",
+        &["strict", "compressive", "commercial", "spring"],
+    )?;
     let spring = p.choice_or(
         "tangential_spring",
         "incremental",
         &["incremental", "displacement"],
     )?;
     let mut tangential = Mindlin::new(ctx.elastic.effective_shear, mu);
-    if cap == "spring" {
-        tangential = tangential.with_friction_cap(FrictionCap::SpringOnly);
+    match cap {
+        "spring" => tangential = tangential.with_friction_cap(FrictionCap::SpringOnly),
+        "compressive" => tangential = tangential.with_friction_cap(FrictionCap::Compressive),
+        "commercial" => tangential = tangential.with_friction_cap(FrictionCap::FromPullOff),
+        _ => {}
     }
     if spring == "displacement" {
         tangential = tangential.with_tangential_spring(TangentialSpring::Displacement);
@@ -192,7 +223,7 @@ fn build(ctx: &LawContext, p: &mut ParamReader) -> Result<TangentialModel, Strin
 inventory::submit! {
     SubModel {
         name: "mindlin",
-        summary: "Mindlin no-slip spring S_t = 8 G* a, incremental or displacement history, Coulomb cap (strict or spring alone)",
+        summary: "Mindlin no-slip spring S_t = 8 G* a, incremental or displacement history, Coulomb cap (on the compressive load, that load counted from the pull-off, on |F_n|, or on the spring alone)",
         build: Builder::Tangential(build),
     }
 }

@@ -14,14 +14,17 @@ pub trait Tangential: Send + Sync + std::fmt::Debug {
     fn name(&self) -> &'static str;
     /// Tangential force on i and tangential stiffness, updating the spring in `history`:
     /// `contact_radius` is the normal curve's a, `damping_factor` the tangential damping force
-    /// per unit relative tangential velocity, `normal_force` the repulsive normal force that
-    /// bounds friction.
+    /// per unit relative tangential velocity, `normal_force` the repulsive normal force
+    /// (elastic and damping, without an adhesion's attraction) and `adhesive_support` what
+    /// an adhesion adds to the load that bounds friction (its pull-off less its attraction;
+    /// 0 without adhesion).
     fn force(
         &self,
         g: &ContactGeometry,
         contact_radius: f64,
         damping_factor: f64,
         normal_force: f64,
+        adhesive_support: f64,
         history: &mut ContactHistory,
     ) -> (Vec3, f64);
 }

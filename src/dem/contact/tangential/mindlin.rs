@@ -19,9 +19,12 @@
 //!   pull-off, as the commercial code of the study does with JKR: μ_s max(F_n − F_att + F_po,
 //!   0), F_att the attraction and F_po = 3πγR* (the code's 2 F_pullout), so an adhesive
 //!   contact holds friction until it is pulled to its pull-off. Neither is the default yet:
-//!   every shipped result would move with it, and under "commercial" the calibration
-//!   suite's diagnosis of synthetic data with a hidden plastic soil surface ranks moisture
-//!   first (an adhesion change then also changes friction).
+//!   every shipped result would move with it, and under either the calibration suite's
+//!   diagnosis of synthetic data with a hidden plastic soil surface (a yield of the pot–soil
+//!   contact) ranks another effect first: hysteretic contact under "compressive" (the other
+//!   plastic pot–soil contact; with friction no longer carried while the damper pulls, the
+//!   two differ less in the rebound), moisture under "commercial" (an adhesion change then
+//!   also changes friction).
 //!   "spring" is LIGGGHTS' rule: the spring alone is compared with μ_s |F_n|; when it slides
 //!   the force is the capped spring, when it sticks the damping is added on top, so a
 //!   sticking contact can carry more than μ_s times the normal force.

@@ -21,10 +21,9 @@
 //!   contact holds friction until it is pulled to its pull-off. Neither is the default yet:
 //!   every shipped result would move with it, and under either the calibration suite's
 //!   diagnosis of synthetic data with a hidden plastic soil surface (a yield of the pot–soil
-//!   contact) ranks another effect first: hysteretic contact under "compressive" (the other
-//!   plastic pot–soil contact; with friction no longer carried while the damper pulls, the
-//!   two differ less in the rebound), moisture under "commercial" (an adhesion change then
-//!   also changes friction).
+//!   contact) ranks another effect first: hysteretic contact (the other plastic pot–soil
+//!   contact) under "compressive", moisture under "commercial" (an adhesion change then also
+//!   changes friction).
 //!   "spring" is LIGGGHTS' rule: the spring alone is compared with μ_s |F_n|; when it slides
 //!   the force is the capped spring, when it sticks the damping is added on top, so a
 //!   sticking contact can carry more than μ_s times the normal force.

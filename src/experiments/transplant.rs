@@ -8,8 +8,9 @@
 //!
 //! Two variants (`planter_enters_hole`): the planter enters the soil and makes the hole, or
 //! the hole is made beforehand (every soil sphere the carrying cup and its jaws would touch
-//! on their scheduled path removed) and the planter passes `no_entry_clearance` above the
-//! surface, releasing the pot into it.
+//! on their scheduled way down to the lowest point removed, the jaws' opening there
+//! included: the hole the entering planter holds open as the pot drops) and the planter
+//! passes `no_entry_clearance` above the surface, releasing the pot into it.
 //!
 //! The planter is placed by the experiment: its root is shifted so that the carrying cup's
 //! tip reaches its next lowest point at `depth` below the surface, over the middle of the
@@ -533,8 +534,9 @@ fn hangs_from(model: &UrdfModel, link: usize, ancestor: usize) -> bool {
 }
 
 /// Removes from `soil` every sphere that the carrying cup (the link `cup` and every link
-/// hanging from it) touches anywhere on its scheduled path over `window` seconds: the hole
-/// the planter would punch, made before the run. Returns how many were removed.
+/// hanging from it) touches anywhere on its scheduled path over `window` seconds from the
+/// mechanism's clock: the hole the planter would punch, made before the run. Returns how
+/// many were removed.
 fn carve_swept_hole(
     mechanism: &Mechanism,
     cup: usize,
@@ -800,10 +802,13 @@ impl Experiment for Transplant<'_> {
                 .parent_joint
                 .ok_or_else(|| format!("{at}: the tip link has no parent joint"))?]
             .parent;
+            // The hole the entering planter holds open when the pot drops: what the cup and
+            // its jaws sweep from the start to the lowest point (the way down with the jaws
+            // shut, then their opening); the rise with the jaws open cuts no new hole.
             let removed = carve_swept_hole(
                 &placed,
                 cup,
-                duration,
+                t_low - t_start,
                 0.5 * soil_radius,
                 &mut soil_particles,
             );

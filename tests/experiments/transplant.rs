@@ -1,6 +1,7 @@
 //! The reduced transplanting run (scenarios/transplant-reduced.toml): the pot loses some but
 //! not all of its matrix and lands below the surface, no particle gets inside a planter wall
-//! at any step of the pass, a deeper pass takes larger loads, the run is the same bit for
+//! at any step of the pass, a deeper pass takes larger loads, a planter that does not enter
+//! drops the pot into a carved hole and takes no soil load, the run is the same bit for
 //! bit on one thread and on two and when stopped and resumed from its checkpoint, and a
 //! malformed `[transplant]` or `[mechanism]` table is refused naming the file and the key.
 
@@ -157,5 +158,34 @@ fn a_deeper_pass_takes_a_larger_vertical_force_and_draft() {
         deep.1 > shallow.1,
         "draft {deep:?} at 50 mm, {shallow:?} at 30 mm"
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_planter_not_entering_releases_the_pot_into_a_ready_hole_and_takes_no_soil_load() {
+    // Table 7's second case on the reduced pass: the hole is carved beforehand (what the cup
+    // sweeps down to its lowest point) and the planter passes above the surface.
+    let dir = temp_dir("transplant-no-entry");
+    let s = Scenario::load(&reduced(&dir, |t| {
+        t.replacen(
+            "planter_enters_hole = true",
+            "planter_enters_hole = false",
+            1,
+        )
+    }))
+    .expect("valid scenario");
+    let summary = run_on(2, &s, &dir.join("out"));
+    let obs = &summary.observables;
+    let removed = obs["soil_removed_for_hole"].as_u64().unwrap();
+    assert!(removed > 50, "{removed} spheres carved for the hole");
+    // The pot falls below the surface, into the hole.
+    assert!(obs["phase_times_s"]["pot_in_hole"].is_number(), "{obs:?}");
+    assert!(obs["phase_times_s"]["tip_in_soil"].is_null(), "{obs:?}");
+    // Only the pot touches the planter: a few newtons at most, where the entering pass
+    // takes about a kilonewton.
+    let vertical = obs["peak_vertical_force_n"].as_f64().unwrap();
+    assert!(vertical < 10.0, "peak vertical force {vertical} N");
+    let loss = obs["matrix_loss_pct"].as_f64().unwrap();
+    assert!((0.0..100.0).contains(&loss), "matrix loss {loss} %");
     let _ = std::fs::remove_dir_all(&dir);
 }

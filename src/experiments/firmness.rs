@@ -87,7 +87,8 @@ pub struct FirmnessSpec {
     #[serde(default = "default_start_gap")]
     pub start_gap: f64,
     /// The bed sleeps once at rest and wakes where the tip or a moving neighbour disturbs
-    /// it (faster; the far bed is held as it lies).
+    /// it (the far bed is held as it lies; on the test's small bed the disturbance wakes it
+    /// all and the reading stays within 5 %).
     #[serde(default)]
     pub soil_sleeps: bool,
     /// The soil bed (the drop tests' `soil` keys and defaults).

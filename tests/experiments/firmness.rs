@@ -1,7 +1,8 @@
 //! The firmness tester on a small bed (60 × 60 × 40 mm, R = 3 mm, a 60° cone of 12.83 mm):
 //! it reads nothing before the tip meets the bed and a reading that grows with depth after;
-//! a bed whose bonds are ten times stiffer and stronger reads firmer; the run is the same bit
-//! for bit on one thread and on two; bad settings are refused naming the file and the key.
+//! a bed whose bonds are ten times stiffer and stronger reads firmer; a bed left asleep until
+//! disturbed reads the same within 5 %; the run is the same bit for bit on one thread and on
+//! two; bad settings are refused naming the file and the key.
 
 use dibble::experiments::{self, RunOptions, Summary};
 use dibble::scenario::Scenario;
@@ -149,6 +150,16 @@ fn a_bed_with_stiffer_stronger_bonds_reads_firmer_and_one_and_two_threads_agree(
         serde_json::to_string(&one.observables).unwrap(),
         serde_json::to_string(&two.observables).unwrap(),
         "one and two threads"
+    );
+    // Asleep until the tip or a moving neighbour wakes it, the bed reads the same within
+    // its stick–slip scatter.
+    let sleeping = load(&dir, "sleeping", 1.0, "soil_sleeps = true").unwrap();
+    let sleeping = run_on(2, &sleeping, &dir.join("sleeping"));
+    let asleep_reading = sleeping.observables["firmness_n_cm2"].as_f64().unwrap();
+    eprintln!("firmness {reading:.2} N/cm², the bed asleep {asleep_reading:.2} N/cm²");
+    assert!(
+        (asleep_reading - reading).abs() < 0.05 * reading,
+        "asleep {asleep_reading} N/cm² against {reading} N/cm²"
     );
     // The same bed (bonds are formed after the cached bed is read) with bonds ten times
     // stiffer and stronger.

@@ -123,13 +123,13 @@ impl RootStrands {
     }
 }
 
-fn default_bond_factor() -> f64 {
+pub(crate) fn default_bond_factor() -> f64 {
     1.05
 }
-fn default_relax_speed() -> f64 {
+pub(crate) fn default_relax_speed() -> f64 {
     1e-3
 }
-fn default_relax_time() -> f64 {
+pub(crate) fn default_relax_time() -> f64 {
     0.2
 }
 
@@ -345,7 +345,6 @@ pub struct PotOnSoil {
 /// one that gives it its mass); the step chosen as [`assemble`] chooses it, for one sphere of
 /// each at its smallest radius.
 pub fn estimated_size(scenario: &Scenario, spec: &PotOnSoilSpec) -> Result<(usize, f64), String> {
-    const LOOSE_PACKING: f64 = 0.6;
     let table = scenario.model.build(&scenario.model_origin)?;
     let material = |name: &str| {
         table
@@ -359,19 +358,7 @@ pub fn estimated_size(scenario: &Scenario, spec: &PotOnSoilSpec) -> Result<(usiz
     let soil_density = table.material(soil_m).density;
     let cache = cache_dir(scenario, spec);
     let sphere = |r: f64| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
-    let soil_path = snapshot::cached_path(&cache, "soil", &soil_recipe(scenario, &spec.soil));
-    let soil_particles = match snapshot::load(&soil_path) {
-        Ok(built) => built.len(),
-        Err(_) => {
-            let fraction = spec
-                .soil
-                .compaction
-                .as_ref()
-                .map_or(LOOSE_PACKING, |c| c.target_bulk_density / soil_density);
-            let box_volume = spec.soil.length * spec.soil.width * spec.soil.depth;
-            (fraction * box_volume / sphere(spec.soil.radius)).ceil() as usize
-        }
-    };
+    let soil_particles = estimated_soil_particles(scenario, &cache, &spec.soil, soil_density);
     let pot_recipe = pot_recipe(scenario, &spec.pot);
     let pot_path = snapshot::cached_path(&cache, "pot", &pot_recipe);
     let built_pot = std::fs::read_to_string(pot_path.with_extension("json"))
@@ -393,6 +380,32 @@ pub fn estimated_size(scenario: &Scenario, spec: &PotOnSoilSpec) -> Result<(usiz
     probe.push(Vec3::ZERO, spec.pot.radius, pot_m, pot_density);
     let dt = scenario.time_step(&table, &probe)?.dt;
     Ok((soil_particles + pot_particles, dt))
+}
+
+/// Solid fraction a bed or pot is estimated at when nothing says better.
+const LOOSE_PACKING: f64 = 0.6;
+
+/// The spheres of the soil bed `soil` (particle density `soil_density`), told without
+/// building it: counted from its snapshot in `cache` when built, else from the bin's volume
+/// at the compaction target's solid fraction (0.6 without one).
+pub fn estimated_soil_particles(
+    scenario: &Scenario,
+    cache: &Path,
+    soil: &SoilBedSpec,
+    soil_density: f64,
+) -> usize {
+    let path = snapshot::cached_path(cache, "soil", &soil_recipe(scenario, soil));
+    match snapshot::load(&path) {
+        Ok(built) => built.len(),
+        Err(_) => {
+            let fraction = soil
+                .compaction
+                .as_ref()
+                .map_or(LOOSE_PACKING, |c| c.target_bulk_density / soil_density);
+            let sphere = 4.0 / 3.0 * std::f64::consts::PI * soil.radius.powi(3);
+            (fraction * soil.length * soil.width * soil.depth / sphere).ceil() as usize
+        }
+    }
 }
 
 /// Builds (or reads from the cache) the bed and the pot, bonds them and lets the bed come to

@@ -95,13 +95,13 @@ pub struct FirmnessSpec {
     #[serde(default)]
     pub soil: SoilBedSpec,
     /// Pairs closer than this factor × (R_i + R_j) get a bond.
-    #[serde(default = "default_bond_factor")]
+    #[serde(default = "crate::builders::pot_on_soil::default_bond_factor")]
     pub bond_radius_factor: f64,
     /// Longest time the loaded, freshly bonded bed is given to come to rest, s.
-    #[serde(default = "default_relax_time")]
+    #[serde(default = "crate::builders::pot_on_soil::default_relax_time")]
     pub soil_relax_time: f64,
     /// The bed counts as at rest when no particle moves faster than this, m/s.
-    #[serde(default = "default_relax_speed")]
+    #[serde(default = "crate::builders::pot_on_soil::default_relax_speed")]
     pub soil_relax_speed: f64,
     /// Where built soil beds are cached, relative to the scenario (default `cache/`).
     pub cache_dir: Option<String>,
@@ -136,15 +136,6 @@ fn default_tester_material() -> String {
 }
 fn default_start_gap() -> f64 {
     0.002
-}
-fn default_bond_factor() -> f64 {
-    1.05
-}
-fn default_relax_time() -> f64 {
-    0.2
-}
-fn default_relax_speed() -> f64 {
-    1e-3
 }
 
 impl FirmnessSpec {
@@ -293,23 +284,12 @@ impl KindTables for FirmnessSettings {
         let table = scenario.model.build(&scenario.model_origin).ok()?;
         let soil_m = table.index_of(&f.soil.material)?;
         let density = table.material(soil_m).density;
-        let path = crate::builders::snapshot::cached_path(
+        let particles = crate::builders::pot_on_soil::estimated_soil_particles(
+            scenario,
             &cache_dir(scenario, f),
-            "soil",
-            &soil_recipe(scenario, &f.soil),
+            &f.soil,
+            density,
         );
-        let particles = match crate::builders::snapshot::load(&path) {
-            Ok(built) => built.len(),
-            Err(_) => {
-                let fraction = f
-                    .soil
-                    .compaction
-                    .as_ref()
-                    .map_or(0.6, |c| c.target_bulk_density / density);
-                let sphere = 4.0 / 3.0 * std::f64::consts::PI * f.soil.radius.powi(3);
-                (fraction * f.soil.length * f.soil.width * f.soil.depth / sphere).ceil() as usize
-            }
-        };
         let mut probe = Particles::new();
         probe.push(
             Vec3::ZERO,

@@ -64,6 +64,11 @@ impl PlanterCoupling {
         self.first_wall + k
     }
 
+    /// The indices in the world's walls of all the colliders' walls.
+    pub fn wall_range(&self) -> std::ops::Range<usize> {
+        self.first_wall..self.first_wall + self.mechanism.colliders().len()
+    }
+
     /// Before a DEM step of `dt`: the mechanism steps to the end of it, and every collider
     /// wall is told where it will be then and how it moves on the way.
     pub fn before_step(&mut self, world: &mut World, dt: f64) {

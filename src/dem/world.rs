@@ -790,6 +790,42 @@ impl World {
             .collect()
     }
 
+    /// The force of the last force evaluation's particle–particle contacts on the particles
+    /// for which `member(k)` holds (by index), from the particles for which it does not: what
+    /// holds a body up or pulls it, with its internal contacts cancelled (bonds are left out).
+    pub fn contact_force_on(&self, member: impl Fn(usize) -> bool) -> Vec3 {
+        self.neighbours
+            .pairs
+            .iter()
+            .zip(&self.pair_loads)
+            .zip(&self.pair_active)
+            .filter(|(_, &active)| active)
+            .map(
+                |((&[i, j], load), _)| match (member(i as usize), member(j as usize)) {
+                    (true, false) => load.force_on_i,
+                    (false, true) => -load.force_on_i,
+                    _ => Vec3::ZERO,
+                },
+            )
+            .sum()
+    }
+
+    /// The force of the last force evaluation's contacts with the walls `walls` (indices in
+    /// [`World::walls`]) on the particles for which `member(k)` holds.
+    pub fn wall_force_on(
+        &self,
+        member: impl Fn(usize) -> bool,
+        walls: std::ops::Range<usize>,
+    ) -> Vec3 {
+        let wc = &self.wall_contacts;
+        wc.entries
+            .iter()
+            .zip(&wc.loads)
+            .filter(|(&(k, w), _)| walls.contains(&(w as usize)) && member(k as usize))
+            .map(|(_, load)| load.force)
+            .sum()
+    }
+
     /// Mean number of particle–particle contacts per particle.
     pub fn mean_coordination(&self) -> f64 {
         if self.particles.is_empty() {

@@ -955,6 +955,8 @@ impl Experiment for Transplant<'_> {
             "drive_torque_nm",
             "pot_centre_z_m",
             "bonds_broken",
+            "pot_lift_by_planter_n",
+            "pot_lift_by_soil_n",
         ]
         .iter()
         .map(|s| s.to_string())
@@ -1103,6 +1105,11 @@ impl Experiment for Transplant<'_> {
         let force = on.coupling.total_force();
         let jaw = on.coupling.load_about_joint(on.jaw_joint);
         let drive = on.coupling.load_about_joint(on.rotor_joint);
+        // What holds the pot up (or carries it): the planter's push and the soil's, apart.
+        let ids = &world.particles.id;
+        let in_pot = |k: usize| ids[k] >= on.n_soil;
+        let lift_by_planter = world.wall_force_on(in_pot, on.coupling.wall_range()).z;
+        let lift_by_soil = world.contact_force_on(in_pot).z;
         row.extend([
             tip.x,
             tip.z,
@@ -1114,6 +1121,8 @@ impl Experiment for Transplant<'_> {
             drive,
             on.pot.centre().z,
             world.bonds.broken_count() as f64,
+            lift_by_planter,
+            lift_by_soil,
         ]);
         on.force_curve.push((at.time, -force.x, force.z));
         on.torque_curve.push((at.time, jaw, drive));

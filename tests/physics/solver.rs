@@ -405,3 +405,43 @@ fn a_too_large_time_step_is_stopped_with_step_particle_and_reason() {
         "{text}"
     );
 }
+
+#[test]
+fn the_contact_and_wall_forces_on_a_set_of_particles_carry_its_weight_at_rest() {
+    // Three spheres stacked on a floor, at rest: the top two are held up by the bottom one
+    // with their weight, the floor holds all three, and what the set takes from the rest of
+    // the particles the rest takes back.
+    let t = table("restitution = 0.3\nstatic_friction = 0.5");
+    let density = t.material(0).density;
+    let r = 0.002;
+    let mut p = Particles::new();
+    for k in 0..3 {
+        p.push(Vec3::new(0.0, 0.0, r + 2.0 * r * k as f64), r, 0, density);
+    }
+    let floor = Wall::plane("floor", 0, Vec3::ZERO, Vec3::Z);
+    let mut w = world(t, p, vec![floor], 5e-6, Vec3::new(0.0, 0.0, -9.81));
+    for _ in 0..40_000 {
+        w.step().unwrap();
+    }
+    let weight = w.particles.mass[0] * 9.81;
+    let ids = w.particles.id.clone();
+    let top_two = |k: usize| ids[k] >= 1;
+    let on_top = w.contact_force_on(top_two);
+    let on_bottom = w.contact_force_on(|k| !top_two(k));
+    assert!(
+        (on_top.z - 2.0 * weight).abs() < 1e-3 * weight,
+        "{on_top:?} against {}",
+        2.0 * weight
+    );
+    assert!(
+        (on_top + on_bottom).length() < 1e-12 * weight,
+        "{on_top:?} {on_bottom:?}"
+    );
+    let from_floor = w.wall_force_on(|_| true, 0..1);
+    assert!(
+        (from_floor.z - 3.0 * weight).abs() < 1e-3 * weight,
+        "{from_floor:?}"
+    );
+    assert_eq!(w.wall_force_on(top_two, 0..1), Vec3::ZERO);
+    assert_eq!(w.wall_force_on(|_| true, 1..1), Vec3::ZERO);
+}

@@ -13,6 +13,7 @@ use super::soil::{self, SoilBedSpec};
 use crate::dem::particles::Particles;
 use crate::dem::world::World;
 use crate::dem::Vec3;
+use crate::model::ModelSpec;
 use crate::scenario::kinds::{from_table, split_keys};
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
@@ -266,8 +267,12 @@ pub fn cached<R: Serialize + for<'de> Deserialize<'de>>(
 
 /// The model's entry of one material and of its interaction with itself, as recipe text.
 pub fn material_recipe(scenario: &Scenario, name: &str) -> String {
-    let mat = scenario.model.material.iter().find(|x| x.name == name);
-    let ix = scenario.model.interaction.iter().find(|t| {
+    material_recipe_in(&scenario.model, name)
+}
+
+fn material_recipe_in(model: &ModelSpec, name: &str) -> String {
+    let mat = model.material.iter().find(|x| x.name == name);
+    let ix = model.interaction.iter().find(|t| {
         t.get("materials")
             .and_then(|v| v.as_array())
             .is_some_and(|a| a.iter().all(|s| s.as_str() == Some(name)))
@@ -279,10 +284,26 @@ pub fn material_recipe(scenario: &Scenario, name: &str) -> String {
 /// and headed with. It holds the Debug text of the bed's spec, which leaves out a compaction
 /// that is not asked for, so beds built before compaction existed keep their snapshots.
 pub fn soil_recipe(scenario: &Scenario, soil: &SoilBedSpec) -> String {
+    let formed = soil::forming_model(&scenario.model, &soil.material);
     format!(
         "soil-v2 {soil:?} {}",
-        material_recipe(scenario, &soil.material)
+        material_recipe_in(&formed, &soil.material)
     )
+}
+
+/// The soil bed `soil` of `scenario`, from its snapshot in `cache` or built there (formed
+/// elastic: [`soil::forming_model`]), with the builder's report.
+pub fn cached_soil_bed(
+    scenario: &Scenario,
+    cache: &Path,
+    soil: &SoilBedSpec,
+    stop: &dyn Fn() -> bool,
+) -> Result<(Vec<(Vec3, f64)>, soil::SoilBedReport), String> {
+    cached(cache, "soil", &soil_recipe(scenario, soil), || {
+        let formed = soil::forming_model(&scenario.model, &soil.material);
+        let table = formed.build(&scenario.model_origin)?;
+        soil::build(soil, &table, stop)
+    })
 }
 
 /// The recipe of a scenario's pot: the text its cached snapshot is named by and headed with.
@@ -433,10 +454,7 @@ pub fn assemble(
             scenario.origin, spec.pot.material
         )
     })?;
-    let soil_recipe = soil_recipe(scenario, &spec.soil);
-    let (soil_particles, soil_report) = cached(&cache, "soil", &soil_recipe, || {
-        soil::build(&spec.soil, &table, stop)
-    })?;
+    let (soil_particles, soil_report) = cached_soil_bed(scenario, &cache, &spec.soil, stop)?;
     let pot_recipe = pot_recipe(scenario, &spec.pot);
     let (pot_particles, pot_report) = cached(&cache, "pot", &pot_recipe, || {
         pot::build(&spec.pot, &table, stop)

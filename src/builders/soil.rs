@@ -42,6 +42,15 @@
 //! error naming `compaction.target_bulk_density` and the fraction reached; nothing is cached.
 //! Walls and the floor loosen the layers next to them, so a small bin packs looser than the
 //! study's, with or without compaction.
+//!
+//! # Formed elastic
+//! A bed is formed with the soil's contact with itself elastic (Hertz, [`forming_model`])
+//! whatever normal law the model gives it: pouring, settling and pressing are the way to a
+//! packing at the asked density, not a test of the soil, and under a yielding law (hysteretic,
+//! plastic) every collision of the pour keeps a permanent overlap, so the spheres sink into
+//! each other and the bed packs denser than equal spheres can (a solid fraction of 0.615 in
+//! the transplant bin, where Hertz pours 0.537). The model's own law acts from the run on,
+//! each contact of the formed bed starting to yield from the overlap it has.
 
 use crate::dem::contact::{
     ContactForce, ContactGeometry, ContactHistory, ContactLaw, RollingLaw, RollingTorques,
@@ -52,9 +61,88 @@ use crate::dem::timestep::rayleigh_time;
 use crate::dem::walls::Wall;
 use crate::dem::world::{World, WorldConfig};
 use crate::dem::Vec3;
+use crate::model::ModelSpec;
 use crate::rng::SplitMix64;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
+
+/// The model a bed of `soil` is formed with (see "Formed elastic" above): `model` with the
+/// soil's contact with itself made elastic where it yields (its normal law Hertz, the keys only
+/// a yielding law reads left out, a preset `law` written out as its roles). The same model
+/// where the contact is elastic already, so such beds keep their cached snapshots.
+pub fn forming_model(model: &ModelSpec, soil: &str) -> ModelSpec {
+    let mut formed = model.clone();
+    let own = formed.interaction.iter_mut().find(|t| {
+        t.get("materials")
+            .and_then(|v| v.as_array())
+            .is_some_and(|a| a.len() == 2 && a.iter().all(|s| s.as_str() == Some(soil)))
+    });
+    let Some(entry) = own else {
+        return formed;
+    };
+    let preset = entry
+        .get("law")
+        .and_then(|v| v.as_str())
+        .and_then(crate::dem::contact::registry::preset);
+    let normal = match entry.get("normal").and_then(|v| v.as_str()) {
+        Some(n) => n,
+        None => preset.map_or("hertz", |p| p.normal),
+    };
+    if normal == "hertz" {
+        return formed;
+    }
+    for key in YIELDING_NORMAL_KEYS {
+        entry.remove(key);
+    }
+    // Hertz is the default normal law: without a preset the key goes; a preset becomes its
+    // Hertz twin (hertz_mindlin_hysteretic → hertz_mindlin), or its roles written out.
+    entry.remove("normal");
+    if let Some(p) = preset {
+        let role = |name: &str, of_preset: &'static str| -> String {
+            entry
+                .get(name)
+                .and_then(|v| v.as_str())
+                .unwrap_or(of_preset)
+                .to_string()
+        };
+        let (adhesion, damping, tangential) = (
+            role("adhesion", p.adhesion),
+            role("damping", p.damping),
+            role("tangential", p.tangential),
+        );
+        let default = crate::dem::contact::registry::RoleChoice::default();
+        let twin =
+            crate::dem::contact::registry::preset_of("hertz", &adhesion, &damping, &tangential);
+        match twin {
+            // The default preset is what an entry without `law` has.
+            Some(_)
+                if adhesion == default.adhesion
+                    && damping == default.damping
+                    && tangential == default.tangential =>
+            {
+                entry.remove("law");
+            }
+            Some(twin) => {
+                entry.insert("law".into(), toml::Value::String(twin.into()));
+            }
+            None => {
+                entry.remove("law");
+                for (name, choice) in [
+                    ("normal", "hertz".to_string()),
+                    ("adhesion", adhesion),
+                    ("damping", damping),
+                    ("tangential", tangential),
+                ] {
+                    entry.insert(name.into(), toml::Value::String(choice));
+                }
+            }
+        }
+    }
+    formed
+}
+
+/// The keys of a contact's entry that only a yielding normal law reads.
+const YIELDING_NORMAL_KEYS: [&str; 2] = ["plastic_restitution", "yield_pressure"];
 
 /// What to build.
 #[derive(Clone, Serialize, Deserialize, PartialEq)]

@@ -17,6 +17,7 @@
 
 pub mod air_drag;
 pub mod bond_damping;
+pub mod compacting_soil;
 pub mod film_frame_rate;
 pub mod film_layer;
 pub mod film_spatial_averaging;

@@ -19,7 +19,7 @@
 use super::run_loop::{self, Experiment, Finished, Flow, Stepping};
 use crate::builders::pot::PotSpec;
 use crate::builders::pot_on_soil::RootSpec;
-use crate::builders::pot_on_soil::{bond_and_relax, cached, soil_recipe, BondAndRelax};
+use crate::builders::pot_on_soil::{bond_and_relax, cached_soil_bed, BondAndRelax};
 use crate::builders::soil::{self, SoilBedSpec};
 use crate::dem::particles::Particles;
 use crate::dem::walls::Wall;
@@ -437,11 +437,11 @@ impl Experiment for Push<'_> {
                 spec.tester_material
             )
         })?;
-        let (soil_particles, soil_report) = cached(
+        let (soil_particles, soil_report) = cached_soil_bed(
+            scenario,
             &cache_dir(scenario, spec),
-            "soil",
-            &soil_recipe(scenario, &spec.soil),
-            || soil::build(&spec.soil, &table, interrupted),
+            &spec.soil,
+            interrupted,
         )
         .map_err(fail)?;
         let axis = Vec3::new(

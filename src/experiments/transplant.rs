@@ -28,9 +28,8 @@
 use super::run_loop::{self, Experiment, Finished, Flow, Stepping};
 use crate::builders::pot;
 use crate::builders::pot_on_soil::{
-    bond_and_relax, cache_dir, cached, pot_recipe, soil_recipe, BondAndRelax, PotOnSoilSpec,
+    bond_and_relax, cache_dir, cached, cached_soil_bed, pot_recipe, BondAndRelax, PotOnSoilSpec,
 };
-use crate::builders::soil;
 use crate::coupling::PlanterCoupling;
 use crate::dem::particles::Particles;
 use crate::dem::walls::Wall;
@@ -736,10 +735,7 @@ impl Experiment for Transplant<'_> {
         let steel_m = material("transplant.planter_material", &spec.planter_material)?;
         let cache = cache_dir(scenario, recipe);
         let (mut soil_particles, soil_report) =
-            cached(&cache, "soil", &soil_recipe(scenario, &recipe.soil), || {
-                soil::build(&recipe.soil, &table, interrupted)
-            })
-            .map_err(fail)?;
+            cached_soil_bed(scenario, &cache, &recipe.soil, interrupted).map_err(fail)?;
         let pot_recipe = pot_recipe(scenario, &recipe.pot);
         let (pot_particles, pot_report) = cached(&cache, "pot", &pot_recipe, || {
             pot::build(&recipe.pot, &table, interrupted)

@@ -328,3 +328,21 @@ fn model_files_and_measurements_are_checked_with_file_and_key() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn shipped_comparison_models_load_with_their_effects() {
+    let scenarios = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    for name in [
+        "model-bench-reduced.toml",
+        "model-transplant-reduced.toml",
+        "model-transplant-reduced-compacting.toml",
+    ] {
+        let model =
+            ComparisonModel::load(&scenarios.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(!model.experiments.is_empty(), "{name}");
+    }
+    let compacting =
+        ComparisonModel::load(&scenarios.join("model-transplant-reduced-compacting.toml")).unwrap();
+    let effects: Vec<&str> = compacting.effects.iter().map(|e| e.schema.name).collect();
+    assert_eq!(effects, ["compacting_soil"]);
+}

@@ -73,3 +73,97 @@ fn shipped_scenarios_find_their_cached_beds() {
         assert!(report.particles > 0, "{name}");
     }
 }
+
+#[test]
+fn a_yielding_soil_is_formed_elastic_and_shares_the_elastic_beds_snapshot() {
+    use dibble::builders::soil::forming_model;
+    let elastic = shipped("drop-350mm.toml");
+    let soil = SoilBedSpec::default();
+    let entry = |s: &Scenario| {
+        s.model
+            .interaction
+            .iter()
+            .find(|t| {
+                t.get("materials")
+                    .and_then(|v| v.as_array())
+                    .is_some_and(|a| a.iter().all(|m| m.as_str() == Some("soil")))
+            })
+            .cloned()
+            .unwrap()
+    };
+    // The same soil, yielding by either curve or by the hysteretic preset.
+    for (keys, drop_keys) in [
+        (
+            &[("normal", "hysteretic"), ("plastic_restitution", "0.3")][..],
+            &[][..],
+        ),
+        (
+            &[("normal", "plastic"), ("yield_pressure", "3e5")][..],
+            &[][..],
+        ),
+        (
+            &[
+                ("law", "hertz_mindlin_hysteretic"),
+                ("plastic_restitution", "0.3"),
+            ][..],
+            &[][..],
+        ),
+        (&[][..], &["restitution"][..]),
+    ] {
+        let mut yielding = elastic.clone();
+        let own = yielding
+            .model
+            .interaction
+            .iter_mut()
+            .find(|t| {
+                t.get("materials")
+                    .and_then(|v| v.as_array())
+                    .is_some_and(|a| a.iter().all(|m| m.as_str() == Some("soil")))
+            })
+            .unwrap();
+        for (k, v) in keys {
+            let value = v
+                .parse::<f64>()
+                .map(toml::Value::Float)
+                .unwrap_or_else(|_| toml::Value::String(v.to_string()));
+            own.insert(k.to_string(), value);
+        }
+        for k in drop_keys {
+            own.remove(*k);
+        }
+        let formed = forming_model(&yielding.model, "soil");
+        let formed_scenario = Scenario {
+            model: formed,
+            ..yielding.clone()
+        };
+        if drop_keys.is_empty() {
+            // A yielding soil: formed as the elastic one, under the elastic bed's snapshot.
+            assert_eq!(entry(&formed_scenario), entry(&elastic), "{keys:?}");
+            assert_eq!(
+                soil_recipe(&yielding, &soil),
+                soil_recipe(&elastic, &soil),
+                "{keys:?}"
+            );
+        } else {
+            // An elastic soil of other parameters: left as it is, its own snapshot.
+            assert_eq!(entry(&formed_scenario), entry(&yielding));
+            assert_ne!(soil_recipe(&yielding, &soil), soil_recipe(&elastic, &soil));
+        }
+    }
+    // A yielding law the model is built with still builds once formed.
+    let mut yielding = elastic.clone();
+    for t in yielding.model.interaction.iter_mut() {
+        if t.get("materials")
+            .and_then(|v| v.as_array())
+            .is_some_and(|a| a.iter().all(|m| m.as_str() == Some("soil")))
+        {
+            t.insert(
+                "law".into(),
+                toml::Value::String("hertz_mindlin_hysteretic".into()),
+            );
+            t.insert("plastic_restitution".into(), toml::Value::Float(0.3));
+        }
+    }
+    assert!(yielding.model.build("m").is_ok());
+    assert!(forming_model(&yielding.model, "soil").build("m").is_ok());
+}

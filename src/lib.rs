@@ -34,7 +34,7 @@
 //! - [`model`] — reads a model file (materials, interactions, bonds) into a material table
 //!   and bond parameters, naming the contact sub-models through the registry.
 //! - [`builders`] — the assemblies experiments start from: soil beds (poured, settled,
-//!   trimmed, compacted to a bulk density) and pots (filled into the cell's frustum), cached
+//!   trimmed, compacted to a bulk density; formed elastic whatever the soil's law) and pots (filled into the cell's frustum), cached
 //!   as snapshots keyed by a hash of their recipe; [`builders::pot_on_soil`] puts a bonded pot
 //!   over a bonded bed.
 //! - [`instruments`] — virtual measuring devices fed with simulated loads: the pressure film.
@@ -63,7 +63,7 @@
 //!   replicates, through the batch runner, to results.csv, summary.csv (mean, SD, n per
 //!   point) and plots (response against a factor with ± SD bars, heat maps of the mean).
 //! - [`effects`] — physical effects a model switches on by name (air drag, a yielding soil
-//!   surface, moisture, root reinforcement, hysteresis, bond damping, the film's frame rate
+//!   surface, a soil bed that compacts under a tool, moisture, root reinforcement, hysteresis, bond damping, the film's frame rate
 //!   and the soil layer over it, a biased pot mass),
 //!   each one file that registers itself with its parameters, units, absent value and the
 //!   observables it moves, written into a scenario as the model and scenario keys it stands for.

@@ -1,5 +1,6 @@
 //! The reduced transplanting run (scenarios/transplant-reduced.toml): the pot loses some but
-//! not all of its matrix and lands below the surface, no particle gets inside a planter wall
+//! not all of its matrix and lands below the surface, the shut cup carries its weight (and
+//! the soil none) until the jaws open, no particle gets inside a planter wall
 //! at any step of the pass, a deeper pass takes larger loads, a planter that does not enter
 //! drops the pot into a carved hole and takes no soil load, the run is the same bit for
 //! bit on one thread and on two and when stopped and resumed from its checkpoint, and a
@@ -72,6 +73,37 @@ fn the_reduced_transplant_plants_the_pot_and_is_the_same_on_one_and_two_threads_
     ] {
         assert!(dir.join("two").join(file).is_file(), "{file} written");
     }
+    // Carried in the shut cup over the 60 ms before the jaws open, the pot weighs on the
+    // planter alone: its weight, and the little more that the cup's slowing descent asks
+    // (R ω² ≈ 1.7 m/s² at the bottom of the path), none of it on the soil.
+    let weight = obs["pot_mass_kg"].as_f64().unwrap() * 9.81;
+    let jaws_open = obs["phase_times_s"]["jaws_open"].as_f64().unwrap();
+    let mut rows = csv::Reader::from_path(dir.join("two/series.csv")).unwrap();
+    let header = rows.headers().unwrap().clone();
+    let column = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (t, by_planter, by_soil) = (
+        column("time_s"),
+        column("pot_lift_by_planter_n"),
+        column("pot_lift_by_soil_n"),
+    );
+    let carried: Vec<(f64, f64)> = rows
+        .records()
+        .map(|r| r.unwrap())
+        .filter(|r| {
+            let time: f64 = r[t].parse().unwrap();
+            time >= jaws_open - 0.06 && time < jaws_open
+        })
+        .map(|r| (r[by_planter].parse().unwrap(), r[by_soil].parse().unwrap()))
+        .collect();
+    assert!(carried.len() > 30, "{} rows", carried.len());
+    let mean =
+        |f: &dyn Fn(&(f64, f64)) -> f64| carried.iter().map(f).sum::<f64>() / carried.len() as f64;
+    let (planter, soil) = (mean(&|r| r.0), mean(&|r| r.1));
+    assert!(
+        planter > 0.9 * weight && planter < 1.3 * weight,
+        "the cup holds {planter} N of a {weight} N pot"
+    );
+    assert!(soil.abs() < 0.01 * weight, "the soil holds {soil} N");
     let one = run_on(1, &s, &dir.join("one"));
     assert_eq!(
         serde_json::to_string(&one.observables).unwrap(),

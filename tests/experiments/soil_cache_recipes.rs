@@ -74,23 +74,25 @@ fn shipped_scenarios_find_their_cached_beds() {
     }
 }
 
+/// Index of the soil's interaction with itself in `model`.
+fn soil_entry(model: &dibble::model::ModelSpec) -> usize {
+    model
+        .interaction
+        .iter()
+        .position(|t| {
+            t.get("materials")
+                .and_then(|v| v.as_array())
+                .is_some_and(|a| a.iter().all(|m| m.as_str() == Some("soil")))
+        })
+        .expect("the model has a soil–soil interaction")
+}
+
 #[test]
 fn a_yielding_soil_is_formed_elastic_and_shares_the_elastic_beds_snapshot() {
     use dibble::builders::soil::forming_model;
     let elastic = shipped("drop-350mm.toml");
     let soil = SoilBedSpec::default();
-    let entry = |s: &Scenario| {
-        s.model
-            .interaction
-            .iter()
-            .find(|t| {
-                t.get("materials")
-                    .and_then(|v| v.as_array())
-                    .is_some_and(|a| a.iter().all(|m| m.as_str() == Some("soil")))
-            })
-            .cloned()
-            .unwrap()
-    };
+    let entry = |s: &Scenario| s.model.interaction[soil_entry(&s.model)].clone();
     // The same soil, yielding by either curve or by the hysteretic preset.
     for (keys, drop_keys) in [
         (
@@ -111,16 +113,8 @@ fn a_yielding_soil_is_formed_elastic_and_shares_the_elastic_beds_snapshot() {
         (&[][..], &["restitution"][..]),
     ] {
         let mut yielding = elastic.clone();
-        let own = yielding
-            .model
-            .interaction
-            .iter_mut()
-            .find(|t| {
-                t.get("materials")
-                    .and_then(|v| v.as_array())
-                    .is_some_and(|a| a.iter().all(|m| m.as_str() == Some("soil")))
-            })
-            .unwrap();
+        let k = soil_entry(&yielding.model);
+        let own = &mut yielding.model.interaction[k];
         for (k, v) in keys {
             let value = v
                 .parse::<f64>()
@@ -152,18 +146,13 @@ fn a_yielding_soil_is_formed_elastic_and_shares_the_elastic_beds_snapshot() {
     }
     // A yielding law the model is built with still builds once formed.
     let mut yielding = elastic.clone();
-    for t in yielding.model.interaction.iter_mut() {
-        if t.get("materials")
-            .and_then(|v| v.as_array())
-            .is_some_and(|a| a.iter().all(|m| m.as_str() == Some("soil")))
-        {
-            t.insert(
-                "law".into(),
-                toml::Value::String("hertz_mindlin_hysteretic".into()),
-            );
-            t.insert("plastic_restitution".into(), toml::Value::Float(0.3));
-        }
-    }
+    let k = soil_entry(&yielding.model);
+    let own = &mut yielding.model.interaction[k];
+    own.insert(
+        "law".into(),
+        toml::Value::String("hertz_mindlin_hysteretic".into()),
+    );
+    own.insert("plastic_restitution".into(), toml::Value::Float(0.3));
     assert!(yielding.model.build("m").is_ok());
     assert!(forming_model(&yielding.model, "soil").build("m").is_ok());
 }

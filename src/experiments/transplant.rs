@@ -467,6 +467,8 @@ struct Running {
     /// (time, draft, vertical force) and (time, jaw load, drive torque) per series row.
     force_curve: Vec<(f64, f64, f64)>,
     torque_curve: Vec<(f64, f64, f64)>,
+    /// (time, planter's lift on the pot, soil's lift on it) per series row.
+    support_curve: Vec<(f64, f64, f64)>,
     /// Planter frames written: (time, file relative to the output directory).
     planter_frames: Vec<(f64, String)>,
     /// Phase pictures written: (time, file relative to the output directory).
@@ -976,6 +978,7 @@ impl Experiment for Transplant<'_> {
             phases: Phases::default(),
             force_curve: Vec::new(),
             torque_curve: Vec::new(),
+            support_curve: Vec::new(),
             planter_frames: Vec::new(),
             pictures: Vec::new(),
             camera: side_view(recipe.soil.length, surface, hole_centre.y),
@@ -1122,6 +1125,8 @@ impl Experiment for Transplant<'_> {
         ]);
         on.force_curve.push((at.time, -force.x, force.z));
         on.torque_curve.push((at.time, jaw, drive));
+        on.support_curve
+            .push((at.time, lift_by_planter, lift_by_soil));
         Ok(())
     }
 
@@ -1198,6 +1203,34 @@ impl Experiment for Transplant<'_> {
             ],
             false,
         )?;
+        let weight = on.pot.mass() * world.config.gravity.length();
+        let span = |curve: &[(f64, f64, f64)]| {
+            curve
+                .first()
+                .zip(curve.last())
+                .map_or(vec![], |(a, b)| vec![(a.0, weight), (b.0, weight)])
+        };
+        line_plot(
+            &out.join("pot_support.svg"),
+            &format!("{name}: what holds the pot up"),
+            "time (s)",
+            "vertical force on the pot (N)",
+            &[
+                Curve {
+                    label: "by the planter",
+                    points: on.support_curve.iter().map(|r| (r.0, r.1)).collect(),
+                },
+                Curve {
+                    label: "by the soil",
+                    points: on.support_curve.iter().map(|r| (r.0, r.2)).collect(),
+                },
+                Curve {
+                    label: "the pot's weight",
+                    points: span(&on.support_curve),
+                },
+            ],
+            false,
+        )?;
         let mut on = on;
         take_picture(world, &mut on, out, "d-end", world.time)?;
         let montage: Vec<Image> = on
@@ -1261,6 +1294,7 @@ impl Experiment for Transplant<'_> {
             on.phases.save(out);
             on.force_curve.save(out);
             on.torque_curve.save(out);
+            on.support_curve.save(out);
             on.planter_frames.save(out);
             on.pictures.save(out);
         }
@@ -1273,6 +1307,7 @@ impl Experiment for Transplant<'_> {
         on.phases = Persist::load(input)?;
         on.force_curve = Persist::load(input)?;
         on.torque_curve = Persist::load(input)?;
+        on.support_curve = Persist::load(input)?;
         on.planter_frames = Persist::load(input)?;
         on.pictures = Persist::load(input)?;
         Ok(())

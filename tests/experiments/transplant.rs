@@ -70,6 +70,7 @@ fn the_reduced_transplant_plants_the_pot_and_is_the_same_on_one_and_two_threads_
         "phases.png",
         "pictures/phase-c-lowest-point.png",
         "planter_forces.svg",
+        "pot_support.svg",
     ] {
         assert!(dir.join("two").join(file).is_file(), "{file} written");
     }

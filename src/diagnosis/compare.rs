@@ -303,6 +303,11 @@ fn truth_value(text: &str) -> Option<f64> {
     }
 }
 
+/// The ticks of a true/false condition's axis: false at 0, true at 1.
+fn true_false() -> Vec<(f64, String)> {
+    vec![(0.0, "false".into()), (1.0, "true".into())]
+}
+
 /// Whether every value of `column` among `rows` is true or false.
 fn is_boolean(rows: &[&&Residual], column: &str) -> bool {
     rows.iter().all(|r| {
@@ -370,7 +375,7 @@ fn draw(c: &Comparison, m: &Measurements, dir: &Path) -> Result<Vec<PathBuf>, St
         &parity,
         &Guides {
             diagonal: true,
-            levels: Vec::new(),
+            ..Guides::default()
         },
     )?;
     files.push(path);
@@ -384,6 +389,10 @@ fn draw(c: &Comparison, m: &Measurements, dir: &Path) -> Result<Vec<PathBuf>, St
             continue;
         }
         let mut z_series = Vec::new();
+        let all_boolean = {
+            let rows: Vec<&&Residual> = with.iter().collect();
+            is_boolean(&rows, column)
+        };
         for (experiment, observable) in &obs {
             let mut rows: Vec<&&Residual> = with
                 .iter()
@@ -475,22 +484,20 @@ fn draw(c: &Comparison, m: &Measurements, dir: &Path) -> Result<Vec<PathBuf>, St
                         joined: of.len() > 1 && !boolean,
                     });
                 }
-                let x_label = if boolean {
-                    format!("{column} (0 = false, 1 = true)")
-                } else {
-                    column.clone()
-                };
                 points_plot(
                     &path,
                     &format!("{experiment}: {observable}, measured and predicted"),
-                    &x_label,
+                    column,
                     &if unit.is_empty() {
                         observable.clone()
                     } else {
                         format!("{observable} ({unit})")
                     },
                     &series,
-                    &Guides::default(),
+                    &Guides {
+                        x_names: if boolean { true_false() } else { Vec::new() },
+                        ..Guides::default()
+                    },
                 )?;
                 files.push(path);
             }
@@ -509,8 +516,13 @@ fn draw(c: &Comparison, m: &Measurements, dir: &Path) -> Result<Vec<PathBuf>, St
             "z = (predicted − measured) / σ",
             &z_series,
             &Guides {
-                diagonal: false,
                 levels: vec![-2.0, 0.0, 2.0],
+                x_names: if all_boolean {
+                    true_false()
+                } else {
+                    Vec::new()
+                },
+                ..Guides::default()
             },
         )?;
         files.push(path);

@@ -277,8 +277,8 @@ pub fn plot(entries: &[Entry], path: &Path) -> Result<(), String> {
         "χ² per point",
         &series,
         &Guides {
-            diagonal: false,
             levels: vec![1.0],
+            ..Guides::default()
         },
     )
 }

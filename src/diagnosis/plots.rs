@@ -37,6 +37,9 @@ pub struct Guides {
     pub diagonal: bool,
     /// Horizontal dashed lines at these y.
     pub levels: Vec<f64>,
+    /// Named x ticks in place of the numbered ones (a true/false condition drawn at 0 and
+    /// 1 as "false" and "true"); none: numbered.
+    pub x_names: Vec<(f64, String)>,
 }
 
 /// Writes an SVG plot of `series` to `path` (atomically).
@@ -61,7 +64,13 @@ pub fn points_plot(
         (x0, x1, y0, y1) = (lo, hi, lo, hi);
     }
     let (xp, yp) = (0.06 * (x1 - x0).max(1e-12), 0.08 * (y1 - y0).max(1e-12));
-    let x_axis = Axis::linear(x0 - xp, x1 + xp, 10);
+    let mut x_axis = Axis::linear(x0 - xp, x1 + xp, 10);
+    if !guides.x_names.is_empty() {
+        // Named cases: one tick each, and no grid between them (nothing lies there).
+        x_axis.ticks = guides.x_names.iter().map(|n| n.0).collect();
+        x_axis.labels = guides.x_names.iter().map(|n| n.1.clone()).collect();
+        x_axis.minor.clear();
+    }
     let y_axis = Axis::linear(y0 - yp, y1 + yp, 10);
     let cap = 0.01 * (x1 - x0 + 2.0 * xp);
     let cap_y = 0.01 * (y1 - y0 + 2.0 * yp);
@@ -171,10 +180,33 @@ mod tests {
         let guides = Guides {
             diagonal: true,
             levels: vec![2.0, -2.0],
+            x_names: Vec::new(),
         };
         points_plot(&path, "t", "measured", "predicted", &series, &guides).unwrap();
         let svg = std::fs::read_to_string(&path).unwrap();
         assert!(svg.contains("impact force") && svg.matches("<circle").count() >= 2);
+        // A true/false condition: its two cases named, no decimal ticks between them.
+        let cases = [Series {
+            label: "matrix loss".into(),
+            points: [(0.0, 13.9), (1.0, 14.9)]
+                .map(|(x, y)| Marked {
+                    x,
+                    y,
+                    x_err: 0.0,
+                    y_err: 1.0,
+                })
+                .to_vec(),
+            joined: false,
+        }];
+        let named = Guides {
+            x_names: vec![(0.0, "false".into()), (1.0, "true".into())],
+            ..Guides::default()
+        };
+        points_plot(&path, "t", "enters", "loss", &cases, &named).unwrap();
+        let svg = std::fs::read_to_string(&path).unwrap();
+        let label = |text: &str| svg.contains(&format!(">\n{text}\n</text>"));
+        assert!(label("false") && label("true"), "{svg}");
+        assert!(!label("0.2"), "no decimal tick between the cases");
         std::fs::remove_dir_all(&dir).ok();
     }
 }

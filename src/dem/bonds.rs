@@ -572,6 +572,16 @@ impl BondSet {
         self.len() - self.intact_count()
     }
 
+    /// Number of broken bonds whose particles' stable ids (smaller first) `which` picks (those
+    /// of one body: both ids in its range).
+    pub fn broken_count_where(&self, which: impl Fn([u32; 2]) -> bool) -> usize {
+        self.ids
+            .iter()
+            .zip(&self.states)
+            .filter(|(&ids, s)| !s.intact && which(ids))
+            .count()
+    }
+
     /// Bonds that broke after step `step` (`World::step_count`), in bond order.
     pub fn broken_since(&self, step: u64) -> Vec<Bond> {
         (0..self.len())

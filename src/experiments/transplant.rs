@@ -953,6 +953,7 @@ impl Experiment for Transplant<'_> {
             "drive_torque_nm",
             "pot_centre_z_m",
             "bonds_broken",
+            "pot_bonds_broken",
             "pot_lift_by_planter_n",
             "pot_lift_by_soil_n",
         ]
@@ -1120,6 +1121,7 @@ impl Experiment for Transplant<'_> {
             drive,
             on.pot.centre().z,
             world.bonds.broken_count() as f64,
+            world.bonds.broken_count_where(|ids| ids[0] >= on.n_soil) as f64,
             lift_by_planter,
             lift_by_soil,
         ]);
@@ -1274,6 +1276,11 @@ impl Experiment for Transplant<'_> {
             json!((on.surface - ph.lowest_tip_z) * 1e3),
         );
         obs.insert("bonds_broken".into(), json!(world.bonds.broken_count()));
+        let n_soil = on.n_soil;
+        obs.insert(
+            "pot_bonds_broken".into(),
+            json!(world.bonds.broken_count_where(|ids| ids[0] >= n_soil)),
+        );
         let flung = (0..p.len())
             .filter(|&k| p.id[k] >= on.n_soil && p.inv_mass[k] == 0.0)
             .count();

@@ -105,6 +105,19 @@ fn the_reduced_transplant_plants_the_pot_and_is_the_same_on_one_and_two_threads_
         "the cup holds {planter} N of a {weight} N pot"
     );
     assert!(soil.abs() < 0.01 * weight, "the soil holds {soil} N");
+    // Matrix was lost, so some of the pot's own bonds broke: among all that broke, and
+    // counted as the summary counts them.
+    let mut rows = csv::Reader::from_path(dir.join("two/series.csv")).unwrap();
+    let last = rows.records().last().unwrap().unwrap();
+    let (all, own): (f64, f64) = (
+        last[column("bonds_broken")].parse().unwrap(),
+        last[column("pot_bonds_broken")].parse().unwrap(),
+    );
+    let own_at_end = obs["pot_bonds_broken"].as_u64().unwrap() as f64;
+    assert!(
+        own > 0.0 && own <= all && own <= own_at_end,
+        "{own} of {all}, {own_at_end} at the end"
+    );
     let one = run_on(1, &s, &dir.join("one"));
     assert_eq!(
         serde_json::to_string(&one.observables).unwrap(),

@@ -1404,9 +1404,15 @@ fn write_planter_frame(on: &mut Running, out: &Path, time: f64) -> Result<(), St
     write_pvd(&out.join("planter.pvd"), &on.planter_frames)
 }
 
-/// The hole's length (along x) and width (along y) at the end: the run of soil columns
-/// (squares of one sphere diameter) through `centre` whose top lies more than one sphere
-/// diameter below the surface.
+/// How far from the scheduled hole centre the hole's deepest column is looked for, m: about
+/// half the cup (the pot may have pushed the soil about, a lump may have fallen in at the
+/// centre).
+const HOLE_SEARCH: f64 = 0.03;
+
+/// The hole's length (along x) and width (along y) at the end: the runs of soil columns
+/// (squares of one sphere diameter) along x and y through the deepest column within
+/// [`HOLE_SEARCH`] of `centre` whose top lies more than one sphere diameter below the
+/// surface; none (0, 0) when no column there is that deep.
 fn hole_size(world: &World, n_soil: u32, surface: f64, centre: Vec3, radius: f64) -> (f64, f64) {
     let cell = 2.0 * radius;
     let p = &world.particles;
@@ -1420,15 +1426,28 @@ fn hole_size(world: &World, n_soil: u32, surface: f64, centre: Vec3, radius: f64
             .fold(f64::NEG_INFINITY, f64::max)
     };
     let deep = |x: f64, y: f64| top_of(x, y) < surface - cell;
+    // The deepest column near the centre, the nearer one on a tie (in grid order).
+    let reach = (HOLE_SEARCH / cell).round() as i64;
+    let mut deepest = (f64::INFINITY, centre);
+    for i in -reach..=reach {
+        for j in -reach..=reach {
+            let q = centre + Vec3::new(i as f64 * cell, j as f64 * cell, 0.0);
+            let top = top_of(q.x, q.y);
+            if top < deepest.0 {
+                deepest = (top, q);
+            }
+        }
+    }
+    let start = deepest.1;
+    if !deep(start.x, start.y) {
+        return (0.0, 0.0);
+    }
     let extent = |along: Vec3| {
         let mut length = 0.0;
-        if !deep(centre.x, centre.y) {
-            return 0.0;
-        }
         for sign in [-1.0, 1.0] {
             let mut k = 1.0;
             while k < 200.0 {
-                let q = centre + along * (sign * k * cell);
+                let q = start + along * (sign * k * cell);
                 if !deep(q.x, q.y) {
                     break;
                 }
@@ -1464,6 +1483,50 @@ mod tests {
         assert_eq!(anchor_bin_edges(&mut p, 5, length, width), 4);
         let fixed: Vec<bool> = (0..p.len()).map(|k| p.inv_mass[k] == 0.0).collect();
         assert_eq!(fixed, [true, true, true, true, false, false]);
+    }
+
+    #[test]
+    fn the_hole_is_measured_through_its_deepest_column_near_the_centre() {
+        // A bed of 6 mm columns, its top at 60 mm, with a hole 5 columns long (x) and 3 wide
+        // (y) that begins one column past the scheduled centre: the soil at the centre
+        // stands to the surface (a lump fallen in, or the hole off the schedule).
+        let (r, cell, surface) = (0.003, 0.006, 0.06);
+        let centre = Vec3::new(0.06, 0.06, surface);
+        let mut p = Particles::new();
+        let hole = |i: i64, j: i64| (1..=5).contains(&i) && (-1..=1).contains(&j);
+        for i in -8..=8i64 {
+            for j in -8..=8i64 {
+                let top = if hole(i, j) { 0.02 } else { surface };
+                let x = centre.x + i as f64 * cell;
+                let y = centre.y + j as f64 * cell;
+                p.push(Vec3::new(x, y, top - r), r, 0, 1500.0);
+            }
+        }
+        let world = |p: Particles| {
+            let mut table = crate::dem::material::MaterialTable::new();
+            table
+                .add_material(crate::dem::material::Material::from_shear(
+                    "soil", 1500.0, 1e6, 0.4,
+                ))
+                .unwrap();
+            World::new(p, table, vec![], crate::dem::world::WorldConfig::default()).unwrap()
+        };
+        let open = world(p.clone());
+        let n = open.particles.len() as u32;
+        let (length, width) = hole_size(&open, n, surface, centre, r);
+        assert!((length - 5.0 * cell).abs() < 1e-9, "length {length}");
+        assert!((width - 3.0 * cell).abs() < 1e-9, "width {width}");
+        // No column deep enough near the centre: no hole.
+        let mut flat = Particles::new();
+        for i in -8..=8i64 {
+            for j in -8..=8i64 {
+                let x = centre.x + i as f64 * cell;
+                let y = centre.y + j as f64 * cell;
+                flat.push(Vec3::new(x, y, surface - r), r, 0, 1500.0);
+            }
+        }
+        let flat = world(flat);
+        assert_eq!(hole_size(&flat, n, surface, centre, r), (0.0, 0.0));
     }
 
     #[test]

@@ -1426,19 +1426,20 @@ fn hole_size(world: &World, n_soil: u32, surface: f64, centre: Vec3, radius: f64
             .fold(f64::NEG_INFINITY, f64::max)
     };
     let deep = |x: f64, y: f64| top_of(x, y) < surface - cell;
-    // The deepest column near the centre, the nearer one on a tie (in grid order).
+    // The deepest column near the centre; of equally deep ones the nearest to the centre
+    // (then the first in grid order).
     let reach = (HOLE_SEARCH / cell).round() as i64;
-    let mut deepest = (f64::INFINITY, centre);
+    let mut deepest = (f64::INFINITY, i64::MAX, centre);
     for i in -reach..=reach {
         for j in -reach..=reach {
             let q = centre + Vec3::new(i as f64 * cell, j as f64 * cell, 0.0);
-            let top = top_of(q.x, q.y);
-            if top < deepest.0 {
-                deepest = (top, q);
+            let (top, off) = (top_of(q.x, q.y), i * i + j * j);
+            if top < deepest.0 || (top == deepest.0 && off < deepest.1) {
+                deepest = (top, off, q);
             }
         }
     }
-    let start = deepest.1;
+    let start = deepest.2;
     if !deep(start.x, start.y) {
         return (0.0, 0.0);
     }

@@ -104,7 +104,7 @@ pub struct TransplantSpec {
     /// A piece of the pot flung this far beyond the bin's footprint (or as far above the
     /// space a metre over it) and no longer bonded to the pot it broke from is matrix lost
     /// for good: it is held still where it is, so that it does not fly on out of the guarded
-    /// domain and end the pass, m (0: never).
+    /// domain and end the pass; soil flung that far is held still too, m (0: never).
     pub stray_beyond: f64,
     /// The soil bin, the pot, their bonds and the bin's relaxation.
     #[serde(flatten)]
@@ -648,10 +648,11 @@ impl PlantingSpace {
     }
 }
 
-/// Holds still every pot sphere (id ≥ `n_soil`) outside `scene` whose id is not in `held`
-/// (the sorted ids bonded to the pot's anchor): a piece flung off is lost matrix, and held
-/// where it is it cannot leave the guarded domain. `held` is asked for only when some pot
-/// sphere is outside. Returns how many were newly held.
+/// Holds still every soil sphere outside `scene`, and every pot sphere (id ≥ `n_soil`)
+/// outside it whose id is not in `held` (the sorted ids bonded to the pot's anchor): a piece
+/// of the pot flung off is lost matrix, soil flung that far (squeezed out by the jaws) is out
+/// of the bin, and held where they are they cannot leave the guarded domain. `held` is asked
+/// for only when some pot sphere is outside. Returns how many were newly held.
 fn hold_strays(
     p: &mut Particles,
     n_soil: u32,
@@ -659,15 +660,19 @@ fn hold_strays(
     held: impl FnOnce() -> Vec<u32>,
 ) -> usize {
     let out: Vec<usize> = (0..p.len())
-        .filter(|&k| p.id[k] >= n_soil && p.inv_mass[k] > 0.0 && !scene.holds(p.position[k]))
+        .filter(|&k| p.inv_mass[k] > 0.0 && !scene.holds(p.position[k]))
         .collect();
     if out.is_empty() {
         return 0;
     }
-    let held = held();
+    let held = if out.iter().any(|&k| p.id[k] >= n_soil) {
+        held()
+    } else {
+        Vec::new()
+    };
     let mut newly = 0;
     for k in out {
-        if held.binary_search(&p.id[k]).is_err() {
+        if p.id[k] < n_soil || held.binary_search(&p.id[k]).is_err() {
             p.fix(k);
             newly += 1;
         }
@@ -1285,6 +1290,13 @@ impl Experiment for Transplant<'_> {
             .filter(|&k| p.id[k] >= on.n_soil && p.inv_mass[k] == 0.0)
             .count();
         obs.insert("pot_spheres_flung_off".into(), json!(flung));
+        // Soil held still outside the scene (the bin's anchored edges are inside it).
+        let soil_flung = (0..p.len())
+            .filter(|&k| {
+                p.id[k] < on.n_soil && p.inv_mass[k] == 0.0 && !on.scene.holds(p.position[k])
+            })
+            .count();
+        obs.insert("soil_spheres_flung_off".into(), json!(soil_flung));
         obs.insert(
             "soil_awake_at_end".into(),
             json!(on.n_soil as usize - world.sleeping),
@@ -1535,7 +1547,7 @@ mod tests {
         // A 0.1 × 0.08 m bin, its surface at 0.05 m, a 0.3 m margin.
         let scene = PlantingSpace::new(0.1, 0.08, 0.05, 0.3);
         let mut p = Particles::new();
-        p.push(Vec3::new(-0.5, 0.04, 0.05), 0.003, 0, 1500.0); // soil, out: not pot
+        p.push(Vec3::new(-0.5, 0.04, 0.05), 0.003, 0, 1500.0); // soil, flung out along x
         for (c, v) in [
             (Vec3::new(0.05, 0.04, 0.30), 1.0),  // in the cup above the bin
             (Vec3::new(0.45, 0.04, 0.05), 6.0),  // flung off along x, broken off
@@ -1550,9 +1562,9 @@ mod tests {
             asked += 1;
             vec![1, 3]
         });
-        assert_eq!((newly, asked), (2, 1));
+        assert_eq!((newly, asked), (3, 1));
         let fixed: Vec<bool> = (0..p.len()).map(|k| p.inv_mass[k] == 0.0).collect();
-        assert_eq!(fixed, [false, false, true, false, true]);
+        assert_eq!(fixed, [true, false, true, false, true]);
         assert_eq!(p.velocity[2], Vec3::ZERO);
         // Held ones are not counted again; with none outside the bonds are not looked at.
         let again = hold_strays(&mut p, 1, &scene, || vec![1, 3]);
@@ -1561,5 +1573,10 @@ mod tests {
         inside.push(Vec3::new(0.05, 0.04, 0.05), 0.0013, 1, 700.0);
         let none = hold_strays(&mut inside, 0, &scene, || panic!("no bonds needed"));
         assert_eq!(none, 0);
+        // Only soil outside: held without looking at the pot's bonds.
+        let mut soil = Particles::new();
+        soil.push(Vec3::new(0.05, 0.04, 1.40), 0.003, 0, 1500.0);
+        let one = hold_strays(&mut soil, 1, &scene, || panic!("no bonds needed"));
+        assert_eq!(one, 1);
     }
 }

@@ -624,6 +624,12 @@ fn anchor_bin_edges(particles: &mut Particles, n_soil: u32, length: f64, width: 
     anchored
 }
 
+/// The pot's own broken bonds: both ends pot spheres (ids at or above `n_soil`; a bond's
+/// smaller id comes first).
+fn pot_bonds_broken(world: &World, n_soil: u32) -> usize {
+    world.bonds.broken_count_where(|ids| ids[0] >= n_soil)
+}
+
 /// Steps between two looks for pot pieces flung out of the scene.
 const STRAY_CHECK_EVERY: u64 = 100;
 
@@ -1126,7 +1132,7 @@ impl Experiment for Transplant<'_> {
             drive,
             on.pot.centre().z,
             world.bonds.broken_count() as f64,
-            world.bonds.broken_count_where(|ids| ids[0] >= on.n_soil) as f64,
+            pot_bonds_broken(world, on.n_soil) as f64,
             lift_by_planter,
             lift_by_soil,
         ]);
@@ -1281,10 +1287,9 @@ impl Experiment for Transplant<'_> {
             json!((on.surface - ph.lowest_tip_z) * 1e3),
         );
         obs.insert("bonds_broken".into(), json!(world.bonds.broken_count()));
-        let n_soil = on.n_soil;
         obs.insert(
             "pot_bonds_broken".into(),
-            json!(world.bonds.broken_count_where(|ids| ids[0] >= n_soil)),
+            json!(pot_bonds_broken(world, on.n_soil)),
         );
         let flung = (0..p.len())
             .filter(|&k| p.id[k] >= on.n_soil && p.inv_mass[k] == 0.0)
@@ -1505,16 +1510,23 @@ mod tests {
         // stands to the surface (a lump fallen in, or the hole off the schedule).
         let (r, cell, surface) = (0.003, 0.006, 0.06);
         let centre = Vec3::new(0.06, 0.06, surface);
-        let mut p = Particles::new();
-        let hole = |i: i64, j: i64| (1..=5).contains(&i) && (-1..=1).contains(&j);
-        for i in -8..=8i64 {
-            for j in -8..=8i64 {
-                let top = if hole(i, j) { 0.02 } else { surface };
-                let x = centre.x + i as f64 * cell;
-                let y = centre.y + j as f64 * cell;
-                p.push(Vec3::new(x, y, top - r), r, 0, 1500.0);
+        let bed = |with_hole: bool| {
+            let hole = |i: i64, j: i64| (1..=5).contains(&i) && (-1..=1).contains(&j);
+            let mut p = Particles::new();
+            for i in -8..=8i64 {
+                for j in -8..=8i64 {
+                    let top = if with_hole && hole(i, j) {
+                        0.02
+                    } else {
+                        surface
+                    };
+                    let x = centre.x + i as f64 * cell;
+                    let y = centre.y + j as f64 * cell;
+                    p.push(Vec3::new(x, y, top - r), r, 0, 1500.0);
+                }
             }
-        }
+            p
+        };
         let world = |p: Particles| {
             let mut table = crate::dem::material::MaterialTable::new();
             table
@@ -1524,21 +1536,13 @@ mod tests {
                 .unwrap();
             World::new(p, table, vec![], crate::dem::world::WorldConfig::default()).unwrap()
         };
-        let open = world(p.clone());
+        let open = world(bed(true));
         let n = open.particles.len() as u32;
         let (length, width) = hole_size(&open, n, surface, centre, r);
         assert!((length - 5.0 * cell).abs() < 1e-9, "length {length}");
         assert!((width - 3.0 * cell).abs() < 1e-9, "width {width}");
         // No column deep enough near the centre: no hole.
-        let mut flat = Particles::new();
-        for i in -8..=8i64 {
-            for j in -8..=8i64 {
-                let x = centre.x + i as f64 * cell;
-                let y = centre.y + j as f64 * cell;
-                flat.push(Vec3::new(x, y, surface - r), r, 0, 1500.0);
-            }
-        }
-        let flat = world(flat);
+        let flat = world(bed(false));
         assert_eq!(hole_size(&flat, n, surface, centre, r), (0.0, 0.0));
     }
 

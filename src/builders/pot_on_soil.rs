@@ -503,7 +503,7 @@ pub fn assemble(
     for w in &ts.warnings {
         eprintln!("warning: {}: {w}", scenario.origin);
     }
-    let config = scenario.spec.solver.world_config(ts.dt);
+    let config = scenario.spec.solver.world_config(&ts);
     let config = scenario
         .spec
         .guards
@@ -725,6 +725,8 @@ pub fn bond_and_relax(
         soil_mat.poisson_ratio,
     );
     world.config.dt = (pot_dt * soil_rayleigh / how.pot_rayleigh_time).max(pot_dt);
+    // The bed's own step is already its slow step: slow forces would step it beyond.
+    let slow_forces = world.config.slow_forces.take();
     world.put_to_sleep(|p, k| p.id[k] < n_soil);
     let mut relax_steps = 0u64;
     let wake_speed = world.config.wake_speed;
@@ -746,6 +748,7 @@ pub fn bond_and_relax(
     let relax_time = world.time;
     let relax_speed = world.max_awake_speed();
     world.config.dt = pot_dt;
+    world.config.slow_forces = slow_forces;
     world.config.wake_speed = wake_speed;
     let relax_seconds = relax_started.elapsed().as_secs_f64();
     Ok(Relaxed {

@@ -141,6 +141,7 @@
 //! ```
 
 use super::particles::Particles;
+use super::slow::SlowPass;
 use super::Vec3;
 use rayon::prelude::*;
 use rustc_hash::{FxHashMap, FxHashSet};
@@ -785,7 +786,11 @@ impl BondSet {
     /// current state) and fills the load slots the gather can read (those of bonds with an
     /// awake end; a broken bond's slot stays zero from the step it broke). `list_builds` is the
     /// neighbour list's build count (indices are looked up again whenever it changes); `step`
-    /// and `time` label breakages and are those at the end of the step.
+    /// and `time` label breakages and are those at the end of the step. A bond between two
+    /// particles of slow materials (multiple time stepping) is left as it is between slow
+    /// passes and advanced by `slow.dt` in one, seeing the mean velocities and spins over it
+    /// (`slow_motion`, by particle index).
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn compute_loads(
         &mut self,
         particles: &Particles,
@@ -793,6 +798,8 @@ impl BondSet {
         dt: f64,
         step: u64,
         time: f64,
+        slow: SlowPass,
+        slow_motion: (&[Vec3], &[Vec3]),
     ) {
         if self.states.is_empty() {
             return;
@@ -819,15 +826,25 @@ impl BondSet {
                     return;
                 }
                 let (a, b) = (a as usize, b as usize);
+                // A slow bond between slow passes is not even read.
+                let slow_bond = slow.is_slow(p.material[a], p.material[b]);
+                if slow_bond && !slow.evaluated {
+                    return;
+                }
                 if p.asleep[a] && p.asleep[b] {
                     return;
                 }
                 if !state.intact {
                     return;
                 }
+                let (bond_dt, motion) = if slow_bond {
+                    (slow.dt, slow_motion)
+                } else {
+                    (dt, (&p.velocity[..], &p.omega[..]))
+                };
                 debug_assert!(p.id[a] == ids[k][0] && p.id[b] == ids[k][1]);
                 let kind = &kinds[state.kind as usize];
-                *load = update_bond(state, kind, breakage, p, a, b, dt, step, time);
+                *load = update_bond(state, kind, breakage, p, motion, a, b, bond_dt, step, time);
             });
     }
 
@@ -850,13 +867,23 @@ impl BondSet {
             .map(|(_, &e)| e)
     }
 
-    /// Adds the bond loads on particle `k` of the last evaluation, in ascending bond order.
+    /// Adds the bond loads on particle `k` of the last evaluation, in ascending bond order;
+    /// with multiple time stepping, those of slow bonds summed apart and added with their
+    /// weight in a slow pass, left out between (`material`: each particle's material).
     #[inline]
-    pub(crate) fn add_loads(&self, k: usize, force: &mut Vec3, torque: &mut Vec3) {
+    pub(crate) fn add_loads(
+        &self,
+        k: usize,
+        force: &mut Vec3,
+        torque: &mut Vec3,
+        material: &[u16],
+        slow: SlowPass,
+    ) {
         if k + 1 >= self.offsets.len() {
             return;
         }
-        for &e in &self.incidence[self.offsets[k] as usize..self.offsets[k + 1] as usize] {
+        let incident = &self.incidence[self.offsets[k] as usize..self.offsets[k + 1] as usize];
+        let add = |e: u32, force: &mut Vec3, torque: &mut Vec3| {
             let load = &self.loads[(e >> 1) as usize];
             if e & 1 == 0 {
                 *force += load.force_on_first;
@@ -865,6 +892,27 @@ impl BondSet {
                 *force -= load.force_on_first;
                 *torque += load.torque_on_second;
             }
+        };
+        if !slow.may_be_slow(material[k]) {
+            for &e in incident {
+                add(e, force, torque);
+            }
+            return;
+        }
+        let (mut slow_force, mut slow_torque) = (Vec3::ZERO, Vec3::ZERO);
+        for &e in incident {
+            let other = self.ends[(e >> 1) as usize][(1 - (e & 1)) as usize];
+            if slow.may_be_slow(material[other as usize]) {
+                if slow.evaluated {
+                    add(e, &mut slow_force, &mut slow_torque);
+                }
+            } else {
+                add(e, force, torque);
+            }
+        }
+        if slow.evaluated {
+            *force += slow_force * slow.weight;
+            *torque += slow_torque * slow.weight;
         }
     }
 }
@@ -1020,6 +1068,7 @@ fn update_bond(
     kind: &BondKind,
     breakage: &mut Option<Breakage>,
     p: &Particles,
+    (velocity, omega): (&[Vec3], &[Vec3]),
     a: usize,
     b: usize,
     dt: f64,
@@ -1032,7 +1081,7 @@ fn update_bond(
         return BondLoad::default();
     }
     let n = d * (1.0 / dist);
-    let (wa, wb) = (p.omega[a], p.omega[b]);
+    let (wa, wb) = (omega[a], omega[b]);
     // Follow the pair: tilt of the normal, then the mean spin about it. One tilt factor and
     // one sine and cosine serve both vectors.
     let tilt = Tilt::between(bond.normal, n);
@@ -1046,7 +1095,7 @@ fn update_bond(
     let overlap = p.radius[a] + p.radius[b] - dist;
     let lever_a = p.radius[a] - 0.5 * overlap;
     let lever_b = p.radius[b] - 0.5 * overlap;
-    let v = p.velocity[b] - p.velocity[a] - (wa * lever_a + wb * lever_b).cross(n);
+    let v = velocity[b] - velocity[a] - (wa * lever_a + wb * lever_b).cross(n);
     let v_n = v.dot(n);
     let v_t = v - n * v_n;
     let w = wb - wa;

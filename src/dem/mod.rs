@@ -12,6 +12,7 @@ pub mod contact;
 pub mod material;
 pub mod neighbours;
 pub mod particles;
+pub mod slow;
 pub mod timestep;
 pub mod walls;
 pub mod world;

@@ -34,6 +34,12 @@ pub struct Particles {
     /// Asleep: at rest and left out of the step until a moving neighbour wakes it (see
     /// [`crate::dem::world::World::put_to_sleep`]).
     pub asleep: Vec<bool>,
+    /// Multiple time stepping: the position at the last slow evaluation, m, and the rotation
+    /// (Σ ω dt) since it, rad; from them the slow pairs and bonds see the mean motion over
+    /// their step (see [`crate::dem::slow`]).
+    pub slow_anchor: Vec<Vec3>,
+    /// See `slow_anchor`.
+    pub slow_turn: Vec<Vec3>,
 }
 
 impl Particles {
@@ -70,6 +76,8 @@ impl Particles {
         self.force.push(Vec3::ZERO);
         self.torque.push(Vec3::ZERO);
         self.asleep.push(false);
+        self.slow_anchor.push(position);
+        self.slow_turn.push(Vec3::ZERO);
         id
     }
 
@@ -100,6 +108,8 @@ impl Particles {
         apply(&mut self.force, order);
         apply(&mut self.torque, order);
         apply(&mut self.asleep, order);
+        apply(&mut self.slow_anchor, order);
+        apply(&mut self.slow_turn, order);
     }
 
     /// Array index of every stable id (`None` where the id no longer exists).

@@ -57,4 +57,35 @@ pub struct TimeStepReport {
     pub steps_per_contact: f64,
     /// Warnings (under-resolved contacts).
     pub warnings: Vec<String>,
+    /// The slow forces of multiple time stepping, if on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slow: Option<SlowStepReport>,
+}
+
+/// The slow forces of a multiple-time-stepping run (see [`crate::dem::slow`]).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct SlowStepReport {
+    /// Names of the slow materials.
+    pub materials: Vec<String>,
+    /// Their indices in the material table.
+    #[serde(skip)]
+    pub material_indices: Vec<u16>,
+    /// Steps per slow evaluation (1: no material is slow enough, every force every step).
+    pub ratio: u32,
+    /// The slow step, s.
+    pub dt: f64,
+    /// Shortest Rayleigh time among the slow materials' particles, s.
+    pub rayleigh_time: f64,
+    /// The slow step over that Rayleigh time.
+    pub rayleigh_fraction: f64,
+}
+
+impl SlowStepReport {
+    /// The world's slow forces (`None` when nothing is slow).
+    pub fn forces(&self) -> Option<crate::dem::slow::SlowForces> {
+        if self.ratio < 2 || self.material_indices.is_empty() {
+            return None;
+        }
+        crate::dem::slow::SlowForces::new(&self.material_indices, self.ratio).ok()
+    }
 }

@@ -35,6 +35,8 @@ use super::contact::{ContactForce, ContactGeometry};
 use super::material::MaterialTable;
 use super::neighbours::{bounding_box, HistoryCarry, NeighbourList};
 use super::particles::Particles;
+pub use super::slow::SlowForces;
+use super::slow::SlowPass;
 use super::walls::{update_plane_extents, Wall, WallContactLoad, WallContacts};
 use super::Vec3;
 use guards::{EnergyLedger, GuardConfig};
@@ -68,6 +70,9 @@ pub struct WorldConfig {
     pub wake_speed: f64,
     /// Domain and energy-balance guards, checked with the others (see [`guards`]).
     pub guards: GuardConfig,
+    /// Multiple time stepping: the forces between particles of slow materials evaluated
+    /// every few steps only (see [`SlowForces`]; `None`: every force every step).
+    pub slow_forces: Option<SlowForces>,
 }
 
 impl Default for WorldConfig {
@@ -81,6 +86,7 @@ impl Default for WorldConfig {
             max_overlap_ratio: 0.5,
             wake_speed: 0.05,
             guards: GuardConfig::default(),
+            slow_forces: None,
         }
     }
 }
@@ -205,6 +211,13 @@ pub struct World {
     builds_at_last_reorder: u64,
     /// The energy account of the energy-balance guard.
     pub(crate) energy: EnergyLedger,
+    /// Multiple time stepping: the step count of the last slow evaluation, whose positions
+    /// are the particles' `slow_anchor` (`None`: not anchored yet).
+    slow_anchored_at: Option<u64>,
+    /// The mean velocity and spin of every particle over the slow step just ended, which the
+    /// slow pairs and bonds see (filled in each slow evaluation).
+    slow_velocity: Vec<Vec3>,
+    slow_omega: Vec<Vec3>,
 }
 
 impl World {
@@ -255,6 +268,9 @@ impl World {
             ready: false,
             builds_at_last_reorder: 0,
             energy: EnergyLedger::default(),
+            slow_anchored_at: None,
+            slow_velocity: Vec::new(),
+            slow_omega: Vec::new(),
         })
     }
 
@@ -311,6 +327,7 @@ impl World {
         let started = Instant::now();
         // Half kick and drift, measuring how far particles moved since the last list build in
         // the same pass (a maximum: exact and order-independent).
+        let turning = self.config.slow_forces.is_some();
         let max_moved2 = {
             let p = &mut self.particles;
             let reference = self.neighbours.reference();
@@ -320,15 +337,19 @@ impl World {
                 .par_iter_mut()
                 .zip(p.velocity.par_iter_mut())
                 .zip(p.omega.par_iter_mut())
+                .zip(p.slow_turn.par_iter_mut())
                 .enumerate()
                 .with_min_len(2048)
-                .map(|(k, ((x, v), w))| {
+                .map(|(k, (((x, v), w), turn))| {
                     if asleep[k] {
                         return 0.0;
                     }
                     *v += p.force[k] * (half * p.inv_mass[k]);
                     *w += p.torque[k] * (half * p.inv_inertia[k]);
                     *x += *v * dt;
+                    if turning {
+                        *turn += *w * dt;
+                    }
                     if have_reference {
                         (*x - reference[k]).length_squared()
                     } else {
@@ -353,7 +374,7 @@ impl World {
             self.refresh_lists();
         }
         // Forces, then the second half kick fused into the gather.
-        self.evaluate(half);
+        self.evaluate(half, self.step_count + 1);
         self.time += dt;
         self.step_count += 1;
         self.check_interactions()?;
@@ -477,22 +498,99 @@ impl World {
 
     /// Evaluates all forces and torques for the current positions and velocities.
     pub fn compute_forces(&mut self) {
-        self.evaluate(0.0);
+        self.evaluate(0.0, self.step_count);
     }
 
-    /// Forces and torques, then a kick of `half_dt` with them (0: none).
-    fn evaluate(&mut self, half_dt: f64) {
+    /// How the slow forces enter the evaluation of the state after `steps` steps.
+    pub fn slow_pass(&self, steps: u64) -> SlowPass {
+        let dt = self.config.dt;
+        match &self.config.slow_forces {
+            None => SlowPass {
+                bits: 0,
+                evaluated: true,
+                weight: 1.0,
+                dt,
+            },
+            Some(slow) => {
+                let evaluated = steps.is_multiple_of(slow.ratio as u64);
+                SlowPass {
+                    bits: slow.materials,
+                    evaluated,
+                    weight: if evaluated { slow.ratio as f64 } else { 0.0 },
+                    dt: slow.ratio as f64 * dt,
+                }
+            }
+        }
+    }
+
+    /// The mean velocity and spin of every particle over the slow step that ends with the
+    /// evaluation after `steps` steps: its displacement and rotation since the last slow
+    /// evaluation over the slow step, so that the slow pairs' and bonds' springs follow the
+    /// motion exactly, as they do at a single step (the velocity of a drift). Without a
+    /// whole slow step behind (the first evaluation, slow forces just switched on, a forced
+    /// re-evaluation) the present velocities.
+    fn measure_slow_motion(&mut self, steps: u64) {
+        let ratio = self.config.slow_forces.as_ref().map_or(1, |s| s.ratio) as u64;
+        let p = &self.particles;
+        let n = p.len();
+        let whole =
+            self.slow_anchored_at == Some(steps.wrapping_sub(ratio)) && p.slow_anchor.len() == n;
+        let inv = 1.0 / (ratio as f64 * self.config.dt);
+        self.slow_velocity.resize(n, Vec3::ZERO);
+        self.slow_omega.resize(n, Vec3::ZERO);
+        self.slow_velocity
+            .par_iter_mut()
+            .zip(self.slow_omega.par_iter_mut())
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(k, (v, w))| {
+                if whole {
+                    *v = (p.position[k] - p.slow_anchor[k]) * inv;
+                    *w = p.slow_turn[k] * inv;
+                } else {
+                    *v = p.velocity[k];
+                    *w = p.omega[k];
+                }
+            });
+    }
+
+    /// Starts the next slow step from the present positions.
+    fn anchor_slow_step(&mut self, steps: u64) {
+        let p = &mut self.particles;
+        p.slow_anchor
+            .par_iter_mut()
+            .zip(p.slow_turn.par_iter_mut())
+            .zip(p.position.par_iter())
+            .with_min_len(4096)
+            .for_each(|((anchor, turn), x)| {
+                *anchor = *x;
+                *turn = Vec3::ZERO;
+            });
+        self.slow_anchored_at = Some(steps);
+    }
+
+    /// Forces and torques of the state after `steps` steps, then a kick of `half_dt` with
+    /// them (0: none).
+    fn evaluate(&mut self, half_dt: f64, steps: u64) {
         let t0 = Instant::now();
         if self.sleeping > 0 {
             self.wake_where_disturbed();
         }
-        self.compute_pair_loads();
+        let slow = self.slow_pass(steps);
+        let slow_now = slow.bits != 0 && slow.evaluated;
+        if slow_now {
+            self.measure_slow_motion(steps);
+        }
+        self.compute_pair_loads(slow);
         let tb = Instant::now();
-        self.compute_bond_loads(half_dt > 0.0);
+        self.compute_bond_loads(half_dt > 0.0, slow);
+        if slow_now {
+            self.anchor_slow_step(steps);
+        }
         let t1 = Instant::now();
         self.compute_wall_loads();
         let t2 = Instant::now();
-        self.gather(half_dt);
+        self.gather(half_dt, slow);
         let t3 = Instant::now();
         self.timings.pairs_s += (tb - t0).as_secs_f64();
         self.timings.bonds_s += (t1 - tb).as_secs_f64();
@@ -500,12 +598,13 @@ impl World {
         self.timings.gather_s += (t3 - t2).as_secs_f64();
     }
 
-    fn compute_pair_loads(&mut self) {
+    fn compute_pair_loads(&mut self, slow: SlowPass) {
         let p = &self.particles;
         let table = &self.materials;
         let gaps = &self.gap_table;
         let nmat = table.materials().len();
         let dt = self.config.dt;
+        let (slow_velocity, slow_omega) = (&self.slow_velocity[..], &self.slow_omega[..]);
         self.pair_loads
             .resize(self.neighbours.pairs.len(), PairLoad::default());
         self.pair_active.resize(self.neighbours.pairs.len(), false);
@@ -521,8 +620,14 @@ impl World {
             .zip(self.pair_active.par_iter_mut())
             .with_min_len(4096)
             .for_each(|(((&[i, j], history), load), active)| {
-                *active = false;
                 let (i, j) = (i as usize, j as usize);
+                let (mi, mj) = (p.material[i], p.material[j]);
+                // A slow pair between its evaluations keeps its load, flag and history.
+                let slow_pair = slow.is_slow(mi, mj);
+                if slow_pair && !slow.evaluated {
+                    return;
+                }
+                *active = false;
                 // Two sleepers stay as they are, history kept for when they wake. Their load
                 // slot is not even written: the gather skips sleepers, so nothing reads it,
                 // and leaving the slots of the sleeping bed untouched saves most of the
@@ -530,7 +635,6 @@ impl World {
                 if p.asleep[i] && p.asleep[j] {
                     return;
                 }
-                let (mi, mj) = (p.material[i], p.material[j]);
                 let d = p.position[j] - p.position[i];
                 let dist2 = d.length_squared();
                 let (ri, rj) = (p.radius[i], p.radius[j]);
@@ -554,7 +658,13 @@ impl World {
                 let overlap = ri + rj - dist;
                 let lever_i = ri - 0.5 * overlap;
                 let lever_j = rj - 0.5 * overlap;
-                let (wi, wj) = (p.omega[i], p.omega[j]);
+                // A slow pair sees the mean motion over its step.
+                let (velocity, omega) = if slow_pair {
+                    (slow_velocity, slow_omega)
+                } else {
+                    (&p.velocity[..], &p.omega[..])
+                };
+                let (wi, wj) = (omega[i], omega[j]);
                 let (mass_i, mass_j) = (p.mass[i], p.mass[j]);
                 // R* and m* with one division.
                 let (rs, ms) = (ri + rj, mass_i + mass_j);
@@ -566,7 +676,7 @@ impl World {
                     effective_mass: mass_i * mass_j * rs * inv,
                     lever_i,
                     lever_j,
-                    relative_velocity: p.velocity[i] - p.velocity[j]
+                    relative_velocity: velocity[i] - velocity[j]
                         + (wi * lever_i + wj * lever_j).cross(n),
                     omega_i: wi,
                     omega_j: wj,
@@ -574,7 +684,7 @@ impl World {
                     mass_j,
                     inertia_i: p.inertia[i],
                     inertia_j: p.inertia[j],
-                    dt,
+                    dt: if slow_pair { slow.dt } else { dt },
                 };
                 let cf: ContactForce = ix.contact.force(&g, history);
                 if !cf.active {
@@ -687,7 +797,7 @@ impl World {
         }
     }
 
-    fn gather(&mut self, half_dt: f64) {
+    fn gather(&mut self, half_dt: f64, slow: SlowPass) {
         let gravity = self.config.gravity;
         let loads = &self.pair_loads;
         let nl = &self.neighbours;
@@ -695,6 +805,7 @@ impl World {
         let bonds = &self.bonds;
         let p = &mut self.particles;
         let (mass, inv_mass, inv_inertia) = (&p.mass, &p.inv_mass, &p.inv_inertia);
+        let material = &p.material;
         let dt = 2.0 * half_dt;
         let asleep = &p.asleep;
         p.force
@@ -711,16 +822,51 @@ impl World {
                 let mut force = gravity * mass[k];
                 let mut torque = Vec3::ZERO;
                 let mut resisting = 0.0;
-                for &e in &nl.incidence[nl.offsets[k] as usize..nl.offsets[k + 1] as usize] {
-                    let load = &loads[(e >> 1) as usize];
-                    if e & 1 == 0 {
-                        force += load.force_on_i;
-                        torque += load.torque_on_i;
-                        resisting += load.resisting_i;
-                    } else {
-                        force -= load.force_on_i;
-                        torque += load.torque_on_j;
-                        resisting += load.resisting_j;
+                let incident = &nl.incidence[nl.offsets[k] as usize..nl.offsets[k + 1] as usize];
+                if slow.may_be_slow(material[k]) {
+                    // The slow pairs summed apart, in pair order, and added with their weight.
+                    let (mut slow_force, mut slow_torque, mut slow_resisting) =
+                        (Vec3::ZERO, Vec3::ZERO, 0.0);
+                    for &e in incident {
+                        let [i, j] = nl.pairs[(e >> 1) as usize];
+                        let other = if e & 1 == 0 { j } else { i };
+                        let slow_pair = slow.may_be_slow(material[other as usize]);
+                        if slow_pair && !slow.evaluated {
+                            continue;
+                        }
+                        let load = &loads[(e >> 1) as usize];
+                        let (fo, to, ro) = if slow_pair {
+                            (&mut slow_force, &mut slow_torque, &mut slow_resisting)
+                        } else {
+                            (&mut force, &mut torque, &mut resisting)
+                        };
+                        if e & 1 == 0 {
+                            *fo += load.force_on_i;
+                            *to += load.torque_on_i;
+                            *ro += load.resisting_i;
+                        } else {
+                            *fo -= load.force_on_i;
+                            *to += load.torque_on_j;
+                            *ro += load.resisting_j;
+                        }
+                    }
+                    if slow.evaluated {
+                        force += slow_force * slow.weight;
+                        torque += slow_torque * slow.weight;
+                        resisting += slow_resisting * slow.weight;
+                    }
+                } else {
+                    for &e in incident {
+                        let load = &loads[(e >> 1) as usize];
+                        if e & 1 == 0 {
+                            force += load.force_on_i;
+                            torque += load.torque_on_i;
+                            resisting += load.resisting_i;
+                        } else {
+                            force -= load.force_on_i;
+                            torque += load.torque_on_j;
+                            resisting += load.resisting_j;
+                        }
                     }
                 }
                 // All contacts' spin-opposing torques together stop the spin at most, never
@@ -728,7 +874,7 @@ impl World {
                 if resisting > 0.0 {
                     torque += opposing_spin(*w, resisting, inv_inertia[k], dt);
                 }
-                bonds.add_loads(k, &mut force, &mut torque);
+                bonds.add_loads(k, &mut force, &mut torque, material, slow);
                 for load in &wc.loads[wc.offsets[k] as usize..wc.offsets[k + 1] as usize] {
                     force += load.force;
                     torque += load.torque;

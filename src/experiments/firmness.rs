@@ -487,7 +487,7 @@ impl Experiment for Push<'_> {
         for w in &ts.warnings {
             eprintln!("warning: {at}: {w}");
         }
-        let config = scenario.spec.solver.world_config(ts.dt);
+        let config = scenario.spec.solver.world_config(&ts);
         let config = scenario
             .spec
             .guards

@@ -886,7 +886,7 @@ impl Experiment for Transplant<'_> {
         for w in &ts.warnings {
             eprintln!("warning: {at}: {w}");
         }
-        let world_config = scenario.spec.solver.world_config(ts.dt);
+        let world_config = scenario.spec.solver.world_config(&ts);
         let world_config = scenario
             .spec
             .guards

@@ -17,6 +17,8 @@
 //! [time]
 //! duration = 0.5            # s of simulated time
 //! rayleigh_fraction = 0.2   # or: dt = 7.6e-5
+//! # multiple_time_stepping = true: pairs and bonds among particles of a material whose own
+//! # Rayleigh time is at least twice the step's, every few steps (max_slow_ratio limits it)
 //!
 //! [[particles]]
 //! material = "soil"
@@ -232,7 +234,7 @@ impl Scenario {
     pub fn build_world(&self) -> Result<(World, TimeStepReport), String> {
         let (table, particles, walls) = self.build_parts()?;
         let report = self.time_step(&table, &particles)?;
-        let config = self.spec.solver.world_config(report.dt);
+        let config = self.spec.solver.world_config(&report);
         let config = self.spec.guards.apply(config, &table, &particles, &walls);
         let world = World::new(particles, table, walls, config)
             .map_err(|e| format!("{}: {e}", self.origin))?;

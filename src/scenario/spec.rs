@@ -3,6 +3,7 @@
 //! `[incline]`, …) are parsed by the kind itself (see [`super::kinds`]).
 
 use super::{GuardSpec, ParticleBlock, WallSpec};
+use crate::dem::timestep::TimeStepReport;
 use crate::dem::vec3;
 use crate::dem::world::WorldConfig;
 use serde::{Deserialize, Serialize};
@@ -33,6 +34,13 @@ pub struct TimeSpec {
     /// Fastest impact speed expected, m/s, for the contact-time check (default: free fall
     /// over the height of the particle cloud plus the fastest initial speed).
     pub max_impact_speed: Option<f64>,
+    /// Multiple time stepping: the pairs and bonds among particles of a material whose own
+    /// Rayleigh time is at least twice the step's are evaluated every few steps, at the same
+    /// fraction of their own Rayleigh time (see [`crate::dem::slow`]).
+    #[serde(default)]
+    pub multiple_time_stepping: bool,
+    /// Most steps per slow evaluation (default: as many as the Rayleigh times allow).
+    pub max_slow_ratio: Option<u32>,
 }
 
 /// Solver settings.
@@ -51,11 +59,13 @@ pub struct SolverSpec {
 }
 
 impl SolverSpec {
-    /// The world settings these solver settings give, with time step `dt`.
-    pub fn world_config(&self, dt: f64) -> WorldConfig {
+    /// The world settings these solver settings give, with the time step (and slow forces)
+    /// of `step`.
+    pub fn world_config(&self, step: &TimeStepReport) -> WorldConfig {
         let defaults = WorldConfig::default();
         WorldConfig {
-            dt,
+            dt: step.dt,
+            slow_forces: step.slow.as_ref().and_then(|s| s.forces()),
             gravity: self.gravity.map(vec3).unwrap_or(defaults.gravity),
             skin: self.skin.unwrap_or(0.0),
             reorder_every: self.reorder_every.unwrap_or(defaults.reorder_every),

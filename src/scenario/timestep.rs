@@ -6,7 +6,9 @@
 use super::Scenario;
 use crate::dem::material::MaterialTable;
 use crate::dem::particles::Particles;
-use crate::dem::timestep::{self, TimeStepReport, MAX_RAYLEIGH_FRACTION, MIN_STEPS_PER_CONTACT};
+use crate::dem::timestep::{
+    self, SlowStepReport, TimeStepReport, MAX_RAYLEIGH_FRACTION, MIN_STEPS_PER_CONTACT,
+};
 use crate::dem::{vec3, Vec3};
 
 impl Scenario {
@@ -18,6 +20,8 @@ impl Scenario {
     ) -> Result<TimeStepReport, String> {
         let mut t_r = f64::INFINITY;
         let mut worst = None;
+        // The shortest Rayleigh time of each material's particles.
+        let mut per_material = vec![f64::INFINITY; table.materials().len()];
         for k in 0..particles.len() {
             let m = table.material(particles.material[k]);
             let tr = timestep::rayleigh_time(
@@ -26,6 +30,8 @@ impl Scenario {
                 m.shear_modulus(),
                 m.poisson_ratio,
             );
+            let slot = &mut per_material[particles.material[k] as usize];
+            *slot = slot.min(tr);
             if tr < t_r {
                 t_r = tr;
                 worst = Some(k);
@@ -82,6 +88,15 @@ impl Scenario {
                 "a contact at {speed:.2} m/s lasts {tc:.3e} s = {steps:.1} steps, fewer than {MIN_STEPS_PER_CONTACT}: impacts are under-resolved"
             ));
         }
+        let slow = t
+            .multiple_time_stepping
+            .then(|| slow_forces(table, &per_material, t_r, dt, t.max_slow_ratio));
+        if let Some(s) = slow.as_ref().filter(|s| s.ratio < 2) {
+            warnings.push(format!(
+                "time.multiple_time_stepping is on, but no material's Rayleigh time is twice the step's{}: every force is evaluated every step",
+                if s.materials.is_empty() { "" } else { " within time.max_slow_ratio" }
+            ));
+        }
         Ok(TimeStepReport {
             dt,
             rayleigh_time: t_r,
@@ -90,6 +105,46 @@ impl Scenario {
             contact_time: tc,
             steps_per_contact: steps,
             warnings,
+            slow,
         })
+    }
+}
+
+/// The slow materials and their step: every material whose shortest Rayleigh time is at
+/// least twice `t_r` (the scenario's), stepped at the largest whole multiple of `dt` that keeps
+/// each of them at the scenario's Rayleigh fraction or below, at most `max_ratio`.
+fn slow_forces(
+    table: &MaterialTable,
+    per_material: &[f64],
+    t_r: f64,
+    dt: f64,
+    max_ratio: Option<u32>,
+) -> SlowStepReport {
+    let cap = max_ratio.unwrap_or(u32::MAX).max(1);
+    let ratio_of = |t: f64| ((t / t_r * (1.0 + 1e-12)).floor() as u32).min(cap);
+    let slow: Vec<u16> = (0..per_material.len() as u16)
+        .filter(|&m| {
+            per_material[m as usize].is_finite() && ratio_of(per_material[m as usize]) >= 2
+        })
+        .collect();
+    let fastest_slow = slow
+        .iter()
+        .map(|&m| per_material[m as usize])
+        .fold(f64::INFINITY, f64::min);
+    let ratio = if slow.is_empty() {
+        1
+    } else {
+        ratio_of(fastest_slow)
+    };
+    SlowStepReport {
+        materials: slow
+            .iter()
+            .map(|&m| table.material(m).name.clone())
+            .collect(),
+        material_indices: slow,
+        ratio,
+        dt: ratio as f64 * dt,
+        rayleigh_time: fastest_slow,
+        rayleigh_fraction: ratio as f64 * dt / fastest_slow,
     }
 }

@@ -31,6 +31,18 @@ impl Scenario {
             }
             _ => {}
         }
+        if t.max_slow_ratio == Some(0) {
+            return Err(self.err(
+                "time.max_slow_ratio",
+                "found 0, expected at least 1 step per slow evaluation",
+            ));
+        }
+        if t.max_slow_ratio.is_some() && !t.multiple_time_stepping {
+            return Err(self.err(
+                "time.max_slow_ratio",
+                "given without time.multiple_time_stepping = true, which it limits",
+            ));
+        }
         if let Some(skin) = self.spec.solver.skin {
             if !(skin > 0.0 && skin.is_finite()) {
                 return Err(self.err("solver.skin", format!("found {skin}, expected > 0 (m)")));

@@ -13,6 +13,7 @@ mod elasto_plastic;
 mod guards;
 mod hysteretic;
 mod jkr;
+mod multiple_time_stepping;
 mod reference;
 mod sleeping;
 mod solver;

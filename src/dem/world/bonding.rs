@@ -2,7 +2,7 @@
 //! distance and by the materials' bond parameters), the step's bond loads, and the parts
 //! of a body still held together. The bond model itself is in [`crate::dem::bonds`].
 
-use super::World;
+use super::{SlowPass, World};
 use crate::dem::bonds::{Bond, BondParams};
 use crate::dem::neighbours::{HistoryCarry, NeighbourList, Pair};
 
@@ -84,7 +84,7 @@ impl World {
 
     /// Bond loads for the current state; `advance`: as part of a step (the bonds take the
     /// step's increments), otherwise only evaluated.
-    pub(crate) fn compute_bond_loads(&mut self, advance: bool) {
+    pub(crate) fn compute_bond_loads(&mut self, advance: bool, slow: SlowPass) {
         let (dt, step) = if advance {
             (self.config.dt, self.step_count + 1)
         } else {
@@ -92,8 +92,14 @@ impl World {
         };
         let time = self.time + dt;
         let builds = self.neighbours.builds;
+        // Without advancing, a slow bond only has its load evaluated, as a fast one.
+        let slow = SlowPass {
+            dt: if advance { slow.dt } else { 0.0 },
+            ..slow
+        };
+        let slow_motion = (&self.slow_velocity[..], &self.slow_omega[..]);
         self.bonds
-            .compute_loads(&self.particles, builds, dt, step, time);
+            .compute_loads(&self.particles, builds, dt, step, time, slow, slow_motion);
     }
 
     /// Stable ids of all particles connected to `seed_ids` through intact bonds (seeds

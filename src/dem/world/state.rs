@@ -17,7 +17,7 @@
 //! `save_state` destructures the world field by field, so that a field added to [`World`]
 //! does not compile until someone decides here whether checkpoints must carry it.
 
-use super::{World, WorldConfig};
+use super::{SlowForces, World, WorldConfig};
 use crate::dem::bonds::{Bond, BondProperties, BreakMode, Breakage};
 use crate::dem::contact::ContactHistory;
 use crate::dem::particles::Particles;
@@ -40,6 +40,8 @@ persist_fields!(Particles {
     force,
     torque,
     asleep,
+    slow_anchor,
+    slow_turn,
 });
 persist_fields!(ContactHistory {
     tangential,
@@ -101,7 +103,9 @@ persist_fields!(WorldConfig {
     max_overlap_ratio,
     wake_speed,
     guards,
+    slow_forces,
 });
+persist_fields!(SlowForces { materials, ratio });
 
 impl Persist for BreakMode {
     fn save(&self, out: &mut Encoder) {
@@ -163,6 +167,9 @@ impl World {
             ready,
             builds_at_last_reorder,
             energy,
+            slow_anchored_at,
+            slow_velocity: _,
+            slow_omega: _,
         } = self;
         let material_names: Vec<String> = materials
             .materials()
@@ -177,6 +184,7 @@ impl World {
         ready.save(out);
         builds_at_last_reorder.save(out);
         energy.save(out);
+        slow_anchored_at.save(out);
         sleeping.save(out);
         particles.save(out);
         neighbours.save(out);
@@ -221,6 +229,7 @@ impl World {
         self.ready = bool::load(input)?;
         self.builds_at_last_reorder = u64::load(input)?;
         self.energy = Persist::load(input)?;
+        self.slow_anchored_at = Persist::load(input)?;
         self.sleeping = Persist::load(input)?;
         let particles = Particles::load(input)?;
         if particles.len() != self.particles.len() {

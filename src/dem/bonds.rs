@@ -519,6 +519,13 @@ pub struct BondSet {
     loads: Vec<BondLoad>,
     /// Neighbour-list build count at which `ends` was last computed (`None`: stale).
     indexed_at_build: Option<u64>,
+    /// Multiple time stepping: the bonds with a particle of a fast material, evaluated
+    /// between slow passes, listed for the slow materials `fast_listed_for` (`None`: stale,
+    /// as after every look-up of the indices).
+    fast: Vec<u32>,
+    fast_listed_for: Option<u64>,
+    /// How many times the fast list was made (its users know when to look again).
+    fast_generation: u64,
 }
 
 impl BondSet {
@@ -758,6 +765,7 @@ impl BondSet {
     /// Maps ids to indices and rebuilds the incidence lists.
     fn reindex(&mut self, particles: &Particles) {
         self.ends = self.end_indices(particles);
+        self.fast_listed_for = None;
         let n = particles.len();
         self.offsets = vec![0; n + 1];
         let present = |e: &[u32; 2]| e[0] != MISSING && e[1] != MISSING;
@@ -807,6 +815,10 @@ impl BondSet {
         self.ensure_indexed(particles, list_builds);
         self.loads.resize(self.len(), BondLoad::default());
         let p = particles;
+        if slow.bits != 0 && !slow.evaluated {
+            self.compute_fast_loads(p, dt, step, time, slow);
+            return;
+        }
         let kinds = &self.kinds;
         let ids = &self.ids;
         self.states
@@ -826,18 +838,13 @@ impl BondSet {
                     return;
                 }
                 let (a, b) = (a as usize, b as usize);
-                // A slow bond between slow passes is not even read.
-                let slow_bond = slow.is_slow(p.material[a], p.material[b]);
-                if slow_bond && !slow.evaluated {
-                    return;
-                }
                 if p.asleep[a] && p.asleep[b] {
                     return;
                 }
                 if !state.intact {
                     return;
                 }
-                let (bond_dt, motion) = if slow_bond {
+                let (bond_dt, motion) = if slow.is_slow(p.material[a], p.material[b]) {
                     (slow.dt, slow_motion)
                 } else {
                     (dt, (&p.velocity[..], &p.omega[..]))
@@ -846,6 +853,76 @@ impl BondSet {
                 let kind = &kinds[state.kind as usize];
                 *load = update_bond(state, kind, breakage, p, motion, a, b, bond_dt, step, time);
             });
+    }
+
+    /// Between slow passes: only the bonds with a particle of a fast material (the list kept
+    /// since the indices were last looked up), the slow ones left as they are.
+    fn compute_fast_loads(&mut self, p: &Particles, dt: f64, step: u64, time: f64, slow: SlowPass) {
+        if self.fast_listed_for != Some(slow.bits) {
+            self.fast = self
+                .ends
+                .iter()
+                .enumerate()
+                .filter(|(_, &[a, b])| {
+                    a != MISSING
+                        && b != MISSING
+                        && !slow.is_slow(p.material[a as usize], p.material[b as usize])
+                })
+                .map(|(k, _)| k as u32)
+                .collect();
+            self.fast_listed_for = Some(slow.bits);
+            self.fast_generation += 1;
+        }
+        let (states, breakages, ends, kinds) =
+            (&self.states, &self.breakages, &self.ends, &self.kinds);
+        let motion = (&p.velocity[..], &p.omega[..]);
+        let updated: Vec<Option<(BondState, Option<Breakage>, BondLoad)>> = self
+            .fast
+            .par_iter()
+            .with_min_len(512)
+            .map(|&k| {
+                let k = k as usize;
+                let [a, b] = ends[k];
+                let (a, b) = (a as usize, b as usize);
+                let mut state = states[k];
+                if (p.asleep[a] && p.asleep[b]) || !state.intact {
+                    return None;
+                }
+                let mut breakage = breakages[k];
+                let kind = &kinds[state.kind as usize];
+                let load = update_bond(
+                    &mut state,
+                    kind,
+                    &mut breakage,
+                    p,
+                    motion,
+                    a,
+                    b,
+                    dt,
+                    step,
+                    time,
+                );
+                Some((state, breakage, load))
+            })
+            .collect();
+        for (&k, u) in self.fast.iter().zip(updated) {
+            if let Some((state, breakage, load)) = u {
+                let k = k as usize;
+                self.states[k] = state;
+                self.breakages[k] = breakage;
+                self.loads[k] = load;
+            }
+        }
+    }
+
+    /// The particle indices of the bonds with a fast end (as of [`BondSet::fast_generation`]).
+    pub(crate) fn fast_ends(&self) -> impl Iterator<Item = [u32; 2]> + '_ {
+        self.fast.iter().map(|&k| self.ends[k as usize])
+    }
+
+    /// Changes whenever the list of bonds with a fast end is made again.
+    pub(crate) fn fast_generation(&self) -> u64 {
+        self.fast_generation
     }
 
     /// Looks the particle indices up again if the list was rebuilt (particles may have been

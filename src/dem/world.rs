@@ -31,7 +31,7 @@
 use super::bonds::BondSet;
 #[cfg(doc)]
 use super::contact::RollingTorques;
-use super::contact::{ContactForce, ContactGeometry};
+use super::contact::{ContactForce, ContactGeometry, ContactHistory};
 use super::material::MaterialTable;
 use super::neighbours::{bounding_box, HistoryCarry, NeighbourList};
 use super::particles::Particles;
@@ -172,6 +172,152 @@ fn opposing_spin(omega: Vec3, magnitude: f64, inv_inertia: f64, dt: f64) -> Vec3
     omega * (-limited / w)
 }
 
+/// What one pair's evaluation leaves in its load slot and activity flag.
+enum PairOutcome {
+    /// Nothing: a slow pair between slow passes.
+    Keep,
+    /// Inactive, the load slot left as it is: two sleepers, which the gather never reads.
+    Asleep,
+    /// This load, active or not.
+    Load(PairLoad, bool),
+}
+
+impl PairOutcome {
+    #[inline]
+    fn store(self, load: &mut PairLoad, active: &mut bool) {
+        match self {
+            PairOutcome::Keep => {}
+            PairOutcome::Asleep => *active = false,
+            PairOutcome::Load(l, a) => {
+                *load = l;
+                *active = a;
+            }
+        }
+    }
+}
+
+/// What a pair's evaluation reads.
+struct PairContext<'a> {
+    p: &'a Particles,
+    table: &'a MaterialTable,
+    gaps: &'a [f64],
+    nmat: usize,
+    dt: f64,
+    slow: SlowPass,
+    slow_velocity: &'a [Vec3],
+    slow_omega: &'a [Vec3],
+}
+
+impl PairContext<'_> {
+    /// The load of pair (i, j) with its `history`; a touching pair whose materials have no
+    /// interaction is noted in `missing` (the lowest, whatever the threads).
+    #[inline]
+    fn pair_load(
+        &self,
+        i: usize,
+        j: usize,
+        history: &mut ContactHistory,
+        missing: &AtomicU64,
+    ) -> PairOutcome {
+        let p = self.p;
+        let slow = self.slow;
+        let (mi, mj) = (p.material[i], p.material[j]);
+        // A slow pair between its evaluations keeps its load, flag and history.
+        let slow_pair = slow.is_slow(mi, mj);
+        if slow_pair && !slow.evaluated {
+            return PairOutcome::Keep;
+        }
+        // Two sleepers stay as they are, history kept for when they wake. Their load slot is
+        // not even written: the gather skips sleepers, so nothing reads it, and leaving the
+        // slots of the sleeping bed untouched saves most of the memory traffic of a step.
+        if p.asleep[i] && p.asleep[j] {
+            return PairOutcome::Asleep;
+        }
+        let d = p.position[j] - p.position[i];
+        let dist2 = d.length_squared();
+        let (ri, rj) = (p.radius[i], p.radius[j]);
+        let reach = ri + rj + self.gaps[mi as usize * self.nmat + mj as usize];
+        if dist2 >= reach * reach {
+            if !history.is_empty() {
+                *history = Default::default();
+            }
+            return PairOutcome::Load(PairLoad::default(), false);
+        }
+        let Some(ix) = self.table.interaction(mi, mj) else {
+            // In reach means touching here (a pair without interaction has no gap): the step
+            // stops on the lowest such pair, whatever the threads.
+            missing.fetch_min((i as u64) << 32 | j as u64, Ordering::Relaxed);
+            return PairOutcome::Load(PairLoad::default(), false);
+        };
+        let dist = dist2.sqrt();
+        let n = d * (1.0 / dist);
+        let overlap = ri + rj - dist;
+        let lever_i = ri - 0.5 * overlap;
+        let lever_j = rj - 0.5 * overlap;
+        // A slow pair sees the mean motion over its step.
+        let (velocity, omega) = if slow_pair {
+            (self.slow_velocity, self.slow_omega)
+        } else {
+            (&p.velocity[..], &p.omega[..])
+        };
+        let (wi, wj) = (omega[i], omega[j]);
+        let (mass_i, mass_j) = (p.mass[i], p.mass[j]);
+        // R* and m* with one division.
+        let (rs, ms) = (ri + rj, mass_i + mass_j);
+        let inv = 1.0 / (rs * ms);
+        let g = ContactGeometry {
+            normal: n,
+            overlap,
+            effective_radius: ri * rj * ms * inv,
+            effective_mass: mass_i * mass_j * rs * inv,
+            lever_i,
+            lever_j,
+            relative_velocity: velocity[i] - velocity[j] + (wi * lever_i + wj * lever_j).cross(n),
+            omega_i: wi,
+            omega_j: wj,
+            mass_i,
+            mass_j,
+            inertia_i: p.inertia[i],
+            inertia_j: p.inertia[j],
+            dt: if slow_pair { slow.dt } else { self.dt },
+        };
+        let cf: ContactForce = ix.contact.force(&g, history);
+        if !cf.active {
+            return PairOutcome::Load(PairLoad::default(), false);
+        }
+        let arm = n.cross(cf.force);
+        let mut ti = arm * lever_i;
+        let mut tj = arm * lever_j;
+        let (mut resisting_i, mut resisting_j) = (0.0, 0.0);
+        if let Some(rolling) = &ix.rolling {
+            let t = rolling.torques(&g, &cf, history);
+            ti += t.on_i;
+            tj += t.on_j;
+            (resisting_i, resisting_j) = (t.resisting_i, t.resisting_j);
+        }
+        PairOutcome::Load(
+            PairLoad {
+                force_on_i: cf.force,
+                torque_on_i: ti,
+                torque_on_j: tj,
+                resisting_i,
+                resisting_j,
+            },
+            true,
+        )
+    }
+}
+
+/// Indices of the pairs with a particle of a fast material, ascending.
+fn fast_pairs(pairs: &[[u32; 2]], material: &[u16], slow: SlowPass) -> Vec<u32> {
+    pairs
+        .iter()
+        .enumerate()
+        .filter(|(_, &[i, j])| !slow.is_slow(material[i as usize], material[j as usize]))
+        .map(|(k, _)| k as u32)
+        .collect()
+}
+
 /// A DEM world.
 pub struct World {
     /// The particles.
@@ -218,6 +364,14 @@ pub struct World {
     /// slow pairs and bonds see (filled in each slow evaluation).
     slow_velocity: Vec<Vec3>,
     slow_omega: Vec<Vec3>,
+    /// The pairs evaluated between slow passes, as of neighbour-list build
+    /// `fast_pairs_at_build`.
+    fast_pairs: Vec<u32>,
+    fast_pairs_at_build: Option<u64>,
+    /// Whether each particle has a pair or bond with a fast particle (else its gather between
+    /// slow passes has nothing to read but walls), for the lists of `touches_fast_key`.
+    touches_fast: Vec<bool>,
+    touches_fast_key: Option<(u64, u64)>,
 }
 
 impl World {
@@ -271,6 +425,10 @@ impl World {
             slow_anchored_at: None,
             slow_velocity: Vec::new(),
             slow_omega: Vec::new(),
+            fast_pairs: Vec::new(),
+            fast_pairs_at_build: None,
+            touches_fast: Vec::new(),
+            touches_fast_key: None,
         })
     }
 
@@ -554,6 +712,27 @@ impl World {
             });
     }
 
+    /// Marks the particles with a pair or bond to a fast particle, when the lists changed.
+    fn mark_touching_fast(&mut self) {
+        let key = (self.neighbours.builds, self.bonds.fast_generation());
+        let n = self.particles.len();
+        if self.touches_fast_key == Some(key) && self.touches_fast.len() == n {
+            return;
+        }
+        let mut marks = vec![false; n];
+        for &k in &self.fast_pairs {
+            let [i, j] = self.neighbours.pairs[k as usize];
+            marks[i as usize] = true;
+            marks[j as usize] = true;
+        }
+        for [a, b] in self.bonds.fast_ends() {
+            marks[a as usize] = true;
+            marks[b as usize] = true;
+        }
+        self.touches_fast = marks;
+        self.touches_fast_key = Some(key);
+    }
+
     /// Starts the next slow step from the present positions.
     fn anchor_slow_step(&mut self, steps: u64) {
         let p = &mut self.particles;
@@ -586,6 +765,8 @@ impl World {
         self.compute_bond_loads(half_dt > 0.0, slow);
         if slow_now {
             self.anchor_slow_step(steps);
+        } else if slow.bits != 0 {
+            self.mark_touching_fast();
         }
         let t1 = Instant::now();
         self.compute_wall_loads();
@@ -599,117 +780,62 @@ impl World {
     }
 
     fn compute_pair_loads(&mut self, slow: SlowPass) {
-        let p = &self.particles;
-        let table = &self.materials;
-        let gaps = &self.gap_table;
-        let nmat = table.materials().len();
-        let dt = self.config.dt;
-        let (slow_velocity, slow_omega) = (&self.slow_velocity[..], &self.slow_omega[..]);
-        self.pair_loads
-            .resize(self.neighbours.pairs.len(), PairLoad::default());
-        self.pair_active.resize(self.neighbours.pairs.len(), false);
+        let ctx = PairContext {
+            p: &self.particles,
+            table: &self.materials,
+            gaps: &self.gap_table,
+            nmat: self.materials.materials().len(),
+            dt: self.config.dt,
+            slow,
+            slow_velocity: &self.slow_velocity,
+            slow_omega: &self.slow_omega,
+        };
+        let n_pairs = self.neighbours.pairs.len();
+        self.pair_loads.resize(n_pairs, PairLoad::default());
+        self.pair_active.resize(n_pairs, false);
         let missing = AtomicU64::new(u64::MAX);
-        // Every slot the gather reads is written (zero for pairs out of range), so it reads
-        // loads without a test; only pairs of two sleepers, which it never reads, are left
-        // as they are. The flags tell instruments which pairs were in contact.
-        self.neighbours
-            .pairs
-            .par_iter()
-            .zip(self.neighbours.history.par_iter_mut())
-            .zip(self.pair_loads.par_iter_mut())
-            .zip(self.pair_active.par_iter_mut())
-            .with_min_len(4096)
-            .for_each(|(((&[i, j], history), load), active)| {
-                let (i, j) = (i as usize, j as usize);
-                let (mi, mj) = (p.material[i], p.material[j]);
-                // A slow pair between its evaluations keeps its load, flag and history.
-                let slow_pair = slow.is_slow(mi, mj);
-                if slow_pair && !slow.evaluated {
-                    return;
-                }
-                *active = false;
-                // Two sleepers stay as they are, history kept for when they wake. Their load
-                // slot is not even written: the gather skips sleepers, so nothing reads it,
-                // and leaving the slots of the sleeping bed untouched saves most of the
-                // memory traffic of a step.
-                if p.asleep[i] && p.asleep[j] {
-                    return;
-                }
-                let d = p.position[j] - p.position[i];
-                let dist2 = d.length_squared();
-                let (ri, rj) = (p.radius[i], p.radius[j]);
-                let reach = ri + rj + gaps[mi as usize * nmat + mj as usize];
-                if dist2 >= reach * reach {
-                    if !history.is_empty() {
-                        *history = Default::default();
-                    }
-                    *load = PairLoad::default();
-                    return;
-                }
-                let Some(ix) = table.interaction(mi, mj) else {
-                    // In reach means touching here (a pair without interaction has no gap):
-                    // the step stops on the lowest such pair, whatever the threads.
-                    missing.fetch_min((i as u64) << 32 | j as u64, Ordering::Relaxed);
-                    *load = PairLoad::default();
-                    return;
-                };
-                let dist = dist2.sqrt();
-                let n = d * (1.0 / dist);
-                let overlap = ri + rj - dist;
-                let lever_i = ri - 0.5 * overlap;
-                let lever_j = rj - 0.5 * overlap;
-                // A slow pair sees the mean motion over its step.
-                let (velocity, omega) = if slow_pair {
-                    (slow_velocity, slow_omega)
-                } else {
-                    (&p.velocity[..], &p.omega[..])
-                };
-                let (wi, wj) = (omega[i], omega[j]);
-                let (mass_i, mass_j) = (p.mass[i], p.mass[j]);
-                // R* and m* with one division.
-                let (rs, ms) = (ri + rj, mass_i + mass_j);
-                let inv = 1.0 / (rs * ms);
-                let g = ContactGeometry {
-                    normal: n,
-                    overlap,
-                    effective_radius: ri * rj * ms * inv,
-                    effective_mass: mass_i * mass_j * rs * inv,
-                    lever_i,
-                    lever_j,
-                    relative_velocity: velocity[i] - velocity[j]
-                        + (wi * lever_i + wj * lever_j).cross(n),
-                    omega_i: wi,
-                    omega_j: wj,
-                    mass_i,
-                    mass_j,
-                    inertia_i: p.inertia[i],
-                    inertia_j: p.inertia[j],
-                    dt: if slow_pair { slow.dt } else { dt },
-                };
-                let cf: ContactForce = ix.contact.force(&g, history);
-                if !cf.active {
-                    *load = PairLoad::default();
-                    return;
-                }
-                *active = true;
-                let arm = n.cross(cf.force);
-                let mut ti = arm * lever_i;
-                let mut tj = arm * lever_j;
-                let (mut resisting_i, mut resisting_j) = (0.0, 0.0);
-                if let Some(rolling) = &ix.rolling {
-                    let t = rolling.torques(&g, &cf, history);
-                    ti += t.on_i;
-                    tj += t.on_j;
-                    (resisting_i, resisting_j) = (t.resisting_i, t.resisting_j);
-                }
-                *load = PairLoad {
-                    force_on_i: cf.force,
-                    torque_on_i: ti,
-                    torque_on_j: tj,
-                    resisting_i,
-                    resisting_j,
-                };
-            });
+        if slow.bits != 0 && !slow.evaluated {
+            // Between slow passes only the pairs with a fast particle are evaluated: those
+            // of the list kept since the last build, the slots of the rest left as they are.
+            let builds = self.neighbours.builds;
+            if self.fast_pairs_at_build != Some(builds) {
+                self.fast_pairs = fast_pairs(&self.neighbours.pairs, &ctx.p.material, slow);
+                self.fast_pairs_at_build = Some(builds);
+            }
+            let pairs = &self.neighbours.pairs;
+            let history = &self.neighbours.history;
+            let outcomes: Vec<(PairOutcome, ContactHistory)> = self
+                .fast_pairs
+                .par_iter()
+                .with_min_len(1024)
+                .map(|&k| {
+                    let [i, j] = pairs[k as usize];
+                    let mut h = history[k as usize];
+                    let outcome = ctx.pair_load(i as usize, j as usize, &mut h, &missing);
+                    (outcome, h)
+                })
+                .collect();
+            for (&k, (outcome, h)) in self.fast_pairs.iter().zip(outcomes) {
+                let k = k as usize;
+                self.neighbours.history[k] = h;
+                outcome.store(&mut self.pair_loads[k], &mut self.pair_active[k]);
+            }
+        } else {
+            // Every slot the gather reads is written (zero for pairs out of range), so it
+            // reads loads without a test; only pairs of two sleepers, which it never reads,
+            // are left as they are. The flags tell instruments which pairs were in contact.
+            self.neighbours
+                .pairs
+                .par_iter()
+                .zip(self.neighbours.history.par_iter_mut())
+                .zip(self.pair_loads.par_iter_mut())
+                .zip(self.pair_active.par_iter_mut())
+                .with_min_len(4096)
+                .for_each(|(((&[i, j], history), load), active)| {
+                    ctx.pair_load(i as usize, j as usize, history, &missing)
+                        .store(load, active);
+                });
+        }
         self.missing_pair = missing.into_inner();
     }
 
@@ -806,6 +932,7 @@ impl World {
         let p = &mut self.particles;
         let (mass, inv_mass, inv_inertia) = (&p.mass, &p.inv_mass, &p.inv_inertia);
         let material = &p.material;
+        let touches_fast = &self.touches_fast;
         let dt = 2.0 * half_dt;
         let asleep = &p.asleep;
         p.force
@@ -823,7 +950,12 @@ impl World {
                 let mut torque = Vec3::ZERO;
                 let mut resisting = 0.0;
                 let incident = &nl.incidence[nl.offsets[k] as usize..nl.offsets[k + 1] as usize];
-                if slow.may_be_slow(material[k]) {
+                let slow_k = slow.may_be_slow(material[k]);
+                // Between slow passes a slow particle away from every fast one has only
+                // gravity and walls.
+                let only_walls = slow_k && !slow.evaluated && !touches_fast[k];
+                if only_walls {
+                } else if slow_k {
                     // The slow pairs summed apart, in pair order, and added with their weight.
                     let (mut slow_force, mut slow_torque, mut slow_resisting) =
                         (Vec3::ZERO, Vec3::ZERO, 0.0);
@@ -874,7 +1006,9 @@ impl World {
                 if resisting > 0.0 {
                     torque += opposing_spin(*w, resisting, inv_inertia[k], dt);
                 }
-                bonds.add_loads(k, &mut force, &mut torque, material, slow);
+                if !only_walls {
+                    bonds.add_loads(k, &mut force, &mut torque, material, slow);
+                }
                 for load in &wc.loads[wc.offsets[k] as usize..wc.offsets[k + 1] as usize] {
                     force += load.force;
                     torque += load.torque;

@@ -170,6 +170,10 @@ impl World {
             slow_anchored_at,
             slow_velocity: _,
             slow_omega: _,
+            fast_pairs: _,
+            fast_pairs_at_build: _,
+            touches_fast: _,
+            touches_fast_key: _,
         } = self;
         let material_names: Vec<String> = materials
             .materials()

@@ -148,3 +148,45 @@ fn slow_forces(
         rayleigh_fraction: ratio as f64 * dt / fastest_slow,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::slow_forces;
+    use crate::dem::material::{Material, MaterialTable};
+
+    fn table() -> MaterialTable {
+        let mut t = MaterialTable::new();
+        for name in ["soil", "pot", "steel"] {
+            t.add_material(Material::from_shear(name, 1000.0, 1e6, 0.3))
+                .unwrap();
+        }
+        t
+    }
+
+    #[test]
+    fn slow_materials_have_twice_the_step_rayleigh_time_and_step_at_a_whole_multiple() {
+        let t = table();
+        let (t_pot, dt) = (1.634e-4, 1.634e-5);
+        // The shipped transplant: soil 3.80e-4 s, pot 1.63e-4 s; no steel particles.
+        let s = slow_forces(&t, &[3.80e-4, t_pot, f64::INFINITY], t_pot, dt, None);
+        assert_eq!(s.materials, ["soil"]);
+        assert_eq!(s.material_indices, [0]);
+        assert_eq!(s.ratio, 2);
+        assert!((s.dt - 2.0 * dt).abs() < 1e-18);
+        assert!(s.rayleigh_fraction <= 0.1 && s.rayleigh_fraction > 0.08);
+        assert!(s.forces().is_some());
+        // Two slow materials: the step that keeps the faster of them at the fraction.
+        let s = slow_forces(&t, &[3.80e-4, t_pot, 7.0e-4], t_pot, dt, None);
+        assert_eq!(s.materials, ["soil", "steel"]);
+        assert_eq!(s.ratio, 2);
+        let s = slow_forces(&t, &[7.0e-4, t_pot, f64::INFINITY], t_pot, dt, Some(3));
+        assert_eq!(s.ratio, 3, "capped by max_slow_ratio");
+        // Nothing twice as slow: every force every step.
+        let s = slow_forces(&t, &[3.0e-4, t_pot, f64::INFINITY], t_pot, dt, None);
+        assert!(s.materials.is_empty());
+        assert_eq!(s.ratio, 1);
+        assert!(s.forces().is_none());
+        let s = slow_forces(&t, &[3.80e-4, t_pot, f64::INFINITY], t_pot, dt, Some(1));
+        assert!(s.forces().is_none(), "a cap of 1 switches it off");
+    }
+}

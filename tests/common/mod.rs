@@ -69,3 +69,12 @@ pub fn contact_geometry(overlap: f64, r: f64, velocity: Vec3) -> ContactGeometry
         dt: 1e-6,
     }
 }
+
+/// `f` run on a pool of `threads` worker threads (for the determinism tests).
+pub fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool builds")
+        .install(f)
+}

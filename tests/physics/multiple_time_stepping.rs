@@ -263,17 +263,13 @@ fn slow_forces_are_bitwise_the_same_on_1_and_2_threads_and_resume_between_slow_p
     let dt = 1.1e-5;
     let steps = 2500;
     let on = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| {
-                let mut w = mixed_rain(dt);
-                for _ in 0..steps {
-                    w.step().unwrap();
-                }
-                (bits(&w), w.bonds.broken_count(), momentum(&w))
-            })
+        common::on_threads(threads, || {
+            let mut w = mixed_rain(dt);
+            for _ in 0..steps {
+                w.step().unwrap();
+            }
+            (bits(&w), w.bonds.broken_count(), momentum(&w))
+        })
     };
     let (one, broken, p1) = on(1);
     let (two, _, _) = on(2);

@@ -2,6 +2,7 @@
 //! a disturbance wakes only what it reaches, and sleeping keeps runs bitwise identical on any
 //! number of threads.
 
+use crate::common;
 use dibble::dem::contact::Composed;
 use dibble::dem::material::{Interaction, Material, MaterialTable, PairElastic};
 use dibble::dem::particles::Particles;
@@ -112,18 +113,14 @@ fn nothing_wakes_when_no_neighbour_is_fast_enough() {
 #[test]
 fn sleeping_runs_are_bitwise_identical_on_one_and_two_threads() {
     let on = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| {
-                let (world, _) = run(0.05, 2000);
-                (
-                    world.particles.position.clone(),
-                    world.particles.velocity.clone(),
-                    world.sleeping,
-                )
-            })
+        common::on_threads(threads, || {
+            let (world, _) = run(0.05, 2000);
+            (
+                world.particles.position.clone(),
+                world.particles.velocity.clone(),
+                world.sleeping,
+            )
+        })
     };
     assert_eq!(on(1), on(2));
 }

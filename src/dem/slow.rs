@@ -46,12 +46,6 @@ impl SlowForces {
             ratio,
         })
     }
-
-    /// Whether material `m` is slow.
-    #[inline]
-    pub fn is_slow(&self, m: u16) -> bool {
-        (self.materials >> m) & 1 == 1
-    }
 }
 
 /// How the slow forces enter one force evaluation.

@@ -954,32 +954,30 @@ impl World {
                 // Between slow passes a slow particle away from every fast one has only
                 // gravity and walls.
                 let only_walls = slow_k && !slow.evaluated && !touches_fast[k];
-                if only_walls {
-                } else if slow_k {
+                // One pair's load on k, into the sums given.
+                let add = |e: u32, f: &mut Vec3, t: &mut Vec3, r: &mut f64| {
+                    let load = &loads[(e >> 1) as usize];
+                    if e & 1 == 0 {
+                        *f += load.force_on_i;
+                        *t += load.torque_on_i;
+                        *r += load.resisting_i;
+                    } else {
+                        *f -= load.force_on_i;
+                        *t += load.torque_on_j;
+                        *r += load.resisting_j;
+                    }
+                };
+                if slow_k && !only_walls {
                     // The slow pairs summed apart, in pair order, and added with their weight.
                     let (mut slow_force, mut slow_torque, mut slow_resisting) =
                         (Vec3::ZERO, Vec3::ZERO, 0.0);
                     for &e in incident {
                         let [i, j] = nl.pairs[(e >> 1) as usize];
                         let other = if e & 1 == 0 { j } else { i };
-                        let slow_pair = slow.may_be_slow(material[other as usize]);
-                        if slow_pair && !slow.evaluated {
-                            continue;
-                        }
-                        let load = &loads[(e >> 1) as usize];
-                        let (fo, to, ro) = if slow_pair {
-                            (&mut slow_force, &mut slow_torque, &mut slow_resisting)
-                        } else {
-                            (&mut force, &mut torque, &mut resisting)
-                        };
-                        if e & 1 == 0 {
-                            *fo += load.force_on_i;
-                            *to += load.torque_on_i;
-                            *ro += load.resisting_i;
-                        } else {
-                            *fo -= load.force_on_i;
-                            *to += load.torque_on_j;
-                            *ro += load.resisting_j;
+                        if !slow.may_be_slow(material[other as usize]) {
+                            add(e, &mut force, &mut torque, &mut resisting);
+                        } else if slow.evaluated {
+                            add(e, &mut slow_force, &mut slow_torque, &mut slow_resisting);
                         }
                     }
                     if slow.evaluated {
@@ -987,18 +985,9 @@ impl World {
                         torque += slow_torque * slow.weight;
                         resisting += slow_resisting * slow.weight;
                     }
-                } else {
+                } else if !slow_k {
                     for &e in incident {
-                        let load = &loads[(e >> 1) as usize];
-                        if e & 1 == 0 {
-                            force += load.force_on_i;
-                            torque += load.torque_on_i;
-                            resisting += load.resisting_i;
-                        } else {
-                            force -= load.force_on_i;
-                            torque += load.torque_on_j;
-                            resisting += load.resisting_j;
-                        }
+                        add(e, &mut force, &mut torque, &mut resisting);
                     }
                 }
                 // All contacts' spin-opposing torques together stop the spin at most, never

@@ -519,9 +519,9 @@ pub struct BondSet {
     loads: Vec<BondLoad>,
     /// Neighbour-list build count at which `ends` was last computed (`None`: stale).
     indexed_at_build: Option<u64>,
-    /// Multiple time stepping: the bonds with a particle of a fast material, evaluated
-    /// between slow passes, listed for the slow materials `fast_listed_for` (`None`: stale,
-    /// as after every look-up of the indices).
+    /// Multiple time stepping: the bonds with a fast particle, evaluated between slow passes,
+    /// listed for the slow classes of generation `fast_listed_for` (`None`: stale, as after
+    /// every look-up of the indices).
     fast: Vec<u32>,
     fast_listed_for: Option<u64>,
     /// How many times the fast list was made (its users know when to look again).
@@ -795,9 +795,9 @@ impl BondSet {
     /// awake end; a broken bond's slot stays zero from the step it broke). `list_builds` is the
     /// neighbour list's build count (indices are looked up again whenever it changes); `step`
     /// and `time` label breakages and are those at the end of the step. A bond between two
-    /// particles of slow materials (multiple time stepping) is left as it is between slow
-    /// passes and advanced by `slow.dt` in one, seeing the mean velocities and spins over it
-    /// (`slow_motion`, by particle index).
+    /// slow particles (multiple time stepping) is left as it is between slow passes; one that
+    /// was slow over the slow step a slow pass ends is advanced by `slow.dt` in it, seeing the
+    /// mean velocities and spins over that step (`slow_motion`, by particle index).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn compute_loads(
         &mut self,
@@ -806,7 +806,7 @@ impl BondSet {
         dt: f64,
         step: u64,
         time: f64,
-        slow: SlowPass,
+        slow: SlowPass<'_>,
         slow_motion: (&[Vec3], &[Vec3]),
     ) {
         if self.states.is_empty() {
@@ -815,7 +815,7 @@ impl BondSet {
         self.ensure_indexed(particles, list_builds);
         self.loads.resize(self.len(), BondLoad::default());
         let p = particles;
-        if slow.bits != 0 && !slow.evaluated {
+        if slow.on && !slow.evaluated {
             self.compute_fast_loads(p, dt, step, time, slow);
             return;
         }
@@ -844,7 +844,7 @@ impl BondSet {
                 if !state.intact {
                     return;
                 }
-                let (bond_dt, motion) = if slow.is_slow(p.material[a], p.material[b]) {
+                let (bond_dt, motion) = if slow.was_slow(a, b) {
                     (slow.dt, slow_motion)
                 } else {
                     (dt, (&p.velocity[..], &p.omega[..]))
@@ -855,22 +855,28 @@ impl BondSet {
             });
     }
 
-    /// Between slow passes: only the bonds with a particle of a fast material (the list kept
-    /// since the indices were last looked up), the slow ones left as they are.
-    fn compute_fast_loads(&mut self, p: &Particles, dt: f64, step: u64, time: f64, slow: SlowPass) {
-        if self.fast_listed_for != Some(slow.bits) {
+    /// Between slow passes: only the bonds with a fast particle (the list kept since the
+    /// indices were last looked up and the classes last changed), the slow ones left as they
+    /// are.
+    fn compute_fast_loads(
+        &mut self,
+        p: &Particles,
+        dt: f64,
+        step: u64,
+        time: f64,
+        slow: SlowPass<'_>,
+    ) {
+        if self.fast_listed_for != Some(slow.generation) {
             self.fast = self
                 .ends
                 .iter()
                 .enumerate()
                 .filter(|(_, &[a, b])| {
-                    a != MISSING
-                        && b != MISSING
-                        && !slow.is_slow(p.material[a as usize], p.material[b as usize])
+                    a != MISSING && b != MISSING && !slow.is_slow(a as usize, b as usize)
                 })
                 .map(|(k, _)| k as u32)
                 .collect();
-            self.fast_listed_for = Some(slow.bits);
+            self.fast_listed_for = Some(slow.generation);
             self.fast_generation += 1;
         }
         let (states, breakages, ends, kinds) =
@@ -946,15 +952,14 @@ impl BondSet {
 
     /// Adds the bond loads on particle `k` of the last evaluation, in ascending bond order;
     /// with multiple time stepping, those of slow bonds summed apart and added with their
-    /// weight in a slow pass, left out between (`material`: each particle's material).
+    /// weight in a slow pass, left out between.
     #[inline]
     pub(crate) fn add_loads(
         &self,
         k: usize,
         force: &mut Vec3,
         torque: &mut Vec3,
-        material: &[u16],
-        slow: SlowPass,
+        slow: SlowPass<'_>,
     ) {
         if k + 1 >= self.offsets.len() {
             return;
@@ -970,7 +975,7 @@ impl BondSet {
                 *torque += load.torque_on_second;
             }
         };
-        if !slow.may_be_slow(material[k]) {
+        if !slow.may_be_slow(k) {
             for &e in incident {
                 add(e, force, torque);
             }
@@ -979,7 +984,7 @@ impl BondSet {
         let (mut slow_force, mut slow_torque) = (Vec3::ZERO, Vec3::ZERO);
         for &e in incident {
             let other = self.ends[(e >> 1) as usize][(1 - (e & 1)) as usize];
-            if slow.may_be_slow(material[other as usize]) {
+            if slow.may_be_slow(other as usize) {
                 if slow.evaluated {
                     add(e, &mut slow_force, &mut slow_torque);
                 }

@@ -40,6 +40,9 @@ pub struct Particles {
     pub slow_anchor: Vec<Vec3>,
     /// See `slow_anchor`.
     pub slow_turn: Vec<Vec3>,
+    /// Multiple time stepping: whether the particle is slow now and was over the last slow
+    /// step (bits of [`crate::dem::slow`]; drawn at every slow evaluation).
+    pub slow_class: Vec<u8>,
 }
 
 impl Particles {
@@ -78,6 +81,7 @@ impl Particles {
         self.asleep.push(false);
         self.slow_anchor.push(position);
         self.slow_turn.push(Vec3::ZERO);
+        self.slow_class.push(0);
         id
     }
 
@@ -110,6 +114,7 @@ impl Particles {
         apply(&mut self.asleep, order);
         apply(&mut self.slow_anchor, order);
         apply(&mut self.slow_turn, order);
+        apply(&mut self.slow_class, order);
     }
 
     /// Array index of every stable id (`None` where the id no longer exists).

@@ -78,7 +78,14 @@ pub struct SlowStepReport {
     pub rayleigh_time: f64,
     /// The slow step over that Rayleigh time.
     pub rayleigh_fraction: f64,
+    /// Neighbour-list hops around fast particles (and those a moving wall touches) whose
+    /// slow-material particles are stepped every step.
+    #[serde(default)]
+    pub fast_layers: u32,
 }
+
+/// Neighbour-list hops of the fast region around fast particles, unless a scenario says.
+pub const DEFAULT_FAST_LAYERS: u32 = 0;
 
 impl SlowStepReport {
     /// The world's slow forces (`None` when nothing is slow).
@@ -86,6 +93,8 @@ impl SlowStepReport {
         if self.ratio < 2 || self.material_indices.is_empty() {
             return None;
         }
-        crate::dem::slow::SlowForces::new(&self.material_indices, self.ratio).ok()
+        crate::dem::slow::SlowForces::new(&self.material_indices, self.ratio)
+            .ok()
+            .map(|s| s.with_layers(self.fast_layers))
     }
 }

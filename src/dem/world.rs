@@ -36,7 +36,7 @@ use super::material::MaterialTable;
 use super::neighbours::{bounding_box, HistoryCarry, NeighbourList};
 use super::particles::Particles;
 pub use super::slow::SlowForces;
-use super::slow::SlowPass;
+use super::slow::{SlowPass, SLOW_BEFORE, SLOW_NOW};
 use super::walls::{update_plane_extents, Wall, WallContactLoad, WallContacts};
 use super::Vec3;
 use guards::{EnergyLedger, GuardConfig};
@@ -203,7 +203,7 @@ struct PairContext<'a> {
     gaps: &'a [f64],
     nmat: usize,
     dt: f64,
-    slow: SlowPass,
+    slow: SlowPass<'a>,
     slow_velocity: &'a [Vec3],
     slow_omega: &'a [Vec3],
 }
@@ -223,10 +223,11 @@ impl PairContext<'_> {
         let slow = self.slow;
         let (mi, mj) = (p.material[i], p.material[j]);
         // A slow pair between its evaluations keeps its load, flag and history.
-        let slow_pair = slow.is_slow(mi, mj);
-        if slow_pair && !slow.evaluated {
+        if !slow.evaluated && slow.is_slow(i, j) {
             return PairOutcome::Keep;
         }
+        // A pair slow over the slow step just ended catches up with it.
+        let caught_up = slow.evaluated && slow.was_slow(i, j);
         // Two sleepers stay as they are, history kept for when they wake. Their load slot is
         // not even written: the gather skips sleepers, so nothing reads it, and leaving the
         // slots of the sleeping bed untouched saves most of the memory traffic of a step.
@@ -254,8 +255,8 @@ impl PairContext<'_> {
         let overlap = ri + rj - dist;
         let lever_i = ri - 0.5 * overlap;
         let lever_j = rj - 0.5 * overlap;
-        // A slow pair sees the mean motion over its step.
-        let (velocity, omega) = if slow_pair {
+        // ... seeing the mean motion over it.
+        let (velocity, omega) = if caught_up {
             (self.slow_velocity, self.slow_omega)
         } else {
             (&p.velocity[..], &p.omega[..])
@@ -279,7 +280,7 @@ impl PairContext<'_> {
             mass_j,
             inertia_i: p.inertia[i],
             inertia_j: p.inertia[j],
-            dt: if slow_pair { slow.dt } else { self.dt },
+            dt: if caught_up { slow.dt } else { self.dt },
         };
         let cf: ContactForce = ix.contact.force(&g, history);
         if !cf.active {
@@ -308,14 +309,39 @@ impl PairContext<'_> {
     }
 }
 
-/// Indices of the pairs with a particle of a fast material, ascending.
-fn fast_pairs(pairs: &[[u32; 2]], material: &[u16], slow: SlowPass) -> Vec<u32> {
+/// Indices of the pairs with a fast particle, ascending.
+fn fast_pairs(pairs: &[[u32; 2]], slow: SlowPass) -> Vec<u32> {
     pairs
         .iter()
         .enumerate()
-        .filter(|(_, &[i, j])| !slow.is_slow(material[i as usize], material[j as usize]))
+        .filter(|(_, &[i, j])| !slow.is_slow(i as usize, j as usize))
         .map(|(k, _)| k as u32)
         .collect()
+}
+
+/// How the slow forces (`None`: off) enter the evaluation of the state after `steps` steps of
+/// `dt`, with the particles' classes `class`.
+fn slow_pass<'a>(
+    slow: Option<&SlowForces>,
+    dt: f64,
+    steps: u64,
+    class: &'a [u8],
+    generation: u64,
+) -> SlowPass<'a> {
+    match slow {
+        None => SlowPass::off(dt),
+        Some(slow) => {
+            let evaluated = steps.is_multiple_of(slow.ratio as u64);
+            SlowPass {
+                on: true,
+                evaluated,
+                weight: if evaluated { slow.ratio as f64 } else { 0.0 },
+                dt: slow.ratio as f64 * dt,
+                class,
+                generation,
+            }
+        }
+    }
 }
 
 /// A DEM world.
@@ -364,14 +390,16 @@ pub struct World {
     /// slow pairs and bonds see (filled in each slow evaluation).
     slow_velocity: Vec<Vec3>,
     slow_omega: Vec<Vec3>,
-    /// The pairs evaluated between slow passes, as of neighbour-list build
-    /// `fast_pairs_at_build`.
+    /// Counts the changes of the particles' slow classes.
+    slow_generation: u64,
+    /// The pairs evaluated between slow passes, as of (neighbour-list build, slow classes)
+    /// `fast_pairs_key`.
     fast_pairs: Vec<u32>,
-    fast_pairs_at_build: Option<u64>,
+    fast_pairs_key: Option<(u64, u64)>,
     /// Whether each particle has a pair or bond with a fast particle (else its gather between
     /// slow passes has nothing to read but walls), for the lists of `touches_fast_key`.
     touches_fast: Vec<bool>,
-    touches_fast_key: Option<(u64, u64)>,
+    touches_fast_key: Option<(u64, u64, u64)>,
 }
 
 impl World {
@@ -425,8 +453,9 @@ impl World {
             slow_anchored_at: None,
             slow_velocity: Vec::new(),
             slow_omega: Vec::new(),
+            slow_generation: 0,
             fast_pairs: Vec::new(),
-            fast_pairs_at_build: None,
+            fast_pairs_key: None,
             touches_fast: Vec::new(),
             touches_fast_key: None,
         })
@@ -660,25 +689,14 @@ impl World {
     }
 
     /// How the slow forces enter the evaluation of the state after `steps` steps.
-    pub fn slow_pass(&self, steps: u64) -> SlowPass {
-        let dt = self.config.dt;
-        match &self.config.slow_forces {
-            None => SlowPass {
-                bits: 0,
-                evaluated: true,
-                weight: 1.0,
-                dt,
-            },
-            Some(slow) => {
-                let evaluated = steps.is_multiple_of(slow.ratio as u64);
-                SlowPass {
-                    bits: slow.materials,
-                    evaluated,
-                    weight: if evaluated { slow.ratio as f64 } else { 0.0 },
-                    dt: slow.ratio as f64 * dt,
-                }
-            }
-        }
+    pub fn slow_pass(&self, steps: u64) -> SlowPass<'_> {
+        slow_pass(
+            self.config.slow_forces.as_ref(),
+            self.config.dt,
+            steps,
+            &self.particles.slow_class,
+            self.slow_generation,
+        )
     }
 
     /// The mean velocity and spin of every particle over the slow step that ends with the
@@ -712,9 +730,83 @@ impl World {
             });
     }
 
+    /// Draws the particles' slow classes for the slow step that starts with the evaluation
+    /// after `steps` steps: slow are those of a slow material farther than the region's
+    /// layers of neighbour-list hops from every fast particle and every particle listed
+    /// against a moving wall. What each was over the step just ended is kept beside it for
+    /// the histories to catch up; without a whole slow step behind (the first evaluation,
+    /// slow forces just switched on) its present class, so that a slow pair's history then
+    /// takes the slow step, as in a world stepped at the slow step.
+    fn draw_slow_classes(&mut self, steps: u64) {
+        let Some(slow) = &self.config.slow_forces else {
+            return;
+        };
+        let ratio = slow.ratio as u64;
+        let p = &self.particles;
+        let n = p.len();
+        let whole =
+            self.slow_anchored_at == Some(steps.wrapping_sub(ratio)) && p.slow_class.len() == n;
+        // Seeds of the fast region: fast materials, and particles a moving wall may touch.
+        let mut fast: Vec<bool> = p
+            .material
+            .par_iter()
+            .with_min_len(4096)
+            .map(|&m| !slow.is_slow_material(m))
+            .collect();
+        if slow.layers > 0 {
+            let moving: Vec<bool> = self
+                .walls
+                .iter()
+                .map(|w| w.linear_velocity != Vec3::ZERO || w.angular_velocity != Vec3::ZERO)
+                .collect();
+            for &(k, w) in &self.wall_contacts.entries {
+                if moving[w as usize] {
+                    fast[k as usize] = true;
+                }
+            }
+            let nl = &self.neighbours;
+            if nl.offsets.len() == n + 1 {
+                for _ in 0..slow.layers {
+                    let grown: Vec<bool> = (0..n)
+                        .into_par_iter()
+                        .with_min_len(2048)
+                        .map(|k| {
+                            fast[k]
+                                || nl.incidence[nl.offsets[k] as usize..nl.offsets[k + 1] as usize]
+                                    .iter()
+                                    .any(|&e| {
+                                        let [i, j] = nl.pairs[(e >> 1) as usize];
+                                        fast[if e & 1 == 0 { j } else { i } as usize]
+                                    })
+                        })
+                        .collect();
+                    fast = grown;
+                }
+            }
+        }
+        let p = &mut self.particles;
+        let mut changed = p.slow_class.len() != n;
+        p.slow_class.resize(n, 0);
+        for (class, &f) in p.slow_class.iter_mut().zip(&fast) {
+            let now = if f { 0 } else { SLOW_NOW };
+            let before = if whole { *class & SLOW_NOW } else { now } << 1;
+            debug_assert_eq!(SLOW_BEFORE, SLOW_NOW << 1);
+            let next = now | before;
+            changed |= (*class & SLOW_NOW) != now;
+            *class = next;
+        }
+        if changed {
+            self.slow_generation += 1;
+        }
+    }
+
     /// Marks the particles with a pair or bond to a fast particle, when the lists changed.
     fn mark_touching_fast(&mut self) {
-        let key = (self.neighbours.builds, self.bonds.fast_generation());
+        let key = (
+            self.neighbours.builds,
+            self.bonds.fast_generation(),
+            self.slow_generation,
+        );
         let n = self.particles.len();
         if self.touches_fast_key == Some(key) && self.touches_fast.len() == n {
             return;
@@ -755,23 +847,26 @@ impl World {
         if self.sleeping > 0 {
             self.wake_where_disturbed();
         }
-        let slow = self.slow_pass(steps);
-        let slow_now = slow.bits != 0 && slow.evaluated;
-        if slow_now {
+        let (on, evaluated) = {
+            let slow = self.slow_pass(steps);
+            (slow.on, slow.evaluated)
+        };
+        if on && evaluated {
             self.measure_slow_motion(steps);
+            self.draw_slow_classes(steps);
         }
-        self.compute_pair_loads(slow);
+        self.compute_pair_loads(steps);
         let tb = Instant::now();
-        self.compute_bond_loads(half_dt > 0.0, slow);
-        if slow_now {
+        self.compute_bond_loads(half_dt > 0.0, steps);
+        if on && evaluated {
             self.anchor_slow_step(steps);
-        } else if slow.bits != 0 {
+        } else if on {
             self.mark_touching_fast();
         }
         let t1 = Instant::now();
         self.compute_wall_loads();
         let t2 = Instant::now();
-        self.gather(half_dt, slow);
+        self.gather(half_dt, steps);
         let t3 = Instant::now();
         self.timings.pairs_s += (tb - t0).as_secs_f64();
         self.timings.bonds_s += (t1 - tb).as_secs_f64();
@@ -779,7 +874,14 @@ impl World {
         self.timings.gather_s += (t3 - t2).as_secs_f64();
     }
 
-    fn compute_pair_loads(&mut self, slow: SlowPass) {
+    fn compute_pair_loads(&mut self, steps: u64) {
+        let slow = slow_pass(
+            self.config.slow_forces.as_ref(),
+            self.config.dt,
+            steps,
+            &self.particles.slow_class,
+            self.slow_generation,
+        );
         let ctx = PairContext {
             p: &self.particles,
             table: &self.materials,
@@ -794,13 +896,14 @@ impl World {
         self.pair_loads.resize(n_pairs, PairLoad::default());
         self.pair_active.resize(n_pairs, false);
         let missing = AtomicU64::new(u64::MAX);
-        if slow.bits != 0 && !slow.evaluated {
+        if slow.on && !slow.evaluated {
             // Between slow passes only the pairs with a fast particle are evaluated: those
-            // of the list kept since the last build, the slots of the rest left as they are.
-            let builds = self.neighbours.builds;
-            if self.fast_pairs_at_build != Some(builds) {
-                self.fast_pairs = fast_pairs(&self.neighbours.pairs, &ctx.p.material, slow);
-                self.fast_pairs_at_build = Some(builds);
+            // of the list kept since the last build or change of classes, the slots of the
+            // rest left as they are.
+            let key = (self.neighbours.builds, slow.generation);
+            if self.fast_pairs_key != Some(key) {
+                self.fast_pairs = fast_pairs(&self.neighbours.pairs, slow);
+                self.fast_pairs_key = Some(key);
             }
             let pairs = &self.neighbours.pairs;
             let history = &self.neighbours.history;
@@ -923,15 +1026,21 @@ impl World {
         }
     }
 
-    fn gather(&mut self, half_dt: f64, slow: SlowPass) {
+    fn gather(&mut self, half_dt: f64, steps: u64) {
         let gravity = self.config.gravity;
         let loads = &self.pair_loads;
         let nl = &self.neighbours;
         let wc = &self.wall_contacts;
         let bonds = &self.bonds;
         let p = &mut self.particles;
+        let slow = slow_pass(
+            self.config.slow_forces.as_ref(),
+            self.config.dt,
+            steps,
+            &p.slow_class,
+            self.slow_generation,
+        );
         let (mass, inv_mass, inv_inertia) = (&p.mass, &p.inv_mass, &p.inv_inertia);
-        let material = &p.material;
         let touches_fast = &self.touches_fast;
         let dt = 2.0 * half_dt;
         let asleep = &p.asleep;
@@ -950,7 +1059,7 @@ impl World {
                 let mut torque = Vec3::ZERO;
                 let mut resisting = 0.0;
                 let incident = &nl.incidence[nl.offsets[k] as usize..nl.offsets[k + 1] as usize];
-                let slow_k = slow.may_be_slow(material[k]);
+                let slow_k = slow.may_be_slow(k);
                 // Between slow passes a slow particle away from every fast one has only
                 // gravity and walls.
                 let only_walls = slow_k && !slow.evaluated && !touches_fast[k];
@@ -974,7 +1083,7 @@ impl World {
                     for &e in incident {
                         let [i, j] = nl.pairs[(e >> 1) as usize];
                         let other = if e & 1 == 0 { j } else { i };
-                        if !slow.may_be_slow(material[other as usize]) {
+                        if !slow.may_be_slow(other as usize) {
                             add(e, &mut force, &mut torque, &mut resisting);
                         } else if slow.evaluated {
                             add(e, &mut slow_force, &mut slow_torque, &mut slow_resisting);
@@ -996,7 +1105,7 @@ impl World {
                     torque += opposing_spin(*w, resisting, inv_inertia[k], dt);
                 }
                 if !only_walls {
-                    bonds.add_loads(k, &mut force, &mut torque, material, slow);
+                    bonds.add_loads(k, &mut force, &mut torque, slow);
                 }
                 for load in &wc.loads[wc.offsets[k] as usize..wc.offsets[k + 1] as usize] {
                     force += load.force;

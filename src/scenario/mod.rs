@@ -18,7 +18,9 @@
 //! duration = 0.5            # s of simulated time
 //! rayleigh_fraction = 0.2   # or: dt = 7.6e-5
 //! # multiple_time_stepping = true: pairs and bonds among particles of a material whose own
-//! # Rayleigh time is at least twice the step's, every few steps (max_slow_ratio limits it)
+//! # Rayleigh time is at least twice the step's, every few steps (max_slow_ratio limits it;
+//! # fast_layers = n steps those within n neighbour hops of a fast particle or of one a
+//! # moving wall touches every step)
 //!
 //! [[particles]]
 //! material = "soil"

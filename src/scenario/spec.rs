@@ -41,6 +41,11 @@ pub struct TimeSpec {
     pub multiple_time_stepping: bool,
     /// Most steps per slow evaluation (default: as many as the Rayleigh times allow).
     pub max_slow_ratio: Option<u32>,
+    /// Neighbour-list hops from a fast particle, or from one a moving wall touches, within
+    /// which the particles of slow materials are stepped every step too (default
+    /// [`crate::dem::timestep::DEFAULT_FAST_LAYERS`]; 0 with no moving wall: split by
+    /// material alone).
+    pub fast_layers: Option<u32>,
 }
 
 /// Solver settings.

@@ -90,7 +90,13 @@ impl Scenario {
         }
         let slow = t
             .multiple_time_stepping
-            .then(|| slow_forces(table, &per_material, t_r, dt, t.max_slow_ratio));
+            .then(|| slow_forces(table, &per_material, t_r, dt, t.max_slow_ratio))
+            .map(|s| SlowStepReport {
+                fast_layers: t
+                    .fast_layers
+                    .unwrap_or(crate::dem::timestep::DEFAULT_FAST_LAYERS),
+                ..s
+            });
         if let Some(s) = slow.as_ref().filter(|s| s.ratio < 2) {
             warnings.push(format!(
                 "time.multiple_time_stepping is on, but no material's Rayleigh time is twice the step's{}: every force is evaluated every step",
@@ -146,6 +152,7 @@ fn slow_forces(
         dt: ratio as f64 * dt,
         rayleigh_time: fastest_slow,
         rayleigh_fraction: ratio as f64 * dt / fastest_slow,
+        fast_layers: crate::dem::timestep::DEFAULT_FAST_LAYERS,
     }
 }
 

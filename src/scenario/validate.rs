@@ -37,6 +37,12 @@ impl Scenario {
                 "found 0, expected at least 1 step per slow evaluation",
             ));
         }
+        if t.fast_layers.is_some() && !t.multiple_time_stepping {
+            return Err(self.err(
+                "time.fast_layers",
+                "given without time.multiple_time_stepping = true, whose fast region it draws",
+            ));
+        }
         if t.max_slow_ratio.is_some() && !t.multiple_time_stepping {
             return Err(self.err(
                 "time.max_slow_ratio",

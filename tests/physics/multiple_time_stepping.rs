@@ -2,7 +2,9 @@
 //! every pair and bond is slow steps exactly as velocity Verlet at the slow step; with fast
 //! and slow particles together, momentum is conserved to round-off, an elastic impact through
 //! a slow contact keeps its energy and matches the single-step run, runs are bitwise the same
-//! on 1 and 2 threads, and a checkpoint taken between slow evaluations resumes bit for bit.
+//! on 1 and 2 threads, and a checkpoint taken between slow evaluations resumes bit for bit;
+//! with a fast region around the fast particles, the same, and a pair handed between the
+//! region and the slow bed keeps its springs to round-off.
 
 use crate::common;
 
@@ -155,9 +157,16 @@ fn an_elastic_impact_through_slow_contacts_keeps_energy_and_momentum() {
     // The fine sphere's Rayleigh time ≈ 1.1e-4 s, the coarse ones' 3.4e-4 s: a step of 10 %
     // of the fine one's, slow pairs every 3 steps (9 % of theirs).
     let dt = 1.1e-5;
-    let run = |slow: bool| {
+    let run = |slow: Option<u32>| {
         let w = cradle(4, 0.5, 1.0, dt);
-        let mut w = if slow { with_slow(w, &[0], 3) } else { w };
+        let mut w = match slow {
+            Some(layers) => {
+                let mut w = with_slow(w, &[0], 3);
+                w.config.slow_forces = w.config.slow_forces.map(|s| s.with_layers(layers));
+                w
+            }
+            None => w,
+        };
         let (e0, p0) = (kinetic(&w), momentum(&w));
         for _ in 0..6000 {
             w.step().unwrap();
@@ -170,18 +179,22 @@ fn an_elastic_impact_through_slow_contacts_keeps_energy_and_momentum() {
             w.particles.velocity[last].x,
         )
     };
-    let (e_slow, dp_slow, v_slow) = run(true);
-    let (e_plain, dp_plain, v_plain) = run(false);
-    eprintln!(
-        "cradle: kinetic energy kept {e_slow:.5} (single step {e_plain:.5}); momentum error {dp_slow:.1e} ({dp_plain:.1e}); last sphere {v_slow:.5} m/s ({v_plain:.5})"
-    );
+    let (e_plain, dp_plain, v_plain) = run(None);
     assert!(v_plain > 0.01, "the impulse reached the end of the row");
-    assert!(dp_slow < 1e-12, "momentum changed by {dp_slow}");
-    assert!((e_slow - 1.0).abs() < 0.01, "energy kept {e_slow}");
-    assert!(
-        (v_slow / v_plain - 1.0).abs() < 0.02,
-        "last sphere {v_slow} against {v_plain} m/s"
-    );
+    // Split by material, and with the spheres next to the fine one (then those next to them)
+    // stepped as fast ones while it is near: the region hands the row's pairs over.
+    for layers in [0, 1, 2] {
+        let (e_slow, dp_slow, v_slow) = run(Some(layers));
+        eprintln!(
+            "cradle, fast layers {layers}: kinetic energy kept {e_slow:.5} (single step {e_plain:.5}); momentum error {dp_slow:.1e} ({dp_plain:.1e}); last sphere {v_slow:.5} m/s ({v_plain:.5})"
+        );
+        assert!(dp_slow < 1e-12, "momentum changed by {dp_slow}");
+        assert!((e_slow - 1.0).abs() < 0.01, "energy kept {e_slow}");
+        assert!(
+            (v_slow / v_plain - 1.0).abs() < 0.02,
+            "last sphere {v_slow} against {v_plain} m/s"
+        );
+    }
 }
 
 #[test]
@@ -204,8 +217,9 @@ fn a_dissipative_slow_contact_keeps_its_restitution() {
     assert!((e - 0.5).abs() < 0.01, "restitution {e}");
 }
 
-/// Fine pot spheres rained onto a bonded cube of coarse soil, soil slow every 2 steps.
-fn mixed_rain(dt: f64) -> World {
+/// Fine pot spheres rained onto a bonded cube of coarse soil, soil slow every 2 steps except
+/// within `layers` neighbour hops of a pot sphere.
+fn mixed_rain(dt: f64, layers: u32) -> World {
     let t = two_materials(0.5);
     let mut p = Particles::new();
     let side = 4;
@@ -232,7 +246,7 @@ fn mixed_rain(dt: f64) -> World {
             dt,
             gravity: Vec3::ZERO,
             reorder_every: 5,
-            slow_forces: Some(SlowForces::new(&[0], 2).unwrap()),
+            slow_forces: Some(SlowForces::new(&[0], 2).unwrap().with_layers(layers)),
             ..WorldConfig::default()
         },
     )
@@ -262,36 +276,40 @@ fn bits(w: &World) -> Vec<u64> {
 fn slow_forces_are_bitwise_the_same_on_1_and_2_threads_and_resume_between_slow_passes() {
     let dt = 1.1e-5;
     let steps = 2500;
-    let on = |threads: usize| {
-        common::on_threads(threads, || {
-            let mut w = mixed_rain(dt);
-            for _ in 0..steps {
-                w.step().unwrap();
-            }
-            (bits(&w), w.bonds.broken_count(), momentum(&w))
-        })
-    };
-    let (one, broken, p1) = on(1);
-    let (two, _, _) = on(2);
-    eprintln!("mixed rain: {broken} soil bonds broken, momentum {p1:?}");
-    assert!(broken > 0, "the rain breaks soil bonds");
-    assert!(one == two, "1 and 2 threads differ");
-    // A checkpoint between two slow evaluations (an odd step with ratio 2).
-    let mut first = mixed_rain(dt);
-    for _ in 0..1251 {
-        first.step().unwrap();
+    // Split by material, and with a fast region around the pot spheres (its classes are
+    // drawn again at every slow evaluation, and kept in checkpoints).
+    for layers in [0, 2] {
+        let on = |threads: usize| {
+            common::on_threads(threads, || {
+                let mut w = mixed_rain(dt, layers);
+                for _ in 0..steps {
+                    w.step().unwrap();
+                }
+                (bits(&w), w.bonds.broken_count(), momentum(&w))
+            })
+        };
+        let (one, broken, p1) = on(1);
+        let (two, _, _) = on(2);
+        eprintln!("mixed rain, fast layers {layers}: {broken} soil bonds broken, momentum {p1:?}");
+        assert!(broken > 0, "the rain breaks soil bonds");
+        assert!(one == two, "1 and 2 threads differ");
+        // A checkpoint between two slow evaluations (an odd step with ratio 2).
+        let mut first = mixed_rain(dt, layers);
+        for _ in 0..1251 {
+            first.step().unwrap();
+        }
+        let mut out = Encoder::new();
+        first.save_state(&mut out);
+        let bytes = out.into_bytes();
+        let mut resumed = mixed_rain(dt, layers);
+        resumed
+            .restore_state(&mut Decoder::new(&bytes))
+            .expect("state restores");
+        for _ in 1251..steps {
+            resumed.step().unwrap();
+        }
+        assert!(bits(&resumed) == one, "the resumed run differs");
     }
-    let mut out = Encoder::new();
-    first.save_state(&mut out);
-    let bytes = out.into_bytes();
-    let mut resumed = mixed_rain(dt);
-    resumed
-        .restore_state(&mut Decoder::new(&bytes))
-        .expect("state restores");
-    for _ in 1251..steps {
-        resumed.step().unwrap();
-    }
-    assert!(bits(&resumed) == one, "the resumed run differs");
 }
 
 /// A bonded bed of `side`³ coarse spheres resting on a floor under gravity, stepped at `dt`.
@@ -346,4 +364,118 @@ fn a_bonded_bed_on_a_floor_settles_with_slow_forces_as_at_the_slow_step() {
         end_slow < 3.0 * end_plain + 1e-15,
         "as the single-step bed: {end_slow} against {end_plain} J"
     );
+}
+
+/// Two soil spheres bonded and pressed together, held in place, the second to be spun slowly
+/// about an axis across their contact (winding their springs up), and fine pot
+/// spheres, also held to a constant velocity, flying past the second one without touching
+/// it: with a fast region, each fly-by hands the soil pair over to the fast class and back.
+fn winding_pair_with_fly_bys(dt: f64) -> World {
+    let t = two_materials(1.0);
+    let mut p = Particles::new();
+    // Ids 0 and 1: the pair.
+    p.push(Vec3::ZERO, COARSE, 0, 1000.0);
+    p.push(Vec3::new(2.0 * COARSE - 1e-5, 0.0, 0.0), COARSE, 0, 1000.0);
+    let mut flyers = Vec::new();
+    for k in 0..3 {
+        // 0.4 mm from b's surface at closest, 3.4 mm from a's (beyond its list reach).
+        let start = Vec3::new(2.0 * COARSE, COARSE + FINE + 4e-4, -0.02 - 0.03 * k as f64);
+        flyers.push(p.push(start, FINE, 1, 1000.0));
+    }
+    for k in 0..p.len() {
+        p.fix(k);
+    }
+    for &f in &flyers {
+        p.velocity[f as usize] = Vec3::new(0.0, 0.0, 1.0);
+    }
+    let mut w = world(t, p, vec![], dt, Vec3::ZERO);
+    w.config.reorder_every = 0;
+    let params = BondParams::new(2e8, 1.5e8, f64::INFINITY, f64::INFINITY, 0.7 * COARSE);
+    assert_eq!(
+        w.form_bonds(|m, n| (m == 0 && n == 0).then_some(params), 1.01),
+        1
+    );
+    w
+}
+
+#[test]
+fn a_pair_handed_between_the_fast_region_and_the_slow_bed_keeps_its_springs() {
+    // Every particle moves as prescribed, so each spring's history is the same sum of the
+    // prescribed rate's steps however the steps are split: the single-step run, slow forces split by
+    // material (the pair always slow) and a fast region (handed over at each fly-by) agree
+    // to round-off only if a hand-over neither drops nor repeats a step of winding. The spin
+    // starts after the first step: the first evaluation advances each history by its own
+    // step (a slow pair's by the slow one, as a world stepped at the slow step does).
+    let dt = 1.1e-5;
+    let steps = 9000;
+    let run = |slow: Option<SlowForces>| {
+        let mut w = winding_pair_with_fly_bys(dt);
+        w.config.slow_forces = slow;
+        let b = index(&w, 1);
+        let (mut fast_steps, mut slow_steps) = (0, 0);
+        for step in 0..steps {
+            w.step().unwrap();
+            // A varying rate: a hand-over that dropped a step on entering the fast region and
+            // repeated one on leaving it would cancel out at a constant one.
+            let rate = 0.01 * (1.0 + 0.5 * (step as f64 / 300.0).sin());
+            w.particles.omega[b] = Vec3::new(0.0, rate, 0.0);
+            if w.config.slow_forces.is_some() {
+                let class = w.particles.slow_class[b];
+                if class & dibble::dem::slow::SLOW_NOW == 0 {
+                    fast_steps += 1;
+                } else {
+                    slow_steps += 1;
+                }
+            }
+        }
+        let contact = w
+            .contact_loads()
+            .into_iter()
+            .find(|c| c.overlap > 0.0)
+            .expect("the soil pair is in contact");
+        let bond = w.bonds.bonds()[0];
+        (contact.force_on_i, bond, fast_steps, slow_steps)
+    };
+    let (f_plain, bond_plain, _, _) = run(None);
+    let by_material = SlowForces::new(&[0], 2).unwrap();
+    let (f_material, bond_material, fast_m, _) = run(Some(by_material.clone()));
+    let (f_region, bond_region, fast_r, slow_r) = run(Some(by_material.with_layers(1)));
+    eprintln!(
+        "winding pair: soil sphere fast for {fast_r} steps, slow for {slow_r}; tangential force {:.6e} N (single step {:.6e}); bond shear {:.6e} N, bending {:.6e} N m",
+        f_region.z, f_plain.z, bond_region.shear_force.length(), bond_region.bending_moment.length()
+    );
+    assert_eq!(
+        fast_m, 0,
+        "split by material, the soil sphere is always slow"
+    );
+    assert!(
+        fast_r > 500 && slow_r > 500,
+        "the fly-bys hand it over: {fast_r} / {slow_r}"
+    );
+    assert!(
+        f_plain.z.abs() > 1e-6,
+        "the spin winds the tangential spring: {f_plain:?}"
+    );
+    let close = |x: Vec3, y: Vec3| (x - y).length() <= 1e-9 * y.length().max(1e-30);
+    for (name, f, bond) in [
+        ("by material", f_material, &bond_material),
+        ("with a fast region", f_region, &bond_region),
+    ] {
+        assert!(
+            close(f, f_plain),
+            "{name}: pair force {f:?} against {f_plain:?}"
+        );
+        assert!(
+            close(bond.shear_force, bond_plain.shear_force),
+            "{name}: bond shear {:?} against {:?}",
+            bond.shear_force,
+            bond_plain.shear_force
+        );
+        assert!(
+            close(bond.bending_moment, bond_plain.bending_moment),
+            "{name}: bond bending {:?} against {:?}",
+            bond.bending_moment,
+            bond_plain.bending_moment
+        );
+    }
 }

@@ -84,7 +84,7 @@ impl World {
 
     /// Bond loads for the current state; `advance`: as part of a step (the bonds take the
     /// step's increments), otherwise only evaluated.
-    pub(crate) fn compute_bond_loads(&mut self, advance: bool, slow: SlowPass) {
+    pub(crate) fn compute_bond_loads(&mut self, advance: bool, steps: u64) {
         let (dt, step) = if advance {
             (self.config.dt, self.step_count + 1)
         } else {
@@ -92,6 +92,13 @@ impl World {
         };
         let time = self.time + dt;
         let builds = self.neighbours.builds;
+        let slow = super::slow_pass(
+            self.config.slow_forces.as_ref(),
+            self.config.dt,
+            steps,
+            &self.particles.slow_class,
+            self.slow_generation,
+        );
         // Without advancing, a slow bond only has its load evaluated, as a fast one.
         let slow = SlowPass {
             dt: if advance { slow.dt } else { 0.0 },

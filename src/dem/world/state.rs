@@ -42,6 +42,7 @@ persist_fields!(Particles {
     asleep,
     slow_anchor,
     slow_turn,
+    slow_class,
 });
 persist_fields!(ContactHistory {
     tangential,
@@ -105,7 +106,11 @@ persist_fields!(WorldConfig {
     guards,
     slow_forces,
 });
-persist_fields!(SlowForces { materials, ratio });
+persist_fields!(SlowForces {
+    materials,
+    ratio,
+    layers
+});
 
 impl Persist for BreakMode {
     fn save(&self, out: &mut Encoder) {
@@ -170,8 +175,9 @@ impl World {
             slow_anchored_at,
             slow_velocity: _,
             slow_omega: _,
+            slow_generation: _,
             fast_pairs: _,
-            fast_pairs_at_build: _,
+            fast_pairs_key: _,
             touches_fast: _,
             touches_fast_key: _,
         } = self;
@@ -267,6 +273,10 @@ impl World {
         // Slots for the pair loads; every one is written before it is read.
         self.pair_loads.clear();
         self.pair_active.clear();
+        // The lists drawn from the slow classes are drawn again from the loaded ones.
+        self.slow_generation += 1;
+        self.fast_pairs_key = None;
+        self.touches_fast_key = None;
         Ok(())
     }
 }

@@ -900,6 +900,9 @@ impl ContactLaw for EasedContact {
     fn adhesion_energy_bound(&self, max_radius: f64) -> f64 {
         self.inner.adhesion_energy_bound(max_radius)
     }
+    fn stiffening(&self) -> f64 {
+        self.inner.stiffening()
+    }
 }
 
 /// A rolling law with its torques (limit and stiffness) scaled, as [`EasedContact`].

@@ -74,9 +74,10 @@ pub struct SlowStepReport {
     pub ratio: u32,
     /// The slow step, s.
     pub dt: f64,
-    /// Shortest Rayleigh time among the slow materials' particles, s.
+    /// Shortest time of the slow materials' own contacts, s: their particles' Rayleigh time,
+    /// over the square root of the stiffening of a hysteretic curve.
     pub rayleigh_time: f64,
-    /// The slow step over that Rayleigh time.
+    /// The slow step over that time.
     pub rayleigh_fraction: f64,
     /// Neighbour-list hops around fast particles (and those a moving wall touches) whose
     /// slow-material particles are stepped every step.
@@ -84,8 +85,11 @@ pub struct SlowStepReport {
     pub fast_layers: u32,
 }
 
-/// Neighbour-list hops of the fast region around fast particles, unless a scenario says.
-pub const DEFAULT_FAST_LAYERS: u32 = 0;
+/// Neighbour-list hops of the fast region around fast particles, unless a scenario says: one
+/// hop makes the bed's spheres beside a fast one fast, so that the contacts and bonds under
+/// an impact are stepped as in a single-step run (the 350 mm drop's true peak moved by 2.3 %
+/// with none, by 0.02 % with one or two).
+pub const DEFAULT_FAST_LAYERS: u32 = 1;
 
 impl SlowStepReport {
     /// The world's slow forces (`None` when nothing is slow).

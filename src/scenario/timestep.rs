@@ -88,9 +88,23 @@ impl Scenario {
                 "a contact at {speed:.2} m/s lasts {tc:.3e} s = {steps:.1} steps, fewer than {MIN_STEPS_PER_CONTACT}: impacts are under-resolved"
             ));
         }
+        // A material's own contacts are as quick as their stiffest branch: a hysteretic
+        // curve unloads 1/e² times stiffer than Hertz, so a compacting bed stepped at a
+        // multiple of the step would be stepped at too large a fraction of its time.
+        let own_time: Vec<f64> = per_material
+            .iter()
+            .enumerate()
+            .map(|(m, &tr)| {
+                let m = m as u16;
+                let stiffening = table
+                    .interaction(m, m)
+                    .map_or(1.0, |ix| ix.contact.stiffening().max(1.0));
+                tr / stiffening.sqrt()
+            })
+            .collect();
         let slow = t
             .multiple_time_stepping
-            .then(|| slow_forces(table, &per_material, t_r, dt, t.max_slow_ratio))
+            .then(|| slow_forces(table, &own_time, t_r, dt, t.max_slow_ratio))
             .map(|s| SlowStepReport {
                 fast_layers: t
                     .fast_layers
@@ -99,7 +113,7 @@ impl Scenario {
             });
         if let Some(s) = slow.as_ref().filter(|s| s.ratio < 2) {
             warnings.push(format!(
-                "time.multiple_time_stepping is on, but no material's Rayleigh time is twice the step's{}: every force is evaluated every step",
+                "time.multiple_time_stepping is on, but no material's own contacts are twice as slow as the step's Rayleigh time (a hysteretic curve's stiffer unloading counts){}: every force is evaluated every step",
                 if s.materials.is_empty() { "" } else { " within time.max_slow_ratio" }
             ));
         }
@@ -116,9 +130,10 @@ impl Scenario {
     }
 }
 
-/// The slow materials and their step: every material whose shortest Rayleigh time is at
-/// least twice `t_r` (the scenario's), stepped at the largest whole multiple of `dt` that keeps
-/// each of them at the scenario's Rayleigh fraction or below, at most `max_ratio`.
+/// The slow materials and their step: every material whose own contacts' shortest time
+/// (`per_material`: the Rayleigh time over the square root of their stiffening) is at least
+/// twice `t_r` (the scenario's), stepped at the largest whole multiple of `dt` that keeps each
+/// of them at the scenario's Rayleigh fraction or below, at most `max_ratio`.
 fn slow_forces(
     table: &MaterialTable,
     per_material: &[f64],

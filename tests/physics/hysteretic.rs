@@ -7,6 +7,7 @@ use crate::common;
 
 use common::{contact_geometry, index, table, world};
 use dibble::dem::contact::normal::hysteretic::Hysteretic;
+use dibble::dem::contact::normal::NormalCurve;
 use dibble::dem::contact::{Composed, ContactGeometry, ContactHistory, ContactLaw};
 use dibble::dem::particles::Particles;
 use dibble::dem::Vec3;
@@ -165,5 +166,32 @@ fn model_files_check_the_plastic_restitution() {
             err.contains("plastic_restitution") && err.contains("bad.toml"),
             "{bad}: {err}"
         );
+    }
+}
+
+#[test]
+fn the_unloading_branch_is_one_over_e_squared_times_stiffer_where_it_leaves_the_loading_one() {
+    // What the time step's choice of slow materials relies on: a compacting bed's contacts
+    // are 1/e_p² times stiffer on their way back, so their own time is √ that shorter.
+    let (e_star, r, d_max) = (1.0e6, 1.5e-3, 2e-5);
+    for e_p in [0.3, 0.6, 0.9] {
+        let law = Hysteretic::new(e_star, e_p);
+        let h = 1e-4 * d_max;
+        let loading = (law.elastic_force(d_max, d_max, r).0
+            - law.elastic_force(d_max - h, d_max - h, r).0)
+            / h;
+        let unloading =
+            (law.elastic_force(d_max, d_max, r).0 - law.elastic_force(d_max - h, d_max, r).0) / h;
+        let ratio = unloading / loading;
+        let stated = law.unloading_stiffening();
+        eprintln!(
+            "e_p {e_p}: unloading / loading stiffness {ratio:.4} (stated {stated:.4}, 1/e² {:.4})",
+            1.0 / (e_p * e_p)
+        );
+        assert!(
+            (ratio / stated - 1.0).abs() < 1e-3,
+            "{ratio} against {stated}"
+        );
+        assert!((stated * e_p * e_p - 1.0).abs() < 1e-12);
     }
 }

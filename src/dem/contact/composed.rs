@@ -282,6 +282,10 @@ impl ContactLaw for Composed {
     fn adhesion_energy_bound(&self, max_radius: f64) -> f64 {
         self.adhesion.energy_bound(&self.normal, max_radius)
     }
+
+    fn stiffening(&self) -> f64 {
+        self.normal.get().unloading_stiffening()
+    }
 }
 
 impl Composed {
@@ -370,5 +374,9 @@ where
 
     fn adhesion_energy_bound(&self, max_radius: f64) -> f64 {
         self.law.adhesion_energy_bound(max_radius)
+    }
+
+    fn stiffening(&self) -> f64 {
+        self.law.stiffening()
     }
 }

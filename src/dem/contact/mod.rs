@@ -204,6 +204,12 @@ pub trait ContactLaw: Send + Sync {
     fn adhesion_energy_bound(&self, _max_radius: f64) -> f64 {
         0.0
     }
+    /// How many times stiffer than its loading (Hertz) curve a contact of this law can get at
+    /// the same force: the unloading branch of a hysteretic curve. The contacts' own time
+    /// scale is the Rayleigh time over its square root.
+    fn stiffening(&self) -> f64 {
+        1.0
+    }
 }
 
 /// What a rolling law exerts on the two particles of one contact.

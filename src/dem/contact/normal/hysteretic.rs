@@ -129,6 +129,12 @@ impl NormalCurve for Hysteretic {
     fn loading_force(&self, overlap: f64, effective_radius: f64) -> f64 {
         self.hertz.loading_force(overlap, effective_radius)
     }
+
+    /// 1/(1 − λ) = 1/e_p²: the unloading curve's stiffness over the loading one's at the
+    /// largest force, where they meet.
+    fn unloading_stiffening(&self) -> f64 {
+        1.0 / (1.0 - self.plastic_fraction)
+    }
 }
 
 fn build(ctx: &LawContext, p: &mut ParamReader) -> Result<NormalModel, String> {

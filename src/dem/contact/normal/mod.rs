@@ -50,6 +50,11 @@ pub trait NormalCurve: Send + Sync + std::fmt::Debug {
     ) -> NormalState;
     /// The elastic force on first loading at `overlap` ≥ 0 (bounds of the adhesion energy).
     fn loading_force(&self, overlap: f64, effective_radius: f64) -> f64;
+    /// How many times stiffer than the loading curve the curve can be at the same force (see
+    /// [`crate::dem::contact::ContactLaw::stiffening`]); 1 for an elastic curve.
+    fn unloading_stiffening(&self) -> f64 {
+        1.0
+    }
 }
 
 /// The normal curve of one interaction: a built-in curve, or one registered elsewhere.

@@ -171,6 +171,23 @@ fn unknown_model_key_is_an_error() {
 }
 
 #[test]
+fn slow_force_settings_without_slow_forces_are_errors() {
+    for (key, what) in [
+        ("fast_layers = 2", "fast region"),
+        ("max_slow_ratio = 3", "limits"),
+    ] {
+        let text = scenario(&format!("duration = 0.1\n{key}"), "radius = 0.003", "");
+        let field = format!("time.{}", key.split(' ').next().unwrap());
+        check_fails(
+            "slow-settings",
+            &text,
+            MODEL,
+            &["case.toml", &field, "multiple_time_stepping", what],
+        );
+    }
+}
+
+#[test]
 fn negative_radius_is_an_error() {
     let text = scenario("duration = 0.1", "radius = -0.003", "");
     check_fails(

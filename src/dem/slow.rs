@@ -78,7 +78,7 @@ impl SlowForces {
 pub const SLOW_NOW: u8 = 1;
 /// A particle's class bits: slow over the slow step that ended with the last slow evaluation
 /// (meaningful in that evaluation only, where histories are caught up).
-pub const SLOW_BEFORE: u8 = 2;
+pub const SLOW_BEFORE: u8 = SLOW_NOW << 1;
 
 /// How the slow forces enter one force evaluation.
 #[derive(Clone, Copy, Debug)]

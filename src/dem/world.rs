@@ -36,7 +36,7 @@ use super::material::MaterialTable;
 use super::neighbours::{bounding_box, HistoryCarry, NeighbourList};
 use super::particles::Particles;
 pub use super::slow::SlowForces;
-use super::slow::{SlowPass, SLOW_BEFORE, SLOW_NOW};
+use super::slow::{SlowPass, SLOW_NOW};
 use super::walls::{update_plane_extents, Wall, WallContactLoad, WallContacts};
 use super::Vec3;
 use guards::{EnergyLedger, GuardConfig};
@@ -709,8 +709,7 @@ impl World {
         let ratio = self.config.slow_forces.as_ref().map_or(1, |s| s.ratio) as u64;
         let p = &self.particles;
         let n = p.len();
-        let whole =
-            self.slow_anchored_at == Some(steps.wrapping_sub(ratio)) && p.slow_anchor.len() == n;
+        let whole = self.whole_slow_step_behind(steps) && p.slow_anchor.len() == n;
         let inv = 1.0 / (ratio as f64 * self.config.dt);
         self.slow_velocity.resize(n, Vec3::ZERO);
         self.slow_omega.resize(n, Vec3::ZERO);
@@ -730,6 +729,13 @@ impl World {
             });
     }
 
+    /// Whether the last slow evaluation was a whole slow step before the one after `steps`
+    /// steps (not so at the first, or after slow forces were off).
+    fn whole_slow_step_behind(&self, steps: u64) -> bool {
+        let ratio = self.config.slow_forces.as_ref().map_or(1, |s| s.ratio) as u64;
+        self.slow_anchored_at == Some(steps.wrapping_sub(ratio))
+    }
+
     /// Draws the particles' slow classes for the slow step that starts with the evaluation
     /// after `steps` steps: slow are those of a slow material farther than the region's
     /// layers of neighbour-list hops from every fast particle and every particle listed
@@ -741,11 +747,9 @@ impl World {
         let Some(slow) = &self.config.slow_forces else {
             return;
         };
-        let ratio = slow.ratio as u64;
         let p = &self.particles;
         let n = p.len();
-        let whole =
-            self.slow_anchored_at == Some(steps.wrapping_sub(ratio)) && p.slow_class.len() == n;
+        let whole = self.whole_slow_step_behind(steps) && p.slow_class.len() == n;
         // Seeds of the fast region: fast materials, and particles a moving wall may touch.
         let mut fast: Vec<bool> = p
             .material
@@ -790,7 +794,6 @@ impl World {
         for (class, &f) in p.slow_class.iter_mut().zip(&fast) {
             let now = if f { 0 } else { SLOW_NOW };
             let before = if whole { *class & SLOW_NOW } else { now } << 1;
-            debug_assert_eq!(SLOW_BEFORE, SLOW_NOW << 1);
             let next = now | before;
             changed |= (*class & SLOW_NOW) != now;
             *class = next;

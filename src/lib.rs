@@ -15,7 +15,8 @@
 //!   (a contact law composed of one sub-model per role — normal curve, adhesion, damping,
 //!   tangential, rolling — each registered by name in [`dem::contact::registry`]; the
 //!   single-piece law names are presets), [`dem::bonds`] (parallel bonds keyed by stable
-//!   ids, breaking in tension or shear, optionally damped or hysteretic in compression),
+//!   ids, breaking in tension or shear, optionally damped, hysteretic in compression, or
+//!   yielding in tension and shear and tearing after a plastic limit),
 //!   [`dem::walls`] (planes and parry shapes with poses and velocities; an outside driver may
 //!   prescribe a wall's next pose and read back the load on it), [`dem::timestep`] (Rayleigh
 //!   and Hertz times), [`dem::slow`] (multiple time stepping: the pairs and bonds of a soft,
@@ -65,7 +66,7 @@
 //!   replicates, through the batch runner, to results.csv, summary.csv (mean, SD, n per
 //!   point) and plots (response against a factor with ± SD bars, heat maps of the mean).
 //! - [`effects`] — physical effects a model switches on by name (air drag, a yielding soil
-//!   surface, a soil bed that compacts under a tool, moisture, root reinforcement, hysteresis, bond damping, the film's frame rate
+//!   surface, a soil bed that compacts under a tool and one whose bonds yield, moisture, root reinforcement, hysteresis, bond damping, the film's frame rate
 //!   and the soil layer over it, a biased pot mass),
 //!   each one file that registers itself with its parameters, units, absent value and the
 //!   observables it moves, written into a scenario as the model and scenario keys it stands for.

@@ -94,6 +94,16 @@ pub struct BondSpec {
     /// stiffer and keeps a permanent set, like a soil that compacts).
     #[serde(default = "elastic_bond")]
     pub compression_restitution: f64,
+    /// Tensile yield stress, Pa (default: none; below `tensile_strength` the bond flows
+    /// plastically in tension and bending instead of storing the stretch).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tensile_yield: Option<f64>,
+    /// Shear yield stress, Pa (default: none), as `tensile_yield` for shear and twist.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shear_yield: Option<f64>,
+    /// Plastic displacement at which a yielded bond tears, m (default: the bond radius).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plastic_limit: Option<f64>,
 }
 
 fn elastic_bond() -> f64 {
@@ -139,7 +149,12 @@ impl ModelSpec {
                 }
             }
             .with_damping(b.damping_ratio)
-            .with_compression_restitution(b.compression_restitution);
+            .with_compression_restitution(b.compression_restitution)
+            .with_yield(
+                b.tensile_yield.unwrap_or(f64::INFINITY),
+                b.shear_yield.unwrap_or(f64::INFINITY),
+                b.plastic_limit,
+            );
             params.validate().map_err(|e| format!("{at}: {e}"))?;
             out.push((a, c, params));
             out.push((c, a, params));

@@ -48,6 +48,23 @@
 //! its largest compression, as a soil that compacts does. Tension is elastic, and cycles below
 //! F_max lose nothing. The stiffer branch shortens the bond's period by e_b.
 //!
+//! # Yield in tension and shear (optional, off unless asked)
+//! With the strengths alone a bond is elastic up to the stress at which it breaks. A soft
+//! bond that is strong (a soil's: S_n 2.4e7 N/m³, σ_c 235 kPa) then stretches by σ_c / S_n ≈
+//! 10 mm, more than its spheres' diameter, before it gives: a bonded bed deformed by a tool
+//! stores all of that and springs back when the tool leaves, closing the hole it made. A bond
+//! material with a `tensile_yield` σ_y or a `shear_yield` τ_y below its strengths is elastic–
+//! perfectly plastic instead: when a step's loads would raise the tensile stress above σ_y,
+//! the loads that make it (the tension and the bending; the bending alone under compression)
+//! are scaled back until it equals σ_y, and likewise the shear force and twist for τ_y. What
+//! was scaled away is plastic flow: the spring's rest length moves with it, so the bond
+//! unloads elastically and keeps the set. Its plastic displacement (the normal and shear
+//! force taken away over their stiffnesses, the moments over theirs times R_B, summed over the
+//! bond's life) is kept with the bond, and the bond tears when that passes its
+//! `plastic_limit` (default R_B): a yielded bridge of soil does not hold two spheres together
+//! whatever they have done. Compression is never capped (a compacting bond's hysteresis, above,
+//! is the law there). A yield at or above a strength changes nothing: the bond breaks first.
+//!
 //! # Sign conventions
 //! - n is the unit vector from i to j.
 //! - The relative motion is that of j with respect to i: v = u_j − u_i at the bond point
@@ -98,8 +115,8 @@
 //!
 //! # Storage
 //! Every step streams through every bond, so [`BondSet`] keeps only what a step reads and
-//! writes together (normal, loads, largest compression, an index to its constants): 120 bytes
-//! a bond. The constants, with the spring stiffnesses and stress factors set up once, are
+//! writes together (normal, loads, largest compression, plastic displacement, an index to
+//! its constants): 128 bytes a bond. The constants, with the spring stiffnesses and stress factors set up once, are
 //! stored once per distinct [`BondProperties`]; ids and breakage records sit in arrays of
 //! their own. [`BondSet::bond`] and [`BondSet::bonds`] hand out whole [`Bond`] values.
 //! Sorting the bonds along the particles makes the update read the particle arrays nearly in
@@ -174,6 +191,12 @@ pub struct BondParams {
     /// Restitution e_b of the normal spring in compression (1: elastic; below 1 the bond
     /// unloads 1/e_b² times stiffer than it loads and keeps a permanent set).
     pub compression_restitution: f64,
+    /// Tensile yield stress σ_y, Pa (∞: elastic up to the strength).
+    pub tensile_yield: f64,
+    /// Shear yield stress τ_y, Pa (∞: elastic up to the strength).
+    pub shear_yield: f64,
+    /// Plastic displacement at which a yielded bond tears, m (`None`: the bond radius).
+    pub plastic_limit: Option<f64>,
 }
 
 impl BondParams {
@@ -193,6 +216,21 @@ impl BondParams {
             radius: BondRadius::Fixed(radius),
             damping_ratio: 0.0,
             compression_restitution: 1.0,
+            tensile_yield: f64::INFINITY,
+            shear_yield: f64::INFINITY,
+            plastic_limit: None,
+        }
+    }
+
+    /// The same parameters yielding at `tensile` and `shear` (Pa) instead of staying elastic
+    /// up to the strengths, tearing after `plastic_limit` (m; `None`: the bond radius) of
+    /// plastic displacement (see the module documentation).
+    pub fn with_yield(self, tensile: f64, shear: f64, plastic_limit: Option<f64>) -> Self {
+        Self {
+            tensile_yield: tensile,
+            shear_yield: shear,
+            plastic_limit,
+            ..self
         }
     }
 
@@ -261,9 +299,16 @@ impl BondParams {
                 self.compression_restitution
             ));
         }
+        if let Some(limit) = self.plastic_limit {
+            if limit.is_nan() || limit <= 0.0 {
+                return Err(format!("bond plastic_limit must be > 0 (m), found {limit}"));
+            }
+        }
         for (name, value) in [
             ("tensile_strength", self.tensile_strength),
             ("shear_strength", self.shear_strength),
+            ("tensile_yield", self.tensile_yield),
+            ("shear_yield", self.shear_yield),
         ] {
             if value.is_nan() || value <= 0.0 {
                 return Err(format!("bond {name} must be > 0, found {value}"));
@@ -274,17 +319,21 @@ impl BondParams {
 
     /// The properties of one bond between spheres of radii `ri` and `rj`.
     pub fn resolve(&self, ri: f64, rj: f64) -> BondProperties {
+        let radius = match self.radius {
+            BondRadius::Fixed(r) => r,
+            BondRadius::RatioOfSmaller(ratio) => ratio * ri.min(rj),
+        };
         BondProperties {
             normal_stiffness: self.normal_stiffness,
             shear_stiffness: self.shear_stiffness,
             tensile_strength: self.tensile_strength,
             shear_strength: self.shear_strength,
-            radius: match self.radius {
-                BondRadius::Fixed(r) => r,
-                BondRadius::RatioOfSmaller(ratio) => ratio * ri.min(rj),
-            },
+            radius,
             damping_ratio: self.damping_ratio,
             compression_restitution: self.compression_restitution,
+            tensile_yield: self.tensile_yield,
+            shear_yield: self.shear_yield,
+            plastic_limit: self.plastic_limit.unwrap_or(radius),
         }
     }
 }
@@ -306,6 +355,12 @@ pub struct BondProperties {
     pub damping_ratio: f64,
     /// e_b, the restitution of the normal spring in compression (1: elastic).
     pub compression_restitution: f64,
+    /// σ_y, Pa (∞: no yield).
+    pub tensile_yield: f64,
+    /// τ_y, Pa (∞: no yield).
+    pub shear_yield: f64,
+    /// Plastic displacement at which a yielded bond tears, m.
+    pub plastic_limit: f64,
 }
 
 impl BondProperties {
@@ -367,6 +422,8 @@ pub struct Bond {
     /// Largest compressive normal force the bond has carried, N (kept for bonds whose normal
     /// spring is hysteretic; 0 otherwise).
     pub max_compression: f64,
+    /// Plastic displacement the bond has flowed by, m (0 unless it yields).
+    pub plastic_displacement: f64,
     /// Set once the bond has broken.
     pub broken: Option<Breakage>,
 }
@@ -389,6 +446,7 @@ impl Bond {
             bending_moment: Vec3::ZERO,
             normal,
             max_compression: 0.0,
+            plastic_displacement: 0.0,
             broken: None,
         }
     }
@@ -431,6 +489,7 @@ struct BondState {
     bending_moment: Vec3,
     normal_force: f64,
     max_compression: f64,
+    plastic_displacement: f64,
     /// Index into [`BondSet::kinds`].
     kind: u32,
     intact: bool,
@@ -454,6 +513,8 @@ struct BondKind {
     /// 1 / σ_c and 1 / τ_c.
     inv_tensile_strength: f64,
     inv_shear_strength: f64,
+    /// Whether a yield stress lies below its strength (else the bond breaks before it yields).
+    yields: bool,
 }
 
 impl BondKind {
@@ -471,6 +532,8 @@ impl BondKind {
             twist_stress: properties.radius / polar,
             inv_tensile_strength: 1.0 / properties.tensile_strength,
             inv_shear_strength: 1.0 / properties.shear_strength,
+            yields: properties.tensile_yield < properties.tensile_strength
+                || properties.shear_yield < properties.shear_strength,
         }
     }
 
@@ -488,7 +551,7 @@ impl BondKind {
 }
 
 /// The bit pattern of a [`BondProperties`], to find bonds that share one [`BondKind`].
-fn kind_key(p: &BondProperties) -> [u64; 7] {
+fn kind_key(p: &BondProperties) -> [u64; 10] {
     [
         p.normal_stiffness.to_bits(),
         p.shear_stiffness.to_bits(),
@@ -497,6 +560,9 @@ fn kind_key(p: &BondProperties) -> [u64; 7] {
         p.radius.to_bits(),
         p.damping_ratio.to_bits(),
         p.compression_restitution.to_bits(),
+        p.tensile_yield.to_bits(),
+        p.shear_yield.to_bits(),
+        p.plastic_limit.to_bits(),
     ]
 }
 
@@ -509,7 +575,7 @@ pub struct BondSet {
     /// When and why each bond broke (`None` while intact).
     breakages: Vec<Option<Breakage>>,
     kinds: Vec<BondKind>,
-    kind_of: FxHashMap<[u64; 7], u32>,
+    kind_of: FxHashMap<[u64; 10], u32>,
     /// Array indices of each bond's particles (`MISSING` where gone).
     ends: Vec<[u32; 2]>,
     /// `offsets[p]..offsets[p + 1]` index `incidence` for particle p.
@@ -551,6 +617,7 @@ impl BondSet {
             bending_moment: s.bending_moment,
             normal: s.normal,
             max_compression: s.max_compression,
+            plastic_displacement: s.plastic_displacement,
             broken: self.breakages[k],
         }
     }
@@ -641,6 +708,7 @@ impl BondSet {
                 bending_moment: bond.bending_moment,
                 normal_force: bond.normal_force,
                 max_compression: bond.max_compression,
+                plastic_displacement: bond.plastic_displacement,
                 kind,
                 intact: bond.broken.is_none(),
             });
@@ -1141,6 +1209,54 @@ fn reload(force: f64, step: f64, max_compression: f64, stiffer: f64) -> f64 {
     }
 }
 
+/// Plastic flow of a yielding bond (see "Yield" in the module documentation): scales back the
+/// loads that raise the tensile stress above σ_y and those that raise the shear stress above
+/// τ_y, adds what was taken away to `plastic_displacement`, and returns the criterion that
+/// flowed most if that has passed the plastic limit (the bond tears).
+#[inline]
+fn flow(
+    kind: &BondKind,
+    normal_force: &mut f64,
+    shear_force: &mut Vec3,
+    twist: &mut f64,
+    bending_moment: &mut Vec3,
+    plastic_displacement: &mut f64,
+) -> Option<BreakMode> {
+    let props = &kind.properties;
+    let (mut tensile_flow, mut shear_flow) = (0.0, 0.0);
+    let sigma = kind.tensile_stress(*normal_force, *bending_moment);
+    if sigma > props.tensile_yield {
+        let bending = bending_moment.length() * kind.bending_stress;
+        let keep = if *normal_force < 0.0 {
+            // Tension and bending both stretch the rim: scale both.
+            props.tensile_yield / sigma
+        } else {
+            // Under compression only the bending stretches it.
+            (props.tensile_yield + *normal_force * kind.inv_area) / bending
+        };
+        if *normal_force < 0.0 {
+            tensile_flow += -*normal_force * (1.0 - keep) / kind.normal_spring;
+            *normal_force *= keep;
+        }
+        tensile_flow += bending_moment.length() * (1.0 - keep) / kind.bending_spring * props.radius;
+        *bending_moment *= keep;
+    }
+    let tau = kind.shear_stress(*shear_force, twist.abs());
+    if tau > props.shear_yield {
+        let keep = props.shear_yield / tau;
+        shear_flow += shear_force.length() * (1.0 - keep) / kind.shear_spring
+            + twist.abs() * (1.0 - keep) / kind.twist_spring * props.radius;
+        *shear_force *= keep;
+        *twist *= keep;
+    }
+    *plastic_displacement += tensile_flow + shear_flow;
+    (*plastic_displacement > props.plastic_limit).then_some(if tensile_flow >= shear_flow {
+        BreakMode::Tension
+    } else {
+        BreakMode::Shear
+    })
+}
+
 /// One bond's step: rotate its loads with the pair, add the increments, test for breakage
 /// (recording it in `breakage`) and return what it exerts on its particles `a` (first) and
 /// `b` (second).
@@ -1198,6 +1314,17 @@ fn update_bond(
     shear_force -= v_t * (kind.shear_spring * dt);
     twist -= w_n * kind.twist_spring * dt;
     bending_moment -= w_t * (kind.bending_spring * dt);
+    let mut torn = None;
+    if kind.yields {
+        torn = flow(
+            kind,
+            &mut normal_force,
+            &mut shear_force,
+            &mut twist,
+            &mut bending_moment,
+            &mut bond.plastic_displacement,
+        );
+    }
     bond.normal = n;
     bond.normal_force = normal_force;
     bond.shear_force = shear_force;
@@ -1207,6 +1334,17 @@ fn update_bond(
     let tau = kind.shear_stress(shear_force, twist.abs());
     let tension_ratio = sigma * kind.inv_tensile_strength;
     let shear_ratio = tau * kind.inv_shear_strength;
+    if let Some(mode) = torn {
+        bond.intact = false;
+        *breakage = Some(Breakage {
+            step,
+            time,
+            mode,
+            tensile_stress: sigma,
+            shear_stress: tau,
+        });
+        return BondLoad::default();
+    }
     if tension_ratio > 1.0 || shear_ratio > 1.0 {
         bond.intact = false;
         *breakage = Some(Breakage {
@@ -1248,6 +1386,11 @@ fn update_bond(
 mod tests {
     use super::{permute_in_place, small_sin_cos, Bond, BondParams, BondSet};
     use crate::dem::Vec3;
+
+    #[test]
+    fn a_bond_state_is_128_bytes_as_the_storage_section_says() {
+        assert_eq!(std::mem::size_of::<super::BondState>(), 128);
+    }
 
     #[test]
     fn component_roots_name_each_piece_by_its_smallest_id() {

@@ -28,6 +28,7 @@ pub mod plastic_soil_surface;
 pub mod pot_mass_bias;
 pub mod root_reinforcement;
 pub mod velocity_dependent_restitution;
+pub mod yielding_soil;
 
 use crate::batch::overrides::BaseScenario;
 use std::collections::BTreeMap;

@@ -336,6 +336,7 @@ fn shipped_comparison_models_load_with_their_effects() {
         "model-bench-reduced.toml",
         "model-transplant-reduced.toml",
         "model-transplant-reduced-compacting.toml",
+        "model-transplant-reduced-yielding.toml",
     ] {
         let model =
             ComparisonModel::load(&scenarios.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -345,4 +346,8 @@ fn shipped_comparison_models_load_with_their_effects() {
         ComparisonModel::load(&scenarios.join("model-transplant-reduced-compacting.toml")).unwrap();
     let effects: Vec<&str> = compacting.effects.iter().map(|e| e.schema.name).collect();
     assert_eq!(effects, ["compacting_soil"]);
+    let yielding =
+        ComparisonModel::load(&scenarios.join("model-transplant-reduced-yielding.toml")).unwrap();
+    let effects: Vec<&str> = yielding.effects.iter().map(|e| e.schema.name).collect();
+    assert_eq!(effects, ["compacting_soil", "yielding_soil"]);
 }

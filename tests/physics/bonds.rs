@@ -1,5 +1,7 @@
 //! Bonded-particle model: stiffness of a two-sphere beam in tension, compression, bending,
 //! twist and shear; breakage at the tensile and shear strengths (and never in compression);
+//! yield (elastic–perfectly plastic in tension, bending and shear, the set it keeps, tearing
+//! at the plastic limit);
 //! determinism across thread counts, rebuilds and reordering; an unbreakable cluster dropped
 //! on a floor; and bond formation.
 
@@ -273,6 +275,184 @@ fn bond_breaks_in_shear_at_the_shear_strength() {
     eprintln!("shear: |F_t|/A at breakage error {err:.2e}");
     assert_eq!(breakage.mode, BreakMode::Shear);
     assert!(err < 0.02, "broke at {last_intact} Pa, strength {strength}");
+}
+
+/// Steps until the bond's normal force changes sign (at most `max_steps`); returns the count.
+fn steps_until_normal_force_crosses_zero(w: &mut World, max_steps: usize) -> usize {
+    let start_sign = w.bonds.bond(0).normal_force.signum();
+    for k in 1..=max_steps {
+        w.step().unwrap();
+        if w.bonds.bond(0).normal_force.signum() != start_sign {
+            return k;
+        }
+    }
+    max_steps
+}
+
+#[test]
+fn yielding_bond_flows_at_the_tensile_yield_unloads_elastically_and_keeps_the_set() {
+    // σ_y = 1e5 Pa below σ_c = 2e5 Pa: stretched at 2e-8 m a step, the bond is elastic for the
+    // 1e-5 m that σ_y A / k takes (500 steps), then carries σ_y A while it flows; after 1000
+    // steps 1e-5 m of it is plastic. Pushed back at the same rate, it unloads at the bond
+    // stiffness and is at zero force 500 steps later, with the set 1e-5 m kept; it never
+    // breaks, the stress never passing σ_y.
+    let (yield_stress, strength) = (1e5, 2e5);
+    let params =
+        stiff_params(strength, f64::INFINITY).with_yield(yield_stress, f64::INFINITY, Some(1.0));
+    let mut w = beam(params);
+    let props = w.bonds.bond(0).properties;
+    let (area, k) = (props.area(), props.normal_stiffness * props.area());
+    let u = 1e-3;
+    let pull = [Vec3::new(0.0, 0.0, -u), Vec3::new(0.0, 0.0, u)];
+    drive(&mut w, pull, [Vec3::ZERO; 2]);
+    let mut largest_stress: f64 = 0.0;
+    for _ in 0..1000 {
+        w.step().unwrap();
+        largest_stress = largest_stress.max(w.bonds.bond(0).tensile_stress());
+    }
+    let bond = w.bonds.bond(0);
+    assert!(bond.is_intact());
+    assert!(
+        relative_error(-bond.normal_force, yield_stress * area) < 1e-9,
+        "flowing force {} vs σ_y A {}",
+        -bond.normal_force,
+        yield_stress * area
+    );
+    assert!(largest_stress <= yield_stress * (1.0 + 1e-12));
+    let stretch = 2.0 * u * DT * 1000.0;
+    let plastic = stretch - yield_stress * area / k;
+    assert!(
+        relative_error(bond.plastic_displacement, plastic) < 1e-6,
+        "plastic {} vs {plastic}",
+        bond.plastic_displacement
+    );
+    // The particles feel the capped force.
+    assert!(relative_error(w.particles.force[index(&w, 1)].z, bond.normal_force) < 1e-9);
+    drive(&mut w, [pull[1], pull[0]], [Vec3::ZERO; 2]);
+    let back = steps_until_normal_force_crosses_zero(&mut w, 2000);
+    assert!(
+        (back as f64 - 500.0).abs() <= 1.0,
+        "zero force after {back} steps back, expected 500"
+    );
+    let set = stretch - 2.0 * u * DT * back as f64;
+    eprintln!(
+        "yield: flowing force / σ_y A − 1 = {:.1e}; plastic {:.4e} m (expected {plastic:.4e}); set {set:.4e} m after {back} steps back",
+        -bond.normal_force / (yield_stress * area) - 1.0,
+        bond.plastic_displacement
+    );
+    assert!(relative_error(set, plastic) < 0.01, "set {set}");
+    // Beyond the set, compression is elastic and uncapped.
+    run(&mut w, 2000);
+    let bond = w.bonds.bond(0);
+    assert!(bond.is_intact());
+    assert!(bond.normal_force / area > 3.0 * yield_stress);
+    assert!(relative_error(bond.plastic_displacement, plastic) < 1e-6);
+}
+
+#[test]
+fn yielding_bond_tears_once_its_plastic_displacement_passes_the_limit() {
+    // With a plastic limit of 5e-6 m the bond of the test above tears 250 steps into its flow
+    // (at 1.5e-5 m of stretch, step 750), far below its strength.
+    let params = stiff_params(2e5, f64::INFINITY).with_yield(1e5, f64::INFINITY, Some(5e-6));
+    let mut w = beam(params);
+    let u = 1e-3;
+    let stress = load_until_break(
+        &mut w,
+        [Vec3::new(0.0, 0.0, -u), Vec3::new(0.0, 0.0, u)],
+        5000,
+    );
+    let breakage = w.bonds.bond(0).broken.expect("the bond tore");
+    assert_eq!(breakage.mode, BreakMode::Tension);
+    assert!(
+        (breakage.step as f64 - 750.0).abs() <= 1.0,
+        "tore at step {}",
+        breakage.step
+    );
+    assert!(
+        relative_error(stress, 1e5) < 1e-9,
+        "stress before tearing {stress}"
+    );
+    // Torn: it exerts nothing.
+    run(&mut w, 1);
+    assert_eq!(w.particles.force[index(&w, 1)], Vec3::ZERO);
+    // The default limit is the bond radius (1 mm here).
+    assert_eq!(
+        stiff_params(2e5, 2e5)
+            .with_yield(1e5, 1e5, None)
+            .resolve(RADIUS, RADIUS)
+            .plastic_limit,
+        0.001
+    );
+}
+
+#[test]
+fn yielding_bond_flows_in_shear_and_in_bending_at_its_yields() {
+    // Shear: sheared at 2e-8 m a step, the shear force levels off at τ_y A.
+    let params = stiff_params(f64::INFINITY, 1.5e5).with_yield(f64::INFINITY, 5e4, Some(1.0));
+    let mut w = beam(params);
+    drive(
+        &mut w,
+        [Vec3::ZERO, Vec3::new(2e-3, 0.0, 0.0)],
+        [Vec3::ZERO; 2],
+    );
+    run(&mut w, 3000);
+    let bond = w.bonds.bond(0);
+    let area = bond.properties.area();
+    assert!(bond.is_intact());
+    let err = relative_error(bond.shear_stress(), 5e4);
+    assert!(err < 1e-9, "shear stress {} Pa", bond.shear_stress());
+    assert!(bond.plastic_displacement > 0.0);
+    // Bending under compression: pressed to 2e4 Pa and then bent, the rim's stress levels
+    // off at σ_y with the compression kept (only the bending is scaled back).
+    let params =
+        stiff_params(f64::INFINITY, f64::INFINITY).with_yield(5e4, f64::INFINITY, Some(1.0));
+    let mut w = beam(params);
+    let k = w.bonds.bond(0).properties.normal_stiffness * area;
+    let squeeze = 2e4 * area / k;
+    let v = 1e-3;
+    drive(
+        &mut w,
+        [Vec3::new(0.0, 0.0, v), Vec3::new(0.0, 0.0, -v)],
+        [Vec3::ZERO; 2],
+    );
+    run(&mut w, (squeeze / (2.0 * v * DT)).round() as usize);
+    let pressed = w.bonds.bond(0).normal_force;
+    assert!(
+        relative_error(pressed / area, 2e4) < 1e-6,
+        "{}",
+        pressed / area
+    );
+    drive(
+        &mut w,
+        [Vec3::ZERO; 2],
+        [Vec3::new(-0.05, 0.0, 0.0), Vec3::new(0.05, 0.0, 0.0)],
+    );
+    // S_n R_B θ reaches σ_y + 2e4 Pa at θ = 7e-3 rad (7000 steps).
+    run(&mut w, 10_000);
+    let bond = w.bonds.bond(0);
+    assert!(bond.is_intact());
+    assert!(
+        relative_error(bond.tensile_stress(), 5e4) < 1e-9,
+        "{}",
+        bond.tensile_stress()
+    );
+    assert!(relative_error(bond.normal_force, pressed) < 1e-9);
+    assert!(bond.plastic_displacement > 0.0);
+}
+
+#[test]
+fn bond_yields_must_be_positive() {
+    for (tensile, shear, limit, field) in [
+        (-1.0, 1.0, None, "tensile_yield"),
+        (1.0, 0.0, None, "shear_yield"),
+        (1.0, 1.0, Some(0.0), "plastic_limit"),
+    ] {
+        let err = BondParams::new(1.0, 1.0, 1.0, 1.0, 1.0)
+            .with_yield(tensile, shear, limit)
+            .validate()
+            .expect_err("invalid yield");
+        assert!(err.contains(field), "{err}");
+    }
 }
 
 /// A cubic lattice of `side`³ spheres 8 µm apart, bonded with `params`, `height` above a

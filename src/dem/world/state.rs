@@ -70,6 +70,9 @@ persist_fields!(BondProperties {
     radius,
     damping_ratio,
     compression_restitution,
+    tensile_yield,
+    shear_yield,
+    plastic_limit,
 });
 persist_fields!(Breakage {
     step,
@@ -87,6 +90,7 @@ persist_fields!(Bond {
     bending_moment,
     normal,
     max_compression,
+    plastic_displacement,
     broken,
 });
 persist_fields!(DomainBox { min, max });

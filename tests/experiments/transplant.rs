@@ -2,7 +2,8 @@
 //! not all of its matrix and lands below the surface, the shut cup carries its weight (and
 //! the soil none) until the jaws open, no particle gets inside a planter wall
 //! at any step of the pass, a deeper pass takes larger loads, a planter that does not enter
-//! drops the pot into a carved hole and takes no soil load, the run is the same bit for
+//! drops the pot into a carved hole and takes no soil load, a bed whose bonds yield keeps the
+//! hole the jaws opened where a compacting one closes it on the pot, the run is the same bit for
 //! bit on one thread and on two and when stopped and resumed from its checkpoint, and a
 //! malformed `[transplant]` or `[mechanism]` table is refused naming the file and the key.
 
@@ -203,6 +204,73 @@ fn a_deeper_pass_takes_a_larger_vertical_force_and_draft() {
     assert!(
         deep.1 > shallow.1,
         "draft {deep:?} at 50 mm, {shallow:?} at 30 mm"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The shipped transplant model with its soil compacting (hysteretic contacts and bonds at
+/// 0.3, as the compacting_soil effect) and, when `yield_pa` is given, its soil bonds yielding
+/// at that stress (as the yielding_soil effect), written into `dir`.
+fn soil_model(dir: &Path, yield_pa: Option<f64>) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("models/transplant-72cell.toml")).unwrap();
+    let contact = "materials = [\"soil\", \"soil\"]\nrestitution = 0.45\n";
+    let bond = "radius = 0.0035            # m\n";
+    assert!(text.contains(contact) && text.contains(bond));
+    let mut bond_keys = "compression_restitution = 0.3\n".to_string();
+    if let Some(y) = yield_pa {
+        bond_keys += &format!("tensile_yield = {y:e}\nshear_yield = {y:e}\n");
+    }
+    let text = text
+        .replacen(
+            contact,
+            &format!("{contact}normal = \"hysteretic\"\nplastic_restitution = 0.3\n"),
+            1,
+        )
+        .replacen(bond, &format!("{bond}{bond_keys}"), 1);
+    let file = dir.join(match yield_pa {
+        Some(_) => "model-yielding.toml",
+        None => "model-compacting.toml",
+    });
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
+#[test]
+fn a_bed_whose_bonds_yield_keeps_the_hole_open_where_a_compacting_bed_crushes_the_pot() {
+    // The soil bonds stretch σ_c / S_n ≈ 10 mm before they break: the bed the opening jaws
+    // push aside stores it, and when the cup rises out the hole closes on the pot. Bonds
+    // that yield at 20 kPa flow instead; the pot stays whole in an open hole, and the cup
+    // drags less soil on its way out.
+    let dir = temp_dir("transplant-yield");
+    let pass = |yield_pa: Option<f64>, tag: &str| {
+        let model = soil_model(&dir, yield_pa);
+        let s = Scenario::load(&reduced(&dir, |t| {
+            let at = t.find("\nmodel = ").unwrap();
+            let end = at + 1 + t[at + 1..].find('\n').unwrap();
+            format!("{}\nmodel = \"{}\"{}", &t[..at], model.display(), &t[end..])
+        }))
+        .expect("valid scenario");
+        let summary = run_on(2, &s, &dir.join(tag));
+        let obs = &summary.observables;
+        (
+            obs["pot_bonds_broken"].as_u64().unwrap(),
+            obs["peak_draft_n"].as_f64().unwrap(),
+        )
+    };
+    let (compacting, yielding) = (pass(None, "compacting"), pass(Some(2e4), "yielding"));
+    eprintln!("pot bonds broken and peak draft: compacting {compacting:?}, yielding {yielding:?}");
+    assert!(
+        compacting.0 > 100 && yielding.0 * 4 < compacting.0,
+        "pot bonds broken: compacting {}, yielding {}",
+        compacting.0,
+        yielding.0
+    );
+    assert!(
+        yielding.1 < 0.8 * compacting.1,
+        "peak draft: compacting {} N, yielding {} N",
+        compacting.1,
+        yielding.1
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

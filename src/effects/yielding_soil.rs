@@ -20,7 +20,7 @@ fn apply(root: &mut toml::Table, values: &EffectValues) -> Result<(), String> {
 inventory::submit! {
     EffectSchema {
         name: "yielding_soil",
-        summary: "The soil bonds yield: elastic–perfectly plastic in tension, bending, shear and twist at a yield stress (tensile_yield, shear_yield), keeping the set and tearing after a plastic displacement of the bond radius. The study's soil bonds (S_n 2.4e7 N/m³, σ_c 235 kPa) stretch about 10 mm, more than a sphere's diameter, before they give, so a bonded bed a planter's jaws have pushed aside stores it and closes the hole on the pot when they leave; a moist sandy loam yields at a cohesion of some 10–30 kPa instead. Acts on the beds of the transplant and the firmness tester (formed as without it, so the cached bed serves).",
+        summary: "The soil bonds yield: elastic–perfectly plastic in tension, bending, shear and twist at a yield stress (tensile_yield, shear_yield), keeping the set and tearing after a plastic displacement of the bond radius. The study's soil bonds (S_n 2.4e7 N/m³, σ_c 235 kPa) stretch about 10 mm, more than a sphere's diameter, before they give, so a bonded bed a planter's jaws have pushed aside stores it and closes the hole on the pot when they leave; a moist sandy loam yields at a cohesion of some 10–30 kPa instead. A bed that yields this low also resists a firmness cone far less (bonds that are stiffer as well as yielding keep both). Acts on the beds of the transplant and the firmness tester (formed as without it, so the cached bed serves).",
         parameters: &[EffectParameter {
             name: "bond_yield_kpa",
             range: (1.0, f64::INFINITY),

@@ -1223,28 +1223,28 @@ fn flow(
     plastic_displacement: &mut f64,
 ) -> Option<BreakMode> {
     let props = &kind.properties;
-    let (mut tensile_flow, mut shear_flow) = (0.0, 0.0);
+    let mut tensile_flow = 0.0;
     let sigma = kind.tensile_stress(*normal_force, *bending_moment);
     if sigma > props.tensile_yield {
-        let bending = bending_moment.length() * kind.bending_stress;
+        let moment = bending_moment.length();
         let keep = if *normal_force < 0.0 {
             // Tension and bending both stretch the rim: scale both.
-            props.tensile_yield / sigma
+            let keep = props.tensile_yield / sigma;
+            tensile_flow = -*normal_force * (1.0 - keep) / kind.normal_spring;
+            *normal_force *= keep;
+            keep
         } else {
             // Under compression only the bending stretches it.
-            (props.tensile_yield + *normal_force * kind.inv_area) / bending
+            (props.tensile_yield + *normal_force * kind.inv_area) / (moment * kind.bending_stress)
         };
-        if *normal_force < 0.0 {
-            tensile_flow += -*normal_force * (1.0 - keep) / kind.normal_spring;
-            *normal_force *= keep;
-        }
-        tensile_flow += bending_moment.length() * (1.0 - keep) / kind.bending_spring * props.radius;
+        tensile_flow += moment * (1.0 - keep) / kind.bending_spring * props.radius;
         *bending_moment *= keep;
     }
+    let mut shear_flow = 0.0;
     let tau = kind.shear_stress(*shear_force, twist.abs());
     if tau > props.shear_yield {
         let keep = props.shear_yield / tau;
-        shear_flow += shear_force.length() * (1.0 - keep) / kind.shear_spring
+        shear_flow = shear_force.length() * (1.0 - keep) / kind.shear_spring
             + twist.abs() * (1.0 - keep) / kind.twist_spring * props.radius;
         *shear_force *= keep;
         *twist *= keep;

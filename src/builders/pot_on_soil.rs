@@ -10,7 +10,9 @@
 use super::pot::{self, PotSpec};
 use super::snapshot;
 use super::soil::{self, SoilBedSpec};
+use crate::dem::bonds::BondOscillation;
 use crate::dem::particles::Particles;
+use crate::dem::timestep::MAX_BOND_OMEGA_DT;
 use crate::dem::world::World;
 use crate::dem::Vec3;
 use crate::model::ModelSpec;
@@ -642,6 +644,9 @@ pub struct Relaxed {
     pub relax_speed: f64,
     /// Wall-clock seconds it took.
     pub relax_seconds: f64,
+    /// Steps of the run's time step per period of the fastest bond spring (see
+    /// [`crate::dem::bonds::BondSet::fastest_oscillation`]; `None`: no bond).
+    pub bond_steps_per_period: Option<f64>,
 }
 
 impl Relaxed {
@@ -660,6 +665,9 @@ impl Relaxed {
                 "max_speed_after_m_s": self.relax_speed,
             }),
         );
+        if let Some(steps) = self.bond_steps_per_period {
+            facts.insert("bond_steps_per_period".into(), json!(steps));
+        }
     }
 }
 
@@ -724,7 +732,15 @@ pub fn bond_and_relax(
         soil_mat.shear_modulus(),
         soil_mat.poisson_ratio,
     );
-    world.config.dt = (pot_dt * soil_rayleigh / how.pot_rayleigh_time).max(pot_dt);
+    let bond_steps_per_period = check_bond_springs(world, pot_dt)?;
+    // The bed's own step, unless its bonds' springs need a shorter one.
+    let soil_bond_omega = world
+        .bonds
+        .fastest_oscillation(&world.particles, |ids| ids[1] < n_soil)
+        .map_or(0.0, |o| o.omega);
+    world.config.dt = (pot_dt * soil_rayleigh / how.pot_rayleigh_time)
+        .min(crate::dem::timestep::RELAX_BOND_OMEGA_DT / soil_bond_omega)
+        .max(pot_dt);
     // The bed's own step is already its slow step: slow forces would step it beyond.
     let slow_forces = world.config.slow_forces.take();
     world.put_to_sleep(|p, k| p.id[k] < n_soil);
@@ -758,13 +774,130 @@ pub fn bond_and_relax(
         relax_steps,
         relax_speed,
         relax_seconds,
+        bond_steps_per_period,
     })
+}
+
+/// Refuses bonds whose springs the run's step `dt` cannot follow (ω Δt above
+/// [`MAX_BOND_OMEGA_DT`]), and with multiple time stepping the bonds between slow particles
+/// at the slow step, naming the bond's materials and the key that sets the spring. Returns
+/// the steps a period of the fastest spring at `dt`.
+fn check_bond_springs(world: &World, dt: f64) -> Result<Option<f64>, String> {
+    let p = &world.particles;
+    let material_of: rustc_hash::FxHashMap<u32, u16> =
+        (0..p.len()).map(|k| (p.id[k], p.material[k])).collect();
+    let refuse = |o: BondOscillation, step: f64, which: &str, remedy: &str| {
+        let name = |id: u32| {
+            material_of
+                .get(&id)
+                .map_or("?", |&m| world.materials.material(m).name.as_str())
+                .to_string()
+        };
+        format!(
+            "the [[bond]] of materials [{:?}, {:?}]: its {} spring ({}) oscillates at {:.3e} rad/s, {:.1} steps of {which} ({step:.3e} s) a period (bond of particles {:?}); expected at least {:.1} (ω Δt at most {MAX_BOND_OMEGA_DT}): lower {} or {remedy}",
+            name(o.ids[0]),
+            name(o.ids[1]),
+            o.spring.name(),
+            o.spring.stiffness_key(),
+            o.omega,
+            o.steps_per_period(step),
+            o.ids,
+            std::f64::consts::TAU / MAX_BOND_OMEGA_DT,
+            o.spring.stiffness_key(),
+        )
+    };
+    let fastest = world.bonds.fastest_oscillation(p, |_| true);
+    if let Some(o) = fastest.filter(|o| o.omega * dt > MAX_BOND_OMEGA_DT) {
+        return Err(refuse(o, dt, "the time step", "time.rayleigh_fraction"));
+    }
+    if let Some(slow) = &world.config.slow_forces {
+        let slow_dt = slow.ratio as f64 * dt;
+        let is_slow = |id: u32| {
+            material_of
+                .get(&id)
+                .is_some_and(|&m| slow.is_slow_material(m))
+        };
+        let fastest_slow = world
+            .bonds
+            .fastest_oscillation(p, |ids| is_slow(ids[0]) && is_slow(ids[1]));
+        if let Some(o) = fastest_slow.filter(|o| o.omega * slow_dt > MAX_BOND_OMEGA_DT) {
+            return Err(refuse(o, slow_dt, "the slow step", "time.max_slow_ratio"));
+        }
+    }
+    Ok(fastest.map(|o| o.steps_per_period(dt)))
 }
 
 #[cfg(test)]
 mod tests {
     use crate::scenario::{Scenario, DEFAULT_MODEL, DEFAULT_SCENARIO};
     use std::path::Path;
+
+    /// Two touching spheres of "soil", 3 mm, bonded with normal stiffness `s_n`, at step `dt`.
+    fn bonded_soil_pair(s_n: f64, dt: f64) -> crate::dem::world::World {
+        use crate::dem::bonds::BondParams;
+        use crate::dem::contact::Composed;
+        use crate::dem::material::{Interaction, Material, MaterialTable, PairElastic};
+        use crate::dem::{particles::Particles, world::*, Vec3};
+        let mut table = MaterialTable::new();
+        let soil = table
+            .add_material(Material::from_shear("soil", 1452.0, 1e6, 0.42))
+            .unwrap();
+        let pe = PairElastic::of(table.material(soil), table.material(soil));
+        table.set_interaction(
+            soil,
+            soil,
+            Interaction {
+                contact: std::sync::Arc::new(Composed::hertz_mindlin(
+                    pe.effective_youngs,
+                    pe.effective_shear,
+                    0.5,
+                    0.4,
+                )),
+                rolling: None,
+            },
+        );
+        let mut p = Particles::new();
+        p.push(Vec3::ZERO, 0.003, soil, 1452.0);
+        p.push(Vec3::new(0.006, 0.0, 0.0), 0.003, soil, 1452.0);
+        let config = WorldConfig {
+            dt,
+            ..WorldConfig::default()
+        };
+        let mut world = World::new(p, table, vec![], config).unwrap();
+        let params = BondParams::new(s_n, 0.7 * s_n, 2.35e5, 1.86e5, 0.0035);
+        assert_eq!(world.form_bonds(|_, _| Some(params), 1.01), 1);
+        world
+    }
+
+    #[test]
+    fn bonds_too_stiff_for_the_step_are_refused_naming_the_bond_and_its_key() {
+        // The study's soil bonds (Table 1) at the transplant's step: 73 steps a period.
+        let world = bonded_soil_pair(2.4e7, 1.634e-5);
+        let steps = super::check_bond_springs(&world, 1.634e-5)
+            .unwrap()
+            .unwrap();
+        assert!(steps > 40.0 && steps < 80.0, "{steps}");
+        // Two hundred times stiffer: ω Δt above 1.
+        let world = bonded_soil_pair(5e9, 1.634e-5);
+        let e = super::check_bond_springs(&world, 1.634e-5).unwrap_err();
+        for needed in [
+            "[[bond]] of materials [\"soil\", \"soil\"]",
+            "shear spring (shear_stiffness)",
+            "expected at least 6.3",
+            "time.rayleigh_fraction",
+        ] {
+            assert!(e.contains(needed), "{needed:?} missing from: {e}");
+        }
+        // Stepped slow at three times the step, the bed's bonds are refused at the slow step.
+        let mut world = bonded_soil_pair(1e9, 1.634e-5);
+        assert!(super::check_bond_springs(&world, 1.634e-5).is_ok());
+        world.config.slow_forces = crate::dem::slow::SlowForces::new(&[0], 3).ok();
+        let e = super::check_bond_springs(&world, 1.634e-5).unwrap_err();
+        assert!(
+            e.contains("the slow step") && e.contains("time.max_slow_ratio"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn a_drop_not_built_yet_is_sized_from_its_volumes() {

@@ -566,6 +566,57 @@ fn kind_key(p: &BondProperties) -> [u64; 10] {
     ]
 }
 
+/// One of a bond's four springs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BondSpring {
+    /// Along the line of centres (on its unloading branch where the bond compacts).
+    Normal,
+    /// Across it, with the particles' lever arms to the bond point.
+    Shear,
+    /// About the line of centres.
+    Twist,
+    /// Bending across it.
+    Bending,
+}
+
+impl BondSpring {
+    /// Its name in messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            BondSpring::Normal => "normal",
+            BondSpring::Shear => "shear",
+            BondSpring::Twist => "twist",
+            BondSpring::Bending => "bending",
+        }
+    }
+
+    /// The model keys that set this spring's stiffness.
+    pub fn stiffness_key(self) -> &'static str {
+        match self {
+            BondSpring::Normal | BondSpring::Bending => "normal_stiffness",
+            BondSpring::Shear | BondSpring::Twist => "shear_stiffness",
+        }
+    }
+}
+
+/// The fastest free oscillation of a set of bonds ([`BondSet::fastest_oscillation`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BondOscillation {
+    /// Stable ids of the bond's particles, smaller first.
+    pub ids: [u32; 2],
+    /// Which of its springs.
+    pub spring: BondSpring,
+    /// Its angular frequency, rad/s.
+    pub omega: f64,
+}
+
+impl BondOscillation {
+    /// Steps of `dt` per period 2π/ω.
+    pub fn steps_per_period(&self, dt: f64) -> f64 {
+        std::f64::consts::TAU / (self.omega * dt)
+    }
+}
+
 /// All bonds of a world, with the per-particle incidence lists the gather walks.
 #[derive(Clone, Debug, Default)]
 pub struct BondSet {
@@ -655,6 +706,61 @@ impl BondSet {
             .zip(&self.states)
             .filter(|(&ids, s)| !s.intact && which(ids))
             .count()
+    }
+
+    /// The fastest free oscillation of the intact bonds whose stable ids (smaller first)
+    /// `which` picks, on the masses and moments of inertia of their particles: for each of
+    /// the four springs ω² = stiffness × the sum of its ends' inverse masses (inertias), the
+    /// shear spring with its ends' lever arms (r²/I) and a compacting bond's normal spring on
+    /// its unloading branch (1/e_b² stiffer). Velocity Verlet is stable for ω Δt < 2 and
+    /// follows the oscillation for ω Δt well below 1; `None` when no bond is picked or every
+    /// picked bond joins fixed particles.
+    pub fn fastest_oscillation(
+        &self,
+        particles: &Particles,
+        which: impl Fn([u32; 2]) -> bool,
+    ) -> Option<BondOscillation> {
+        let index = particles.index_of_ids();
+        let at = |id: u32| {
+            index
+                .get(id as usize)
+                .copied()
+                .flatten()
+                .map(|k| k as usize)
+        };
+        let mut fastest: Option<BondOscillation> = None;
+        for (&ids, state) in self.ids.iter().zip(&self.states) {
+            if !state.intact || !which(ids) {
+                continue;
+            }
+            let (Some(a), Some(b)) = (at(ids[0]), at(ids[1])) else {
+                continue;
+            };
+            let kind = &self.kinds[state.kind as usize];
+            let p = particles;
+            let inv_mass = p.inv_mass[a] + p.inv_mass[b];
+            let inv_inertia = p.inv_inertia[a] + p.inv_inertia[b];
+            let levers = p.radius[a] * p.radius[a] * p.inv_inertia[a]
+                + p.radius[b] * p.radius[b] * p.inv_inertia[b];
+            let e_b = kind.properties.compression_restitution;
+            let unloading = if e_b < 1.0 { 1.0 / (e_b * e_b) } else { 1.0 };
+            let springs = [
+                (
+                    BondSpring::Normal,
+                    kind.normal_spring * unloading * inv_mass,
+                ),
+                (BondSpring::Shear, kind.shear_spring * (inv_mass + levers)),
+                (BondSpring::Twist, kind.twist_spring * inv_inertia),
+                (BondSpring::Bending, kind.bending_spring * inv_inertia),
+            ];
+            for (spring, omega2) in springs {
+                let omega = omega2.sqrt();
+                if omega > 0.0 && fastest.is_none_or(|f| omega > f.omega) {
+                    fastest = Some(BondOscillation { ids, spring, omega });
+                }
+            }
+        }
+        fastest
     }
 
     /// Bonds that broke after step `step` (`World::step_count`), in bond order.

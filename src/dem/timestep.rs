@@ -40,6 +40,14 @@ pub const MAX_RAYLEIGH_FRACTION: f64 = 0.4;
 /// Steps per contact below which the report warns that impacts are under-resolved.
 pub const MIN_STEPS_PER_CONTACT: f64 = 30.0;
 
+/// Largest ω Δt of a bond spring a run accepts: velocity Verlet is stable up to 2, but
+/// beyond 1 (fewer than 2π steps a period) it no longer follows the spring's motion.
+pub const MAX_BOND_OMEGA_DT: f64 = 1.0;
+
+/// ω Δt a bed's own relaxation step keeps its bonds' springs at (12.6 steps a period): that
+/// step is chosen, not given, so it is chosen with a margin.
+pub const RELAX_BOND_OMEGA_DT: f64 = 0.5;
+
 /// Facts about the chosen time step, reported in summaries.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct TimeStepReport {

@@ -1,7 +1,8 @@
 //! Bonded-particle model: stiffness of a two-sphere beam in tension, compression, bending,
 //! twist and shear; breakage at the tensile and shear strengths (and never in compression);
 //! yield (elastic–perfectly plastic in tension, bending and shear, the set it keeps, tearing
-//! at the plastic limit);
+//! at the plastic limit); the fastest free oscillation of a bond's springs, against a ringing
+//! pair;
 //! determinism across thread counts, rebuilds and reordering; an unbreakable cluster dropped
 //! on a floor; and bond formation.
 
@@ -278,6 +279,98 @@ fn bond_breaks_in_shear_at_the_shear_strength() {
 }
 
 /// Steps until the bond's normal force changes sign (at most `max_steps`); returns the count.
+/// Steps between the first and the last of the first `crossings` sign changes of `signal`
+/// along a run, over their number less one: half a period.
+fn half_period_steps(w: &mut World, signal: impl Fn(&World) -> f64, crossings: usize) -> f64 {
+    let mut sign = signal(w).signum();
+    let mut at = Vec::new();
+    for k in 1..=1_000_000usize {
+        w.step().unwrap();
+        let s = signal(w).signum();
+        if s != sign && s != 0.0 {
+            at.push(k as f64);
+            sign = s;
+            if at.len() == crossings {
+                break;
+            }
+        }
+    }
+    assert_eq!(at.len(), crossings, "the spring did not oscillate");
+    (at[crossings - 1] - at[0]) / (crossings - 1) as f64
+}
+
+#[test]
+fn fastest_bond_oscillation_is_the_period_a_free_pair_rings_at() {
+    let mass = |w: &World| w.particles.mass[0];
+    let area = std::f64::consts::PI * 0.001 * 0.001;
+    let dt = 1e-7;
+    // Normal spring alone (the shear springs a thousandth): ω² = 2 S_n A / m, rung by
+    // pulling the free pair apart.
+    let params = BondParams::new(1e10, 1e7, f64::INFINITY, f64::INFINITY, 0.001);
+    let mut w = bonded_pair(params, dt, false);
+    let o = w.bonds.fastest_oscillation(&w.particles, |_| true).unwrap();
+    assert_eq!(o.spring, dibble::dem::bonds::BondSpring::Normal);
+    let expected = (2.0 * 1e10 * area / mass(&w)).sqrt();
+    assert!(
+        relative_error(o.omega, expected) < 1e-12,
+        "{} {expected}",
+        o.omega
+    );
+    drive(
+        &mut w,
+        [Vec3::new(0.0, 0.0, -1e-3), Vec3::new(0.0, 0.0, 1e-3)],
+        [Vec3::ZERO; 2],
+    );
+    let half = half_period_steps(&mut w, |w| w.bonds.bond(0).normal_force, 7);
+    let measured = std::f64::consts::PI / (half * dt);
+    assert!(
+        relative_error(measured, o.omega) < 0.01,
+        "ω {measured} against {}",
+        o.omega
+    );
+    // Shear spring alone (the normal springs a thousandth), with the levers: ω² = S_t A
+    // (2/m + 2 r²/I) = 7 S_t A / m for solid spheres, rung by shearing the pair.
+    let params = BondParams::new(1e7, 1e10, f64::INFINITY, f64::INFINITY, 0.001);
+    let mut w = bonded_pair(params, dt, false);
+    let o = w.bonds.fastest_oscillation(&w.particles, |_| true).unwrap();
+    assert_eq!(o.spring, dibble::dem::bonds::BondSpring::Shear);
+    let expected = (7.0 * 1e10 * area / mass(&w)).sqrt();
+    assert!(
+        relative_error(o.omega, expected) < 1e-12,
+        "{} {expected}",
+        o.omega
+    );
+    drive(
+        &mut w,
+        [Vec3::new(-1e-3, 0.0, 0.0), Vec3::new(1e-3, 0.0, 0.0)],
+        [Vec3::ZERO; 2],
+    );
+    let half = half_period_steps(&mut w, |w| w.bonds.bond(0).shear_force.x, 7);
+    let measured = std::f64::consts::PI / (half * dt);
+    assert!(
+        relative_error(measured, o.omega) < 0.01,
+        "ω {measured} against {}",
+        o.omega
+    );
+    // A compacting bond unloads 1/e_b² stiffer: its normal spring rings 1/e_b faster there.
+    let params = BondParams::new(1e10, 1e7, f64::INFINITY, f64::INFINITY, 0.001)
+        .with_compression_restitution(0.5);
+    let w = bonded_pair(params, dt, false);
+    let o = w.bonds.fastest_oscillation(&w.particles, |_| true).unwrap();
+    let expected = (2.0 * 1e10 * area / mass(&w)).sqrt() / 0.5;
+    assert!(
+        relative_error(o.omega, expected) < 1e-12,
+        "{} {expected}",
+        o.omega
+    );
+    assert!((o.steps_per_period(dt) - std::f64::consts::TAU / (expected * dt)).abs() < 1e-9);
+    // Bonds not picked, or none: nothing.
+    assert!(w
+        .bonds
+        .fastest_oscillation(&w.particles, |_| false)
+        .is_none());
+}
+
 fn steps_until_normal_force_crosses_zero(w: &mut World, max_steps: usize) -> usize {
     let start_sign = w.bonds.bond(0).normal_force.signum();
     for k in 1..=max_steps {

@@ -794,11 +794,10 @@ fn check_bond_springs(world: &World, dt: f64) -> Result<Option<f64>, String> {
                 .to_string()
         };
         format!(
-            "the [[bond]] of materials [{:?}, {:?}]: its {} spring ({}) oscillates at {:.3e} rad/s, {:.1} steps of {which} ({step:.3e} s) a period (bond of particles {:?}); expected at least {:.1} (ω Δt at most {MAX_BOND_OMEGA_DT}): lower {} or {remedy}",
+            "the [[bond]] of materials [{:?}, {:?}]: its {} spring oscillates at {:.3e} rad/s, {:.1} steps of {which} ({step:.3e} s) a period (bond of particles {:?}); expected at least {:.1} (ω Δt at most {MAX_BOND_OMEGA_DT}): lower {} or {remedy}",
             name(o.ids[0]),
             name(o.ids[1]),
             o.spring.name(),
-            o.spring.stiffness_key(),
             o.omega,
             o.steps_per_period(step),
             o.ids,
@@ -882,7 +881,8 @@ mod tests {
         let e = super::check_bond_springs(&world, 1.634e-5).unwrap_err();
         for needed in [
             "[[bond]] of materials [\"soil\", \"soil\"]",
-            "shear spring (shear_stiffness)",
+            "shear spring oscillates",
+            "lower shear_stiffness",
             "expected at least 6.3",
             "time.rayleigh_fraction",
         ] {

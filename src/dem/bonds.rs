@@ -569,8 +569,11 @@ fn kind_key(p: &BondProperties) -> [u64; 10] {
 /// One of a bond's four springs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BondSpring {
-    /// Along the line of centres (on its unloading branch where the bond compacts).
+    /// Along the line of centres.
     Normal,
+    /// Along the line of centres, on the unloading branch of a compacting bond (1/e_b²
+    /// stiffer).
+    CompactedNormal,
     /// Across it, with the particles' lever arms to the bond point.
     Shear,
     /// About the line of centres.
@@ -584,6 +587,7 @@ impl BondSpring {
     pub fn name(self) -> &'static str {
         match self {
             BondSpring::Normal => "normal",
+            BondSpring::CompactedNormal => "normal (unloading from compaction)",
             BondSpring::Shear => "shear",
             BondSpring::Twist => "twist",
             BondSpring::Bending => "bending",
@@ -594,6 +598,7 @@ impl BondSpring {
     pub fn stiffness_key(self) -> &'static str {
         match self {
             BondSpring::Normal | BondSpring::Bending => "normal_stiffness",
+            BondSpring::CompactedNormal => "normal_stiffness (or raise compression_restitution)",
             BondSpring::Shear | BondSpring::Twist => "shear_stiffness",
         }
     }
@@ -743,12 +748,13 @@ impl BondSet {
             let levers = p.radius[a] * p.radius[a] * p.inv_inertia[a]
                 + p.radius[b] * p.radius[b] * p.inv_inertia[b];
             let e_b = kind.properties.compression_restitution;
-            let unloading = if e_b < 1.0 { 1.0 / (e_b * e_b) } else { 1.0 };
+            let (normal, unloading) = if e_b < 1.0 {
+                (BondSpring::CompactedNormal, 1.0 / (e_b * e_b))
+            } else {
+                (BondSpring::Normal, 1.0)
+            };
             let springs = [
-                (
-                    BondSpring::Normal,
-                    kind.normal_spring * unloading * inv_mass,
-                ),
+                (normal, kind.normal_spring * unloading * inv_mass),
                 (BondSpring::Shear, kind.shear_spring * (inv_mass + levers)),
                 (BondSpring::Twist, kind.twist_spring * inv_inertia),
                 (BondSpring::Bending, kind.bending_spring * inv_inertia),

@@ -357,6 +357,7 @@ fn fastest_bond_oscillation_is_the_period_a_free_pair_rings_at() {
         .with_compression_restitution(0.5);
     let w = bonded_pair(params, dt, false);
     let o = w.bonds.fastest_oscillation(&w.particles, |_| true).unwrap();
+    assert_eq!(o.spring, dibble::dem::bonds::BondSpring::CompactedNormal);
     let expected = (2.0 * 1e10 * area / mass(&w)).sqrt() / 0.5;
     assert!(
         relative_error(o.omega, expected) < 1e-12,

@@ -16,10 +16,11 @@
 //!   tangential, rolling — each registered by name in [`dem::contact::registry`]; the
 //!   single-piece law names are presets), [`dem::bonds`] (parallel bonds keyed by stable
 //!   ids, breaking in tension or shear, optionally damped, hysteretic in compression, or
-//!   yielding in tension and shear and tearing after a plastic limit),
+//!   yielding in tension and shear and tearing after a plastic limit; their fastest spring's
+//!   frequency, which the time step must follow),
 //!   [`dem::walls`] (planes and parry shapes with poses and velocities; an outside driver may
 //!   prescribe a wall's next pose and read back the load on it), [`dem::timestep`] (Rayleigh
-//!   and Hertz times), [`dem::slow`] (multiple time stepping: the pairs and bonds of a soft,
+//!   and Hertz times, the largest ω Δt of a bond spring), [`dem::slow`] (multiple time stepping: the pairs and bonds of a soft,
 //!   coarse bed evaluated every few steps), [`dem::world`] (the step, bond forming, sleeping
 //!   particles, timings,
 //!   checkpointable state, and [`dem::world::guards`]: the domain and energy-balance

@@ -299,65 +299,65 @@ fn half_period_steps(w: &mut World, signal: impl Fn(&World) -> f64, crossings: u
     (at[crossings - 1] - at[0]) / (crossings - 1) as f64
 }
 
-#[test]
-fn fastest_bond_oscillation_is_the_period_a_free_pair_rings_at() {
-    let mass = |w: &World| w.particles.mass[0];
-    let area = std::f64::consts::PI * 0.001 * 0.001;
+/// Rings a free bonded pair of `params` by moving its spheres apart at ±`velocity`: the
+/// fastest oscillation is `spring` at `expected` (rad/s), and the signal `load` rings at it.
+fn rings_at(
+    params: BondParams,
+    spring: dibble::dem::bonds::BondSpring,
+    expected: impl Fn(f64) -> f64,
+    velocity: Vec3,
+    load: impl Fn(&World) -> f64,
+) {
     let dt = 1e-7;
-    // Normal spring alone (the shear springs a thousandth): ω² = 2 S_n A / m, rung by
-    // pulling the free pair apart.
-    let params = BondParams::new(1e10, 1e7, f64::INFINITY, f64::INFINITY, 0.001);
     let mut w = bonded_pair(params, dt, false);
     let o = w.bonds.fastest_oscillation(&w.particles, |_| true).unwrap();
-    assert_eq!(o.spring, dibble::dem::bonds::BondSpring::Normal);
-    let expected = (2.0 * 1e10 * area / mass(&w)).sqrt();
+    assert_eq!(o.spring, spring);
+    let expected = expected(w.particles.mass[0]);
     assert!(
         relative_error(o.omega, expected) < 1e-12,
         "{} {expected}",
         o.omega
     );
-    drive(
-        &mut w,
-        [Vec3::new(0.0, 0.0, -1e-3), Vec3::new(0.0, 0.0, 1e-3)],
-        [Vec3::ZERO; 2],
-    );
-    let half = half_period_steps(&mut w, |w| w.bonds.bond(0).normal_force, 7);
+    drive(&mut w, [-velocity, velocity], [Vec3::ZERO; 2]);
+    let half = half_period_steps(&mut w, load, 7);
     let measured = std::f64::consts::PI / (half * dt);
     assert!(
         relative_error(measured, o.omega) < 0.01,
         "ω {measured} against {}",
         o.omega
+    );
+}
+
+#[test]
+fn fastest_bond_oscillation_is_the_period_a_free_pair_rings_at() {
+    use dibble::dem::bonds::BondSpring;
+    let area = std::f64::consts::PI * 0.001 * 0.001;
+    // Normal spring alone (the shear springs a thousandth): ω² = 2 S_n A / m, rung by
+    // pulling the pair apart.
+    rings_at(
+        BondParams::new(1e10, 1e7, f64::INFINITY, f64::INFINITY, 0.001),
+        BondSpring::Normal,
+        |m| (2.0 * 1e10 * area / m).sqrt(),
+        Vec3::new(0.0, 0.0, 1e-3),
+        |w| w.bonds.bond(0).normal_force,
     );
     // Shear spring alone (the normal springs a thousandth), with the levers: ω² = S_t A
     // (2/m + 2 r²/I) = 7 S_t A / m for solid spheres, rung by shearing the pair.
-    let params = BondParams::new(1e7, 1e10, f64::INFINITY, f64::INFINITY, 0.001);
-    let mut w = bonded_pair(params, dt, false);
-    let o = w.bonds.fastest_oscillation(&w.particles, |_| true).unwrap();
-    assert_eq!(o.spring, dibble::dem::bonds::BondSpring::Shear);
-    let expected = (7.0 * 1e10 * area / mass(&w)).sqrt();
-    assert!(
-        relative_error(o.omega, expected) < 1e-12,
-        "{} {expected}",
-        o.omega
+    rings_at(
+        BondParams::new(1e7, 1e10, f64::INFINITY, f64::INFINITY, 0.001),
+        BondSpring::Shear,
+        |m| (7.0 * 1e10 * area / m).sqrt(),
+        Vec3::new(1e-3, 0.0, 0.0),
+        |w| w.bonds.bond(0).shear_force.x,
     );
-    drive(
-        &mut w,
-        [Vec3::new(-1e-3, 0.0, 0.0), Vec3::new(1e-3, 0.0, 0.0)],
-        [Vec3::ZERO; 2],
-    );
-    let half = half_period_steps(&mut w, |w| w.bonds.bond(0).shear_force.x, 7);
-    let measured = std::f64::consts::PI / (half * dt);
-    assert!(
-        relative_error(measured, o.omega) < 0.01,
-        "ω {measured} against {}",
-        o.omega
-    );
+    let dt = 1e-7;
+    let mass = |w: &World| w.particles.mass[0];
     // A compacting bond unloads 1/e_b² stiffer: its normal spring rings 1/e_b faster there.
     let params = BondParams::new(1e10, 1e7, f64::INFINITY, f64::INFINITY, 0.001)
         .with_compression_restitution(0.5);
     let w = bonded_pair(params, dt, false);
     let o = w.bonds.fastest_oscillation(&w.particles, |_| true).unwrap();
-    assert_eq!(o.spring, dibble::dem::bonds::BondSpring::CompactedNormal);
+    assert_eq!(o.spring, BondSpring::CompactedNormal);
     let expected = (2.0 * 1e10 * area / mass(&w)).sqrt() / 0.5;
     assert!(
         relative_error(o.omega, expected) < 1e-12,

@@ -736,7 +736,10 @@ pub fn bond_and_relax(
     // The bed's own step, unless its bonds' springs need a shorter one.
     let soil_bond_omega = world
         .bonds
-        .fastest_oscillation(&world.particles, |ids| ids[1] < n_soil)
+        .fastest_oscillation(&world.particles, |a, b| {
+            let id = &world.particles.id;
+            id[a] < n_soil && id[b] < n_soil
+        })
         .map_or(0.0, |o| o.omega);
     world.config.dt = (pot_dt * soil_rayleigh / how.pot_rayleigh_time)
         .min(crate::dem::timestep::RELAX_BOND_OMEGA_DT / soil_bond_omega)
@@ -784,19 +787,12 @@ pub fn bond_and_relax(
 /// the steps a period of the fastest spring at `dt`.
 fn check_bond_springs(world: &World, dt: f64) -> Result<Option<f64>, String> {
     let p = &world.particles;
-    let material_of: rustc_hash::FxHashMap<u32, u16> =
-        (0..p.len()).map(|k| (p.id[k], p.material[k])).collect();
     let refuse = |o: BondOscillation, step: f64, which: &str, remedy: &str| {
-        let name = |id: u32| {
-            material_of
-                .get(&id)
-                .map_or("?", |&m| world.materials.material(m).name.as_str())
-                .to_string()
-        };
+        let name = |m: u16| world.materials.material(m).name.clone();
         format!(
             "the [[bond]] of materials [{:?}, {:?}]: its {} spring oscillates at {:.3e} rad/s, {:.1} steps of {which} ({step:.3e} s) a period (bond of particles {:?}); expected at least {:.1} (ω Δt at most {MAX_BOND_OMEGA_DT}): lower {} or {remedy}",
-            name(o.ids[0]),
-            name(o.ids[1]),
+            name(o.materials[0]),
+            name(o.materials[1]),
             o.spring.name(),
             o.omega,
             o.steps_per_period(step),
@@ -805,20 +801,16 @@ fn check_bond_springs(world: &World, dt: f64) -> Result<Option<f64>, String> {
             o.spring.stiffness_key(),
         )
     };
-    let fastest = world.bonds.fastest_oscillation(p, |_| true);
+    let fastest = world.bonds.fastest_oscillation(p, |_, _| true);
     if let Some(o) = fastest.filter(|o| o.omega * dt > MAX_BOND_OMEGA_DT) {
         return Err(refuse(o, dt, "the time step", "time.rayleigh_fraction"));
     }
     if let Some(slow) = &world.config.slow_forces {
         let slow_dt = slow.ratio as f64 * dt;
-        let is_slow = |id: u32| {
-            material_of
-                .get(&id)
-                .is_some_and(|&m| slow.is_slow_material(m))
-        };
+        let is_slow = |k: usize| slow.is_slow_material(p.material[k]);
         let fastest_slow = world
             .bonds
-            .fastest_oscillation(p, |ids| is_slow(ids[0]) && is_slow(ids[1]));
+            .fastest_oscillation(p, |a, b| is_slow(a) && is_slow(b));
         if let Some(o) = fastest_slow.filter(|o| o.omega * slow_dt > MAX_BOND_OMEGA_DT) {
             return Err(refuse(o, slow_dt, "the slow step", "time.max_slow_ratio"));
         }

@@ -609,6 +609,8 @@ impl BondSpring {
 pub struct BondOscillation {
     /// Stable ids of the bond's particles, smaller first.
     pub ids: [u32; 2],
+    /// Their materials.
+    pub materials: [u16; 2],
     /// Which of its springs.
     pub spring: BondSpring,
     /// Its angular frequency, rad/s.
@@ -713,8 +715,8 @@ impl BondSet {
             .count()
     }
 
-    /// The fastest free oscillation of the intact bonds whose stable ids (smaller first)
-    /// `which` picks, on the masses and moments of inertia of their particles: for each of
+    /// The fastest free oscillation of the intact bonds whose particles (array indices, the
+    /// smaller id first) `which` picks, on the masses and moments of inertia of their particles: for each of
     /// the four springs ω² = stiffness × the sum of its ends' inverse masses (inertias), the
     /// shear spring with its ends' lever arms (r²/I) and a compacting bond's normal spring on
     /// its unloading branch (1/e_b² stiffer). Velocity Verlet is stable for ω Δt < 2 and
@@ -723,7 +725,7 @@ impl BondSet {
     pub fn fastest_oscillation(
         &self,
         particles: &Particles,
-        which: impl Fn([u32; 2]) -> bool,
+        which: impl Fn(usize, usize) -> bool,
     ) -> Option<BondOscillation> {
         let index = particles.index_of_ids();
         let at = |id: u32| {
@@ -735,12 +737,15 @@ impl BondSet {
         };
         let mut fastest: Option<BondOscillation> = None;
         for (&ids, state) in self.ids.iter().zip(&self.states) {
-            if !state.intact || !which(ids) {
+            if !state.intact {
                 continue;
             }
             let (Some(a), Some(b)) = (at(ids[0]), at(ids[1])) else {
                 continue;
             };
+            if !which(a, b) {
+                continue;
+            }
             let kind = &self.kinds[state.kind as usize];
             let p = particles;
             let inv_mass = p.inv_mass[a] + p.inv_mass[b];
@@ -762,7 +767,12 @@ impl BondSet {
             for (spring, omega2) in springs {
                 let omega = omega2.sqrt();
                 if omega > 0.0 && fastest.is_none_or(|f| omega > f.omega) {
-                    fastest = Some(BondOscillation { ids, spring, omega });
+                    fastest = Some(BondOscillation {
+                        ids,
+                        materials: [p.material[a], p.material[b]],
+                        spring,
+                        omega,
+                    });
                 }
             }
         }

@@ -310,7 +310,10 @@ fn rings_at(
 ) {
     let dt = 1e-7;
     let mut w = bonded_pair(params, dt, false);
-    let o = w.bonds.fastest_oscillation(&w.particles, |_| true).unwrap();
+    let o = w
+        .bonds
+        .fastest_oscillation(&w.particles, |_, _| true)
+        .unwrap();
     assert_eq!(o.spring, spring);
     let expected = expected(w.particles.mass[0]);
     assert!(
@@ -356,7 +359,10 @@ fn fastest_bond_oscillation_is_the_period_a_free_pair_rings_at() {
     let params = BondParams::new(1e10, 1e7, f64::INFINITY, f64::INFINITY, 0.001)
         .with_compression_restitution(0.5);
     let w = bonded_pair(params, dt, false);
-    let o = w.bonds.fastest_oscillation(&w.particles, |_| true).unwrap();
+    let o = w
+        .bonds
+        .fastest_oscillation(&w.particles, |_, _| true)
+        .unwrap();
     assert_eq!(o.spring, BondSpring::CompactedNormal);
     let expected = (2.0 * 1e10 * area / mass(&w)).sqrt() / 0.5;
     assert!(
@@ -368,7 +374,7 @@ fn fastest_bond_oscillation_is_the_period_a_free_pair_rings_at() {
     // Bonds not picked, or none: nothing.
     assert!(w
         .bonds
-        .fastest_oscillation(&w.particles, |_| false)
+        .fastest_oscillation(&w.particles, |_, _| false)
         .is_none());
 }
 

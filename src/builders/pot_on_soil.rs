@@ -49,6 +49,21 @@ pub struct PotOnSoilSpec {
     /// Root strands through the pot, whose bonds are stronger (none by default).
     #[serde(default)]
     pub roots: RootSpec,
+    /// The seedling's shoot on the root ball (none by default: the pot alone).
+    #[serde(default)]
+    pub seedling: SeedlingSpec,
+}
+
+/// The whole seedling: its shoot (stem and leaves, above the pot) as mass carried by the
+/// root ball. The study dropped pots and whole seedlings (its Table 4); the shoot adds to the
+/// mass that lands, not to the substrate the balance weighs for matrix loss.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SeedlingSpec {
+    /// Mass of the stem and leaves, kg (0: the pot alone). Shared evenly among the anchor's
+    /// particles (the stem and root ball), each made that much denser.
+    #[serde(default)]
+    pub shoot_mass: f64,
 }
 
 /// Root strands through the pot: vertical cylinders at random places in the plug's
@@ -146,6 +161,7 @@ impl Default for PotOnSoilSpec {
             soil_relax_speed: default_relax_speed(),
             cache_dir: None,
             roots: RootSpec::default(),
+            seedling: SeedlingSpec::default(),
         }
     }
 }
@@ -160,6 +176,7 @@ impl PotOnSoilSpec {
         "soil_relax_speed",
         "cache_dir",
         "roots",
+        "seedling",
     ];
 
     /// Takes the recipe's keys out of the table `[name]` of the scenario `at`, whose other
@@ -202,6 +219,14 @@ impl PotOnSoilSpec {
                 "roots.strength_factor",
                 self.roots.strength_factor,
                 "a factor > 0 (1: as strong as the substrate's bonds)",
+            );
+        }
+        let shoot = self.seedling.shoot_mass;
+        if !(shoot >= 0.0 && shoot.is_finite()) {
+            return bad(
+                "seedling.shoot_mass",
+                shoot,
+                "a mass ≥ 0 (kg; 0: the pot alone)",
             );
         }
         if !(self.bond_radius_factor > 0.0 && self.bond_radius_factor < 2.0) {
@@ -341,8 +366,11 @@ pub struct PotOnSoil {
     pub n_soil: u32,
     /// Stable ids of the anchor (stem and root ball).
     pub anchor: Vec<u32>,
-    /// Mass of the pot, kg.
+    /// Mass of the pot as it falls, kg: its substrate and the seedling's shoot.
     pub pot_mass: f64,
+    /// Of it, the shoot's (stem and leaves, carried by the anchor), kg: not substrate, so
+    /// not weighed as matrix.
+    pub shoot_mass: f64,
     /// Centre of the pot's footprint on the bed surface.
     pub origin: Vec3,
     /// Speed at release, m/s: that of a free fall from the release height.
@@ -492,6 +520,20 @@ pub fn assemble(
             anchor.push(id);
         }
     }
+    let shoot_mass = spec.seedling.shoot_mass;
+    if shoot_mass > 0.0 {
+        if anchor.is_empty() {
+            return Err(format!(
+                "{}: drop.seedling.shoot_mass: the pot has no anchor particles to carry the \
+                 shoot (raise drop.pot.anchor_radius or drop.pot.anchor_depth)",
+                scenario.origin
+            ));
+        }
+        let share = shoot_mass / anchor.len() as f64;
+        for &id in &anchor {
+            particles.add_mass(id as usize, share);
+        }
+    }
     let pot_mass: f64 = (n_soil as usize..particles.len())
         .map(|k| particles.mass[k])
         .sum();
@@ -537,12 +579,16 @@ pub fn assemble(
     facts.insert("soil_particles".into(), json!(soil_report.particles));
     facts.insert("soil_bed".into(), json!(soil_report));
     facts.insert("pot".into(), json!(pot_report));
+    if shoot_mass > 0.0 {
+        facts.insert("shoot_mass_kg".into(), json!(shoot_mass));
+    }
     relaxed.insert_facts(&mut facts);
     Ok(PotOnSoil {
         world,
         n_soil,
         anchor,
         pot_mass,
+        shoot_mass,
         origin,
         impact_speed,
         soil_m,

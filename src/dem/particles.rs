@@ -61,6 +61,22 @@ impl Particles {
         self.id.is_empty()
     }
 
+    /// Makes the particle at index `k` heavier by `extra` kg (it carries mass that is not its
+    /// own, e.g. a seedling's shoot on its root ball), its moment of inertia that of a
+    /// uniform sphere of the new mass.
+    pub fn add_mass(&mut self, k: usize, extra: f64) {
+        let mass = self.mass[k] + extra;
+        let inertia = 0.4 * mass * self.radius[k] * self.radius[k];
+        // A particle held fixed stays fixed.
+        let held = self.inv_mass[k] == 0.0;
+        self.mass[k] = mass;
+        self.inertia[k] = inertia;
+        if !held {
+            self.inv_mass[k] = 1.0 / mass;
+            self.inv_inertia[k] = 1.0 / inertia;
+        }
+    }
+
     /// Adds a sphere at rest and returns its stable id.
     pub fn push(&mut self, position: Vec3, radius: f64, material: u16, density: f64) -> u32 {
         let id = self.id.len() as u32;

@@ -2,7 +2,9 @@
 //! height onto a bonded soil bed, with the study's instruments. The pressure film under the
 //! soil surface records the pot–soil contact pressure at its frame rate (the study's impact
 //! force); the balance weighs what still holds to the seedling's root ball (matrix loss); the
-//! pot's tracked centre gives the bounce height and restitution √(h2/h1).
+//! pot's tracked centre gives the bounce height and restitution √(h2/h1). With
+//! `[drop.seedling] shoot_mass` the whole seedling falls: its shoot rides on the root ball
+//! and lands with it, but is not weighed as matrix.
 //!
 //! The free flight down to just above the bed is computed analytically: the pot starts 0.2 mm
 //! above the surface with the speed √(2 g (h − 0.2 mm)), or, with `air_drag_coefficient`,
@@ -366,6 +368,7 @@ impl Experiment for PotDrop<'_> {
             n_soil,
             anchor,
             pot_mass,
+            shoot_mass,
             origin,
             impact_speed,
             soil_m,
@@ -400,7 +403,7 @@ impl Experiment for PotDrop<'_> {
             pot: BodyTracker::new(n_soil, pot_mass),
             rebound: ReboundTracker::new(),
             rest: RestDetector::new(spec.rest_speed, REST_HOLD),
-            balance: Balance::new(anchor, n_soil, pot_mass),
+            balance: Balance::new(anchor, n_soil, pot_mass - shoot_mass).carrying(shoot_mass),
             force_curve: Vec::new(),
             reach_of: vec![spec.soil_sleeps_beyond; n_pot],
             reach_at_broken: usize::MAX,

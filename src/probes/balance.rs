@@ -8,7 +8,8 @@ use crate::dem::Vec3;
 /// What the balance read.
 #[derive(Clone, Copy, Debug)]
 pub struct Weighing {
-    /// Mass still bonded to the anchor, kg.
+    /// Mass of the body still bonded to the anchor, kg (what the anchor carries besides
+    /// left out).
     pub held_mass: f64,
     /// Centre of mass of what is held, m (the origin when nothing is).
     pub held_centre: Vec3,
@@ -23,6 +24,8 @@ pub struct Balance {
     anchor: Vec<u32>,
     first_id: u32,
     body_mass: f64,
+    /// Mass the anchor carries that is not the body's (a seedling's shoot), kg.
+    carried_mass: f64,
 }
 
 impl Balance {
@@ -33,7 +36,16 @@ impl Balance {
             anchor,
             first_id,
             body_mass,
+            carried_mass: 0.0,
         }
+    }
+
+    /// The same balance for an anchor that also carries `mass` kg that is not the body's
+    /// (the shoot of a whole seedling, added to the anchor's particles): it is taken off
+    /// what is held, as the study's balance weighed the substrate alone.
+    pub fn carrying(mut self, mass: f64) -> Self {
+        self.carried_mass = mass;
+        self
     }
 
     /// Stable ids of the anchor.
@@ -55,9 +67,11 @@ impl Balance {
             held_mass += m;
             held_moment += world.particles.position[k as usize] * m;
         }
+        let held_centre = held_moment / held_mass.max(f64::MIN_POSITIVE);
+        let held_mass = (held_mass - self.carried_mass).max(0.0);
         Weighing {
             held_mass,
-            held_centre: held_moment / held_mass.max(f64::MIN_POSITIVE),
+            held_centre,
             loss_pct: 100.0 * (self.body_mass - held_mass) / self.body_mass,
         }
     }

@@ -6,6 +6,11 @@ use dibble::scenario::Scenario;
 use std::path::Path;
 
 fn scenario(height: f64, cache: &Path) -> Scenario {
+    scenario_with(height, cache, "")
+}
+
+/// The reduced drop with `extra` appended to its `[drop]` table.
+fn scenario_with(height: f64, cache: &Path, extra: &str) -> Scenario {
     let text = format!(
         r#"
 name = "drop-reduced"
@@ -18,6 +23,7 @@ rayleigh_fraction = 0.2
 [drop]
 height = {height}
 cache_dir = "{}"
+{extra}
 [drop.soil]
 length = 0.07
 width = 0.07
@@ -77,6 +83,43 @@ fn higher_drop_hits_harder_and_mass_is_conserved() {
         "impact force {:?} must grow with height",
         peaks
     );
+}
+
+#[test]
+fn a_whole_seedling_lands_harder_than_its_pot_and_its_shoot_is_not_weighed_as_matrix() {
+    let dir = std::env::temp_dir().join(format!("dibble-drop-seedling-{}", std::process::id()));
+    let cache = dir.join("cache");
+    let pot = 357.0 * 42e-6;
+    let shoot = 0.005;
+    let run = |name: &str, extra: &str| {
+        let s = scenario_with(0.25, &cache, extra);
+        experiments::run(&s, &dir.join(name), &RunOptions::default()).unwrap()
+    };
+    let alone = run("pot", "");
+    let whole = run(
+        "seedling",
+        &format!("seedling = {{ shoot_mass = {shoot} }}"),
+    );
+    let get = |s: &dibble::run::Summary, key: &str| s.observables[key].as_f64().unwrap();
+    // The tracked body is the whole seedling; the shoot is said apart.
+    assert!((get(&alone, "pot_mass_kg") / pot - 1.0).abs() < 1e-9);
+    assert!((get(&whole, "pot_mass_kg") / (pot + shoot) - 1.0).abs() < 1e-9);
+    assert!((get(&whole, "shoot_mass_kg") / shoot - 1.0).abs() < 1e-12);
+    assert!(alone.observables.get("shoot_mass_kg").is_none());
+    // A third more mass at the same speed: a harder landing (Hertz: F ∝ m^(3/5) at one speed,
+    // 1.19× for the whole body; the shoot sits inside the pot, so somewhat less is seen).
+    let (f_pot, f_whole) = (
+        get(&alone, "impact_force_peak_n"),
+        get(&whole, "impact_force_peak_n"),
+    );
+    assert!(
+        f_whole > 1.05 * f_pot && f_whole < 1.35 * f_pot,
+        "whole seedling {f_whole} N against the pot's {f_pot} N"
+    );
+    // The balance weighs the substrate: the shoot, held by the anchor, never counts as held
+    // matrix, so the loss stays between 0 and 100 % of the substrate.
+    let loss = get(&whole, "matrix_loss_pct");
+    assert!((0.0..100.0).contains(&loss), "matrix loss {loss} %");
 }
 
 #[test]

@@ -231,6 +231,18 @@ fn shipped_studies_are_valid() {
         })
         .collect::<Vec<f64>>();
     assert!(bed.iter().all(|&l| l == 0.07), "the reduced bed: {bed:?}");
+    // Every shipped study file plans, its runs resolved from the scenario it names.
+    let mut planned = 0;
+    for entry in std::fs::read_dir(scenarios()).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if name.starts_with("study-") && name.ends_with(".toml") {
+            let plan = StudyPlan::load(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(!plan.runs.is_empty(), "{name} plans no runs");
+            planned += 1;
+        }
+    }
+    assert!(planned >= 7, "{planned} study files found");
 }
 
 const MODEL: &str = r#"

@@ -171,6 +171,7 @@ fn open(common: &LoopArgs, model: &Path, measurements: &Path) -> Result<Opened, 
     check_counts(common.jobs, common.threads)?;
     let model = ComparisonModel::load(model)?;
     let (measurements, skipped) = read_measurements(measurements, &common.skip)?;
+    let measurements = model.route(measurements);
     let root = root(&model, &common.out);
     Ok(Opened {
         model,
@@ -480,6 +481,13 @@ pub fn run_synth(
     let noise = parse_noise(&args.noise).map_err(RunError::Failed)?;
     let model = ComparisonModel::load(&args.truth)?;
     let conditions = Measurements::read_conditions(&args.conditions)?;
+    // Simulated by the experiments the rows go to, written back under the names they came with.
+    let measured_as: Vec<String> = conditions
+        .rows
+        .iter()
+        .map(|r| r.experiment.clone())
+        .collect();
+    let conditions = model.route(conditions);
     let root = root(&model, &args.runs);
     let engine = Engine::new(
         &model,
@@ -492,8 +500,12 @@ pub fn run_synth(
         },
         &crate::batch::runner::dem_executor,
     )?;
-    let data = super::synth::synthesize(&engine, &model.baseline(), &conditions, noise, args.seed)
-        .map_err(interrupted(control))?;
+    let mut data =
+        super::synth::synthesize(&engine, &model.baseline(), &conditions, noise, args.seed)
+            .map_err(interrupted(control))?;
+    for (row, name) in data.rows.iter_mut().zip(measured_as) {
+        row.experiment = name;
+    }
     if let Some(dir) = args.data.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     }

@@ -14,6 +14,16 @@
 //! [experiment.observables]             # measured observable → the run's observable
 //! impact_force = "impact_force_sensor_n"
 //!
+//! [[experiment]]                       # a second set-up of the same measured test:
+//! name = "drop-whole-seedling"
+//! measures = "drop"                    # the measurements' experiment (default: name)
+//! scenario = "drop-reduced.toml"
+//! fixed = { "drop.seedling.shoot_mass" = 0.003 }
+//! [experiment.conditions]
+//! height_mm = { path = "drop.height", scale = 0.001 }
+//! [experiment.observables]             # the measured observables it answers for
+//! impact_force_whole_seedling = "impact_force_sensor_n"
+//!
 //! [[parameter]]                        # the model's own parameters
 //! name = "pot_soil_restitution"
 //! path = "interaction.pot/soil.restitution"
@@ -30,6 +40,12 @@
 //! unreported_uncertainty = 0.05        # relative SD taken where a row gives none
 //! ```
 //!
+//! A measured row goes to the experiment that `measures` its experiment and reads its
+//! observable (from there on it goes by that experiment's name): so the rows of one
+//! measured test can be simulated with different set-ups, the study's whole-seedling drops
+//! beside its pot drops. Two experiments that measure the same test may not read the same
+//! observable.
+//!
 //! A revision of a model can say only what changes: `extends = "model.toml"` takes that
 //! model's experiments, parameters, effects and settings, `values = { name = 0.45 }` sets
 //! parameters, and its `[[effect]]` entries add effects (or re-set one the parent has on).
@@ -38,6 +54,7 @@
 
 use crate::batch::overrides::{BaseScenario, Override, TargetPath};
 use crate::batch::replicates::ReplicateSeeds;
+use crate::diagnosis::measurements::Measurements;
 use crate::effects::EffectSetting;
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -69,6 +86,8 @@ struct ModelFileSpec {
 #[serde(deny_unknown_fields)]
 struct ExperimentSpec {
     name: String,
+    #[serde(default)]
+    measures: Option<String>,
     scenario: String,
     #[serde(default)]
     fixed: BTreeMap<String, toml::Value>,
@@ -169,8 +188,11 @@ impl Default for CompareSettings {
 /// One experiment of the model.
 #[derive(Debug, Clone)]
 pub struct ExperimentModel {
-    /// Its name in the measurements.
+    /// Its name: that of the measurements' experiment it simulates, unless `measures` says
+    /// otherwise.
     pub name: String,
+    /// The measurements' experiment whose rows it simulates (those of its observables).
+    pub measures: String,
     /// The scenario file.
     pub scenario_file: PathBuf,
     /// The scenario with `fixed` written in.
@@ -319,8 +341,24 @@ impl ComparisonModel {
             }
             let seeds =
                 ReplicateSeeds::check(&base, e.seed_paths.as_deref(), &[], &at, "seed_paths")?;
+            let measures = e.measures.clone().unwrap_or_else(|| e.name.clone());
+            if let Some((other, observable)) = experiments.iter().find_map(|x: &ExperimentModel| {
+                (x.measures == measures)
+                    .then(|| {
+                        e.observables
+                            .keys()
+                            .find(|o| x.observables.contains_key(*o))
+                    })
+                    .flatten()
+                    .map(|o| (x.name.clone(), o.clone()))
+            }) {
+                return Err(format!(
+                    "{at}: key 'observables.{observable}': the experiment '{other}' already reads it of the measured experiment '{measures}'; one measured row can go to one experiment only"
+                ));
+            }
             experiments.push(ExperimentModel {
                 name: e.name.clone(),
+                measures,
                 scenario_file: file,
                 base,
                 conditions: e.conditions.clone(),
@@ -535,6 +573,20 @@ impl ComparisonModel {
                 super::measurements::condition_text(conditions)
             )
         })
+    }
+
+    /// The measurements with each row given to the experiment that simulates it: the one
+    /// that `measures` the row's experiment and reads its observable (rows no experiment
+    /// takes are left as they are, for [`Measurements::check_names`] to report).
+    pub fn route(&self, mut measurements: Measurements) -> Measurements {
+        for row in &mut measurements.rows {
+            if let Some(e) = self.experiments.iter().find(|e| {
+                e.measures == row.experiment && e.observables.contains_key(&row.observable)
+            }) {
+                row.experiment = e.name.clone();
+            }
+        }
+        measurements
     }
 
     /// The experiment names.

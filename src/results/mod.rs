@@ -90,7 +90,8 @@ fn comparisons(
         let model = model_file::ComparisonModel::load(&plan.base_dir.join(&c.model))?;
         let read = measurements::Measurements::read(&plan.base_dir.join(&c.measurements))?;
         let before = read.rows.len();
-        let (mut data, _) = read.without(&c.skip)?;
+        let (data, _) = read.without(&c.skip)?;
+        let mut data = model.route(data);
         data.file = format!("scenarios/{}", c.measurements);
         let root = out.join(format!(
             "compare-{}",

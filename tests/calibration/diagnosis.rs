@@ -330,6 +330,70 @@ fn model_files_and_measurements_are_checked_with_file_and_key() {
 }
 
 #[test]
+fn rows_of_one_measured_test_go_to_the_set_up_that_reads_them() {
+    let dir = scratch("route");
+    let scenario = loop_dir().join("drop-coarse.toml").display().to_string();
+    let pot = format!(
+        "[[experiment]]\nname = \"drop\"\nscenario = \"{scenario}\"\nconditions.height_mm = {{ path = \"drop.height\", scale = 0.001 }}\nobservables.impact_force = \"impact_force_sensor_n\"\n"
+    );
+    let whole = |observable: &str| {
+        format!(
+            "[[experiment]]\nname = \"drop-whole-seedling\"\nmeasures = \"drop\"\nscenario = \"{scenario}\"\nfixed = {{ \"drop.seedling.shoot_mass\" = 0.003 }}\nconditions.height_mm = {{ path = \"drop.height\", scale = 0.001 }}\nobservables.{observable} = \"impact_force_sensor_n\"\n"
+        )
+    };
+    let path = dir.join("m.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "name = \"m\"\n{pot}{}",
+            whole("impact_force_whole_seedling")
+        ),
+    )
+    .unwrap();
+    let model = ComparisonModel::load(&path).unwrap();
+    let data = Measurements::parse(
+        "m.csv",
+        b"experiment,observable,height_mm,value\ndrop,impact_force,350,7.87\ndrop,impact_force_whole_seedling,350,8.99\n",
+    )
+    .unwrap();
+    let routed = model.route(data);
+    let names: Vec<&str> = routed.rows.iter().map(|r| r.experiment.as_str()).collect();
+    assert_eq!(names, ["drop", "drop-whole-seedling"]);
+    routed
+        .check_names(
+            &model.experiment_names(),
+            &|x| model.observable_names(x),
+            &model.origin,
+        )
+        .unwrap();
+    // The two rows are two conditions, and the whole seedling's runs carry its shoot.
+    let points = dibble::diagnosis::compare::points_of(&routed);
+    assert_eq!(points.len(), 2);
+    let run = |name: &str| {
+        let e = model.experiments.iter().find(|e| e.name == name).unwrap();
+        model
+            .scenario(&model.baseline(), e, &points[0].conditions, 0)
+            .unwrap()
+            .text
+    };
+    assert!(run("drop-whole-seedling").contains("shoot_mass = 0.003"));
+    assert!(!run("drop").contains("shoot_mass"));
+    // One measured row can go to one experiment only.
+    std::fs::write(
+        &path,
+        format!("name = \"m\"\n{pot}{}", whole("impact_force")),
+    )
+    .unwrap();
+    let e = ComparisonModel::load(&path).unwrap_err();
+    assert!(
+        e.contains("[[experiment]] #2 ('drop-whole-seedling'): key 'observables.impact_force'")
+            && e.contains("the experiment 'drop' already reads it"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn shipped_comparison_models_load_with_their_effects() {
     let scenarios = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     for name in [

@@ -3,7 +3,8 @@
 //! observables" (through the shared batch runner); it knows no solver.
 //!
 //! - [`measurements`] — the one CSV format of measured data, checked row by row;
-//! - [`model_file`] — the model under test: scenarios per experiment, condition and
+//! - [`model_file`] — the model under test: scenarios per experiment (one measured test may
+//!   have several set-ups, each taking the rows of its observables), condition and
 //!   observable maps, own parameters, effects on ([`crate::effects`]);
 //! - [`engine`] — predictions of model variants at measured conditions, replicates and all;
 //! - [`compare`] — residuals, normalised residuals, χ², failing points, plots, report;

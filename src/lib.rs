@@ -21,10 +21,10 @@
 //!   [`dem::walls`] (planes and parry shapes with poses and velocities; an outside driver may
 //!   prescribe a wall's next pose and read back the load on it), [`dem::timestep`] (Rayleigh
 //!   and Hertz times, the largest ω Δt of a bond spring), [`dem::slow`] (multiple time
-//!   stepping: the pairs and bonds of a soft, coarse bed evaluated every few steps), [`dem::world`] (the step, bond forming, sleeping
-//!   particles, timings,
-//!   checkpointable state, and [`dem::world::guards`]: the domain and energy-balance
-//!   guards that stop a run going unstable with the step, particle and reason).
+//!   stepping: the pairs and bonds of a soft, coarse bed evaluated every few steps),
+//!   [`dem::world`] (the step, bond forming, sleeping particles, timings, checkpointable
+//!   state, and [`dem::world::guards`]: the domain and energy-balance guards that stop a run
+//!   going unstable with the step, particle and reason).
 //! - [`mechanism`] — machines from URDF (the duckbill planter in models/): links, joints
 //!   with `<mimic>`, forward kinematics, joints driven kinematically, by force-based motors
 //!   or left free along schedules (travel speed, rotor rate from λ, cam profiles), stepped as

@@ -780,12 +780,10 @@ pub fn bond_and_relax(
     );
     let bond_steps_per_period = check_bond_springs(world, pot_dt)?;
     // The bed's own step, unless its bonds' springs need a shorter one.
+    let id = &world.particles.id;
     let soil_bond_omega = world
         .bonds
-        .fastest_oscillation(&world.particles, |a, b| {
-            let id = &world.particles.id;
-            id[a] < n_soil && id[b] < n_soil
-        })
+        .fastest_oscillation(&world.particles, |a, b| id[a] < n_soil && id[b] < n_soil)
         .map_or(0.0, |o| o.omega);
     world.config.dt = (pot_dt * soil_rayleigh / how.pot_rayleigh_time)
         .min(crate::dem::timestep::RELAX_BOND_OMEGA_DT / soil_bond_omega)

@@ -342,16 +342,17 @@ impl ComparisonModel {
             let seeds =
                 ReplicateSeeds::check(&base, e.seed_paths.as_deref(), &[], &at, "seed_paths")?;
             let measures = e.measures.clone().unwrap_or_else(|| e.name.clone());
-            if let Some((other, observable)) = experiments.iter().find_map(|x: &ExperimentModel| {
-                (x.measures == measures)
-                    .then(|| {
-                        e.observables
-                            .keys()
-                            .find(|o| x.observables.contains_key(*o))
-                    })
-                    .flatten()
-                    .map(|o| (x.name.clone(), o.clone()))
-            }) {
+            let taken = experiments
+                .iter()
+                .filter(|x: &&ExperimentModel| x.measures == measures)
+                .find_map(|x| {
+                    let o = e
+                        .observables
+                        .keys()
+                        .find(|o| x.observables.contains_key(*o))?;
+                    Some((x.name.clone(), o.clone()))
+                });
+            if let Some((other, observable)) = taken {
                 return Err(format!(
                     "{at}: key 'observables.{observable}': the experiment '{other}' already reads it of the measured experiment '{measures}'; one measured row can go to one experiment only"
                 ));

@@ -8,8 +8,8 @@ use crate::dem::Vec3;
 /// What the balance read.
 #[derive(Clone, Copy, Debug)]
 pub struct Weighing {
-    /// Mass of the body still bonded to the anchor, kg (what the anchor carries besides
-    /// left out).
+    /// Mass of the body still bonded to the anchor, kg (not counting what the anchor carries
+    /// that is not the body's).
     pub held_mass: f64,
     /// Centre of mass of what is held, m (the origin when nothing is).
     pub held_centre: Vec3,

@@ -146,7 +146,8 @@ pub struct MeasuredDrop {
 }
 
 /// Reads the drop rows of a measurements file (the format of
-/// [`crate::diagnosis::measurements`]) for `observable`: each needs a `height_mm`.
+/// [`crate::diagnosis::measurements`]) for `observable`: each needs a `height_mm`. In order
+/// of height, whatever the file's order, so that the measured curve is drawn along it.
 pub fn read_drop_measurements(path: &Path, observable: &str) -> Result<Vec<MeasuredDrop>, String> {
     let file = crate::diagnosis::measurements::Measurements::read(path)?;
     let mut out = Vec::new();
@@ -171,6 +172,7 @@ pub fn read_drop_measurements(path: &Path, observable: &str) -> Result<Vec<Measu
             value: r.value,
         });
     }
+    out.sort_by(|a, b| a.height_mm.total_cmp(&b.height_mm));
     Ok(out)
 }
 

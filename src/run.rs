@@ -28,6 +28,19 @@ pub struct RunControl {
     pub stop_after_step: Option<u64>,
     /// Continue from this checkpoint instead of starting afresh.
     pub resume: Option<Arc<Checkpoint>>,
+    /// Called once the run has set up (built, and cached, its particles) and is about to
+    /// step: a batch then starts the runs that reuse what it built.
+    pub on_set_up: Option<SetUpHook>,
+}
+
+/// What [`RunControl::on_set_up`] calls.
+#[derive(Clone)]
+pub struct SetUpHook(pub Arc<dyn Fn() + Send + Sync>);
+
+impl std::fmt::Debug for SetUpHook {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("SetUpHook")
+    }
 }
 
 impl RunControl {
@@ -36,6 +49,13 @@ impl RunControl {
         self.interrupt
             .as_ref()
             .is_some_and(|flag| flag.load(Ordering::SeqCst))
+    }
+
+    /// Tells [`RunControl::on_set_up`], if set, that the set-up is done.
+    pub fn set_up_done(&self) {
+        if let Some(SetUpHook(hook)) = &self.on_set_up {
+            hook();
+        }
     }
 }
 

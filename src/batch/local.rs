@@ -3,10 +3,12 @@
 //!
 //! - The longest runs start first ([`super::workload`]), so that the batch does not end
 //!   with one core busy on a long run while the others wait.
-//! - The first run goes alone, so that the soil bed and pot it builds are cached before the
-//!   others start (unless every scenario of the batch has run in its directory before, and
-//!   so built them); after that, of the runs that share a `group` (the replicate seeds,
-//!   which decide the pot and bed built), one goes before its siblings for the same reason.
+//! - The first run goes alone until it has set up, so that the soil bed and pot it builds
+//!   are cached before the others start (unless every scenario of the batch has run in its
+//!   directory before, and so built them); after that, of the runs that share a `group` (the
+//!   replicate seeds, which decide the pot and bed built), one sets up before its siblings
+//!   start, for the same reason. A run that never says its set-up is done
+//!   ([`RunControl::on_set_up`]) holds the others until it ends.
 //! - A run in progress holds `runs/<hash>.lock` (process id and start time). Another batch
 //!   on the same directory skips a run whose lock belongs to a live process and waits for
 //!   its result; a lock left by a process that died is taken over.
@@ -17,11 +19,11 @@ use super::runner::{
     run_and_record, BatchDir, BatchOptions, BatchReport, Executor, RunRecord, RunRequest,
 };
 use super::workload;
-use crate::run::RunError;
+use crate::run::{RunControl, RunError, SetUpHook};
 use crate::scenario::Scenario;
 use std::collections::{BTreeSet, HashMap, VecDeque};
 use std::path::{Path, PathBuf};
-use std::sync::{Condvar, Mutex};
+use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
 /// The name this backend registers under.
@@ -176,13 +178,18 @@ impl Queue {
         Some(u)
     }
 
-    fn finish(&mut self, group: &str) {
+    /// A run of `group` has built (and cached) what its siblings reuse.
+    fn set_up(&mut self, group: &str) {
         self.first_done = true;
+        self.groups_done.insert(group.to_string());
+    }
+
+    fn finish(&mut self, group: &str) {
+        self.set_up(group);
         self.running -= 1;
         if let Some(n) = self.in_flight.get_mut(group) {
             *n -= 1;
         }
-        self.groups_done.insert(group.to_string());
     }
 }
 
@@ -238,15 +245,19 @@ fn run_here(
     let bar =
         super::runner::runs_bar(options.progress && !to_run.is_empty(), to_run.len(), "runs")?;
 
-    let queue = Mutex::new(Queue {
-        pending: order.iter().map(|&k| to_run[k]).collect(),
-        in_flight: HashMap::new(),
-        running: 0,
-        groups_done: BTreeSet::new(),
-        first_done: built_before,
-        deferred: Vec::new(),
-    });
-    let wake = Condvar::new();
+    // Shared with the runs' set-up hooks, which outlive no run but must be 'static.
+    let scheduler = Arc::new((
+        Mutex::new(Queue {
+            pending: order.iter().map(|&k| to_run[k]).collect(),
+            in_flight: HashMap::new(),
+            running: 0,
+            groups_done: BTreeSet::new(),
+            first_done: built_before,
+            deferred: Vec::new(),
+        }),
+        Condvar::new(),
+    ));
+    let (queue, wake) = (&scheduler.0, &scheduler.1);
     let results: Mutex<Vec<Option<Result<RunRecord, String>>>> = Mutex::new(outcome);
     let csv_lock = Mutex::new(());
     let executed = Mutex::new(0usize);
@@ -269,7 +280,11 @@ fn run_here(
             *elsewhere.lock().expect("counter") += 1;
             return Some(Ok(record));
         }
-        let result = pool.install(|| run_and_record(dir, request, &options.control, executor));
+        let control = RunControl {
+            on_set_up: Some(set_up_hook(&scheduler, &groups[u])),
+            ..options.control.clone()
+        };
+        let result = pool.install(|| run_and_record(dir, request, &control, executor));
         if matches!(
             result,
             Err(RunError::Interrupted { .. } | RunError::StoppedInSetup(_))
@@ -392,6 +407,18 @@ fn run_here(
         from_elsewhere: elsewhere.into_inner().expect("counter"),
         interrupted: interrupted.into_inner().expect("flag") || options.control.interrupted(),
     })
+}
+
+/// The hook by which a run of `group` lets its siblings (and, the first time, every other
+/// run) start once it has set up.
+fn set_up_hook(scheduler: &Arc<(Mutex<Queue>, Condvar)>, group: &str) -> SetUpHook {
+    let scheduler = Arc::clone(scheduler);
+    let group = group.to_string();
+    SetUpHook(Arc::new(move || {
+        let (queue, wake) = &*scheduler;
+        queue.lock().expect("queue").set_up(&group);
+        wake.notify_all();
+    }))
 }
 
 fn result_with_csv(

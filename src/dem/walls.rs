@@ -263,7 +263,15 @@ impl Wall {
         }
     }
 
-    fn world_aabb(&self) -> Option<(Vec3, Vec3)> {
+    /// A bound on the speed of any point of the wall: its frame's speed and its turning at
+    /// the farthest point of its shape from the frame's origin, m/s.
+    pub fn speed_bound(&self) -> f64 {
+        self.linear_velocity.length() + self.angular_velocity.length() * self.extent
+    }
+
+    /// The wall's bounding box in world coordinates at its current pose (lower and upper
+    /// corner); none for a plane.
+    pub fn world_aabb(&self) -> Option<(Vec3, Vec3)> {
         match &self.geometry {
             WallGeometry::Plane { .. } => None,
             WallGeometry::Shape { shape, .. } => {

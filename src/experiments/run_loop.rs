@@ -4,6 +4,7 @@
 //!
 //! 1. **set-up** ([`Experiment::set_up`]): the experiment builds its world and says how long
 //!    to step, from which world time its clock counts and which series columns it writes;
+//!    then [`RunControl::on_set_up`] hears that what it built is cached;
 //! 2. the scenario's `[[probe]]` tables are attached ([`crate::probes`]); when resuming,
 //!    the world, the loop, the experiment and the probes are restored from the checkpoint;
 //! 3. each step: [`Experiment::before_step`], the world's step (an instability writes
@@ -221,6 +222,7 @@ pub fn run(
         steps_before,
         setup_wall_seconds,
     } = experiment.set_up(&interrupted)?;
+    control.set_up_done();
     let output = &scenario.spec.output;
     let dt = time_step.dt;
     let series_every = ((output.series_interval / dt).round() as u64).max(1);

@@ -33,7 +33,7 @@ use crate::builders::pot_on_soil::{
 use crate::coupling::PlanterCoupling;
 use crate::dem::particles::Particles;
 use crate::dem::walls::Wall;
-use crate::dem::world::World;
+use crate::dem::world::{Proximity, World};
 use crate::dem::Vec3;
 use crate::io::binary::{Decoder, Encoder, Persist};
 use crate::io::plot::{line_plot, Curve};
@@ -96,6 +96,20 @@ pub struct TransplantSpec {
     /// The bin sleeps from the start (held still, it costs little) and wakes where the
     /// planter's walls touch it or a neighbour moves faster than `[solver] wake_speed`.
     pub soil_sleeps: bool,
+    /// Soil farther than this from every pot particle and from every planter wall's bounding
+    /// box sleeps (held still, it costs little) until the pot or the planter comes this
+    /// close, m; checked every 10 steps, with the distance they can cover in them added.
+    /// Sleepers are a fixed, rough boundary to the live soil, so this is an approximation
+    /// whose error falls with the distance; set `[solver] wake_speed = inf` with it (the
+    /// bonded bed's waves would otherwise wake the whole bin), and see
+    /// `scenarios/study-transplant-far-bin-asleep.toml` for what it changes. 0 (the default):
+    /// the whole bin is live. Not with `soil_sleeps`.
+    pub soil_sleeps_beyond: f64,
+    /// Woken soil goes back to sleep once it is slower than this (m/s, centre and surface)
+    /// and farther than 1.25 × the waking distance from the pot and the planter: the soil
+    /// the planter has passed. 0 (the default): woken soil stays awake. Needs
+    /// `soil_sleeps_beyond`.
+    pub soil_sleeps_again_below: f64,
     /// The soil within one sphere diameter of the bin's floor and side walls is held fixed
     /// once the bed has come to rest: the bin is a cut of a larger soil bin, and the soil
     /// beyond it holds its edges. Without it the bonded bed is one block a planter gripping
@@ -141,6 +155,10 @@ struct TransplantKeys {
     seat_seed: u64,
     #[serde(default)]
     soil_sleeps: bool,
+    #[serde(default)]
+    soil_sleeps_beyond: f64,
+    #[serde(default)]
+    soil_sleeps_again_below: f64,
     #[serde(default = "yes")]
     anchor_bin_edges: bool,
     #[serde(default = "default_stray_beyond")]
@@ -162,6 +180,8 @@ const TRANSPLANT_KEYS: &[&str] = &[
     "seat_play",
     "seat_seed",
     "soil_sleeps",
+    "soil_sleeps_beyond",
+    "soil_sleeps_again_below",
     "anchor_bin_edges",
     "stray_beyond",
 ];
@@ -246,6 +266,8 @@ impl TransplantSettings {
             seat_play: keys.seat_play,
             seat_seed: keys.seat_seed,
             soil_sleeps: keys.soil_sleeps,
+            soil_sleeps_beyond: keys.soil_sleeps_beyond,
+            soil_sleeps_again_below: keys.soil_sleeps_again_below,
             anchor_bin_edges: keys.anchor_bin_edges,
             stray_beyond: keys.stray_beyond,
             assembly,
@@ -288,6 +310,31 @@ impl TransplantSettings {
                 "transplant.no_entry_clearance",
                 s.no_entry_clearance.to_string(),
                 "a distance ≥ 0 (m)",
+            );
+        }
+        for (key, v) in [
+            ("transplant.soil_sleeps_beyond", s.soil_sleeps_beyond),
+            (
+                "transplant.soil_sleeps_again_below",
+                s.soil_sleeps_again_below,
+            ),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(key, v.to_string(), "a value ≥ 0 (0: off)");
+            }
+        }
+        if s.soil_sleeps_again_below > 0.0 && s.soil_sleeps_beyond == 0.0 {
+            return bad(
+                "transplant.soil_sleeps_again_below",
+                s.soil_sleeps_again_below.to_string(),
+                "0 while transplant.soil_sleeps_beyond is 0 (the whole bin is live)",
+            );
+        }
+        if s.soil_sleeps && s.soil_sleeps_beyond > 0.0 {
+            return bad(
+                "transplant.soil_sleeps_beyond",
+                s.soil_sleeps_beyond.to_string(),
+                "0 while transplant.soil_sleeps is true (that puts the whole bin to sleep; set one of the two)",
             );
         }
         if s.depth >= s.assembly.soil.depth {
@@ -479,6 +526,8 @@ struct Running {
     frame_every: u64,
     /// Beyond it a pot piece no longer bonded to the pot is held still (`stray_beyond`).
     scene: PlantingSpace,
+    /// Awake soil particles summed over the steps (their mean is reported).
+    awake_soil_steps: f64,
     facts: serde_json::Map<String, serde_json::Value>,
 }
 
@@ -632,6 +681,44 @@ fn pot_bonds_broken(world: &World, n_soil: u32) -> usize {
 
 /// Steps between two looks for pot pieces flung out of the scene.
 const STRAY_CHECK_EVERY: u64 = 100;
+/// Steps between two looks at which far soil wakes or goes back to sleep.
+const WAKE_CHECK_EVERY: u64 = 10;
+/// Soil put back to sleep lies this much farther out than soil woken, so that sleeping and
+/// waking do not take turns on the same particles.
+const SLEEP_AGAIN_FARTHER: f64 = 1.25;
+
+/// The space within `reach` of the pot's free particles and of the planter walls' bounding
+/// boxes (`walls` of the world's walls): the soil that must be live.
+fn near_pot_and_planter(
+    world: &World,
+    n_soil: u32,
+    walls: std::ops::Range<usize>,
+    reach: f64,
+) -> Proximity {
+    let boxes = world.walls[walls]
+        .iter()
+        .filter_map(|w| w.world_aabb())
+        .map(|(lo, hi)| (lo, hi, reach));
+    // A piece held still for good (flung off, `stray_beyond`) disturbs nothing.
+    Proximity::within_and_around(
+        &world.particles,
+        |p, k| (p.id[k] >= n_soil && p.inv_mass[k] > 0.0).then_some(reach),
+        boxes,
+    )
+}
+
+/// The fastest a pot particle or a point of a planter wall near the particles moves, m/s.
+fn fastest(world: &World, n_soil: u32, walls: std::ops::Range<usize>) -> f64 {
+    let p = &world.particles;
+    let pot = (0..p.len())
+        .filter(|&k| p.id[k] >= n_soil)
+        .map(|k| p.velocity[k].length())
+        .fold(0.0, f64::max);
+    world.walls[walls]
+        .iter()
+        .map(|w| w.speed_bound())
+        .fold(pot, f64::max)
+}
 
 /// The space a transplant happens in: the bin's footprint and a metre above its surface,
 /// grown by a margin on every side.
@@ -926,6 +1013,15 @@ impl Experiment for Transplant<'_> {
         if spec.soil_sleeps {
             world.put_to_sleep(|p, k| p.id[k] >= n_soil);
         }
+        if spec.soil_sleeps_beyond > 0.0 {
+            let near = near_pot_and_planter(
+                &world,
+                n_soil,
+                coupling.wall_range(),
+                spec.soil_sleeps_beyond,
+            );
+            world.put_to_sleep(|p, k| p.id[k] >= n_soil || near.contains(p.position[k]));
+        }
         for k in 0..world.particles.len() {
             if world.particles.id[k] >= n_soil {
                 world.particles.velocity[k] = tip.velocity_at(world.particles.position[k]);
@@ -967,6 +1063,7 @@ impl Experiment for Transplant<'_> {
             "pot_bonds_broken",
             "pot_lift_by_planter_n",
             "pot_lift_by_soil_n",
+            "soil_awake",
         ]
         .iter()
         .map(|s| s.to_string())
@@ -1002,6 +1099,7 @@ impl Experiment for Transplant<'_> {
                 surface,
                 spec.stray_beyond,
             ),
+            awake_soil_steps: 0.0,
             facts,
         });
         Ok(Stepping {
@@ -1017,9 +1115,34 @@ impl Experiment for Transplant<'_> {
     }
 
     fn before_step(&mut self, world: &mut World, at: Moment) -> Result<(), RunError> {
-        let beyond = self.settings.transplant.stray_beyond;
+        let spec = &self.settings.transplant;
+        let (beyond, beyond_pot, again_below) = (
+            spec.stray_beyond,
+            spec.soil_sleeps_beyond,
+            spec.soil_sleeps_again_below,
+        );
         let on = self.running()?;
         on.coupling.before_step(world, on.dt);
+        if beyond_pot > 0.0 && at.step.is_multiple_of(WAKE_CHECK_EVERY) {
+            let walls = on.coupling.wall_range();
+            // Room for what the pot and the planter can cover before the next check.
+            let travel =
+                2.0 * fastest(world, on.n_soil, walls.clone()) * on.dt * WAKE_CHECK_EVERY as f64;
+            let reach = beyond_pot + travel;
+            world.wake_in(&near_pot_and_planter(
+                world,
+                on.n_soil,
+                walls.clone(),
+                reach,
+            ));
+            if again_below > 0.0 {
+                let keep =
+                    near_pot_and_planter(world, on.n_soil, walls, SLEEP_AGAIN_FARTHER * reach);
+                let n_soil = on.n_soil;
+                world.sleep_still_outside(&keep, again_below, |p, k| p.id[k] < n_soil);
+            }
+        }
+        on.awake_soil_steps += (on.n_soil as usize - world.sleeping) as f64;
         if beyond > 0.0 && at.step.is_multiple_of(STRAY_CHECK_EVERY) {
             let anchor = on.balance.anchor().to_vec();
             let bonds = &world.bonds;
@@ -1135,6 +1258,7 @@ impl Experiment for Transplant<'_> {
             pot_bonds_broken(world, on.n_soil) as f64,
             lift_by_planter,
             lift_by_soil,
+            (on.n_soil as usize - world.sleeping) as f64,
         ]);
         on.force_curve.push((at.time, -force.x, force.z));
         on.torque_curve.push((at.time, jaw, drive));
@@ -1147,7 +1271,7 @@ impl Experiment for Transplant<'_> {
         &mut self,
         world: &World,
         out: &Path,
-        _run: Finished,
+        run: Finished,
     ) -> Result<serde_json::Map<String, serde_json::Value>, RunError> {
         let spec = &self.settings.transplant;
         let name = &self.scenario.spec.name;
@@ -1306,6 +1430,13 @@ impl Experiment for Transplant<'_> {
             "soil_awake_at_end".into(),
             json!(on.n_soil as usize - world.sleeping),
         );
+        let stepped = run.last_step.saturating_sub(run.first_step - 1);
+        if stepped > 0 {
+            obs.insert(
+                "soil_awake_mean".into(),
+                json!(on.awake_soil_steps / stepped as f64),
+            );
+        }
         obs.insert("pot_mass_kg".into(), json!(on.pot.mass()));
         obs.extend(on.facts);
         Ok(obs)
@@ -1321,6 +1452,7 @@ impl Experiment for Transplant<'_> {
             on.support_curve.save(out);
             on.planter_frames.save(out);
             on.pictures.save(out);
+            on.awake_soil_steps.save(out);
         }
     }
 
@@ -1334,6 +1466,7 @@ impl Experiment for Transplant<'_> {
         on.support_curve = Persist::load(input)?;
         on.planter_frames = Persist::load(input)?;
         on.pictures = Persist::load(input)?;
+        on.awake_soil_steps = Persist::load(input)?;
         Ok(())
     }
 }

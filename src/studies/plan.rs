@@ -237,8 +237,16 @@ impl StudyPlan {
             (Some(grid), None) => grid_points(grid, &offsets.grid, &err)?,
             (None, Some(list)) => listed_points(list, &offsets.points, &base, &err)?,
         };
-        for factor in &factors {
-            check_factor(&base, factor, spec.points.is_some(), origin)?;
+        if spec.points.is_some() {
+            // A point's keys are checked together: one may need another (a setting that is
+            // only valid with the switch it refines).
+            for (k, point) in points.iter().enumerate() {
+                check_point(&base, &factors, point, k, origin)?;
+            }
+        } else {
+            for factor in &factors {
+                check_factor(&base, factor, origin)?;
+            }
         }
 
         let factor_paths: Vec<&TargetPath> = factors.iter().map(|f| &f.path).collect();
@@ -258,19 +266,10 @@ impl StudyPlan {
 
         let mut runs = Vec::new();
         for (p, point) in points.iter().enumerate() {
-            let mut overrides: Vec<Override> = factors
-                .iter()
-                .zip(&point.values)
-                .filter_map(|(f, v)| {
-                    v.as_ref().map(|value| Override {
-                        path: f.path.clone(),
-                        value: value.clone(),
-                    })
-                })
-                .collect();
-            let point_overrides = overrides.len();
+            let mut overrides = point_overrides(&factors, point);
+            let set_by_point = overrides.len();
             for replicate in 0..spec.replicates {
-                overrides.truncate(point_overrides);
+                overrides.truncate(set_by_point);
                 overrides.extend(replicate_seeds.overrides(replicate));
                 let resolved = base.resolve(&overrides).map_err(|e| {
                     format!(
@@ -536,30 +535,49 @@ fn listed_points(
     Ok((factors, points))
 }
 
-/// Tries each value of `factor` on its own, so that a bad path or value names its key.
-fn check_factor(
-    base: &BaseScenario,
-    factor: &StudyFactor,
-    listed: bool,
-    origin: &str,
-) -> Result<(), String> {
+/// Tries each value of a grid's `factor` on its own, so that a bad path or value names its
+/// key.
+fn check_factor(base: &BaseScenario, factor: &StudyFactor, origin: &str) -> Result<(), String> {
     for value in &factor.values {
         base.resolve(&[Override {
             path: factor.path.clone(),
             value: value.clone(),
         }])
         .map_err(|e| {
-            let key = if listed {
-                format!("point.\"{}\"", factor.path)
-            } else {
-                format!("grid.\"{}\"", factor.path)
-            };
             format!(
-                "{origin}: key '{key}': at the value {}: {e}",
+                "{origin}: key 'grid.\"{}\"': at the value {}: {e}",
+                factor.path,
                 value_text(value)
             )
         })?;
     }
+    Ok(())
+}
+
+/// The values `point` sets, as overrides of its factors' paths.
+fn point_overrides(factors: &[StudyFactor], point: &StudyPoint) -> Vec<Override> {
+    factors
+        .iter()
+        .zip(&point.values)
+        .filter_map(|(f, v)| {
+            v.as_ref().map(|value| Override {
+                path: f.path.clone(),
+                value: value.clone(),
+            })
+        })
+        .collect()
+}
+
+/// Tries the listed point `point` (number `k`, from 0) with all its values at once.
+fn check_point(
+    base: &BaseScenario,
+    factors: &[StudyFactor],
+    point: &StudyPoint,
+    k: usize,
+    origin: &str,
+) -> Result<(), String> {
+    base.resolve(&point_overrides(factors, point))
+        .map_err(|e| format!("{origin}: key 'point[{k}]': {e}"))?;
     Ok(())
 }
 

@@ -164,6 +164,50 @@ fn batch_runs_once_resumes_and_retries_failures() {
 }
 
 /// The start time of `pid` as the batch runner's locks record it.
+/// The most runs in flight at once in a two-job batch of two runs of one group: each run
+/// says its set-up is done when `says_set_up`, then waits up to 2 s for company.
+fn most_at_once(name: &str, says_set_up: bool) -> usize {
+    let dir = BatchDir::create(&scratch(name)).unwrap();
+    let base = settle_base();
+    let requests: Vec<RunRequest> = [0.2, 0.3]
+        .iter()
+        .enumerate()
+        .map(|(i, e)| request(&base, &(i + 1).to_string(), *e))
+        .collect();
+    let in_flight = AtomicUsize::new(0);
+    let most = AtomicUsize::new(0);
+    let run = |r: &ResolvedScenario, out: &Path, control: &RunControl| {
+        if says_set_up {
+            control.set_up_done();
+        }
+        let now = in_flight.fetch_add(1, Ordering::SeqCst) + 1;
+        most.fetch_max(now, Ordering::SeqCst);
+        let started = std::time::Instant::now();
+        while in_flight.load(Ordering::SeqCst) < 2 && started.elapsed().as_secs_f64() < 2.0 {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        most.fetch_max(in_flight.load(Ordering::SeqCst), Ordering::SeqCst);
+        in_flight.fetch_sub(1, Ordering::SeqCst);
+        synthetic(r, out, control)
+    };
+    let options = BatchOptions::new(Some(2), Some(1), false);
+    let report = run_batch(&dir, &requests, &table_of(&requests), &options, &run).unwrap();
+    assert_eq!(report.executed, 2);
+    most.load(Ordering::SeqCst)
+}
+
+#[test]
+fn the_first_run_holds_the_others_only_until_it_has_set_up() {
+    // Both runs share a group (the same pot and bed): the second waits for what the first
+    // builds, and no longer.
+    assert_eq!(most_at_once("set-up-said", true), 2);
+    assert_eq!(
+        most_at_once("set-up-unsaid", false),
+        1,
+        "a run that never says so holds the others until it ends"
+    );
+}
+
 fn start_time(pid: u32) -> String {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap();
     let after = &stat[stat.rfind(')').unwrap() + 1..];

@@ -115,6 +115,35 @@ fn plan_errors_name_the_file_the_key_and_what_was_expected() {
 }
 
 #[test]
+fn a_listed_point_is_checked_with_all_its_keys_at_once() {
+    let dir = scratch("point-keys");
+    let plan = |points: &str| {
+        let text = format!(
+            "scenario = \"{}\"\n{points}",
+            scenarios().join("transplant-reduced.toml").display()
+        );
+        let path = dir.join("plan.toml");
+        std::fs::write(&path, text).unwrap();
+        StudyPlan::load(&path)
+    };
+    // `soil_sleeps_again_below` is only valid with `soil_sleeps_beyond`: alone it is an
+    // error, with it a point.
+    let live = "[[point]]\n\"transplant.soil_sleeps_beyond\" = 0.0\n";
+    let asleep = "[[point]]\n\"transplant.soil_sleeps_beyond\" = 0.03\n\
+                  \"transplant.soil_sleeps_again_below\" = 0.002\n";
+    let both = plan(&format!("{live}{asleep}")).unwrap();
+    assert_eq!(both.points.len(), 2);
+    let e = plan(&format!(
+        "{live}[[point]]\n\"transplant.soil_sleeps_again_below\" = 0.002\n"
+    ))
+    .unwrap_err();
+    assert!(
+        e.contains("point[1]") && e.contains("soil_sleeps_again_below") && e.contains("expected"),
+        "{e}"
+    );
+}
+
+#[test]
 fn a_grid_expands_to_the_product_of_its_values_times_the_replicates() {
     let dir = scratch("grid");
     // Written restitution first: the file's order, not the keys' alphabetical one, decides

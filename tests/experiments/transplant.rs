@@ -4,8 +4,9 @@
 //! at any step of the pass, a deeper pass takes larger loads, a planter that does not enter
 //! drops the pot into a carved hole and takes no soil load, a bed whose bonds yield keeps the
 //! hole the jaws opened where a compacting one closes it on the pot, the run is the same bit for
-//! bit on one thread and on two and when stopped and resumed from its checkpoint, and a
-//! malformed `[transplant]` or `[mechanism]` table is refused naming the file and the key.
+//! bit on one thread and on two and when stopped and resumed from its checkpoint, the far bin
+//! put to sleep is stepped less and woken where the planter comes, and a malformed
+//! `[transplant]` or `[mechanism]` table is refused naming the file and the key.
 
 use crate::resume_kinds::{resume_from_checkpoint, same_outputs};
 use dibble::experiments::{self, RunControl, RunError, RunOptions, Summary};
@@ -168,6 +169,21 @@ fn a_malformed_transplant_or_mechanism_table_names_the_file_and_key() {
             ("cup = 0", "cup = 0\nstart_above_surface = 0.0"),
             "transplant.start_above_surface",
         ),
+        (
+            ("cup = 0", "cup = 0\nsoil_sleeps_beyond = -0.03"),
+            "transplant.soil_sleeps_beyond",
+        ),
+        (
+            ("cup = 0", "cup = 0\nsoil_sleeps_again_below = 0.002"),
+            "transplant.soil_sleeps_again_below",
+        ),
+        (
+            (
+                "cup = 0",
+                "cup = 0\nsoil_sleeps = true\nsoil_sleeps_beyond = 0.03",
+            ),
+            "transplant.soil_sleeps_beyond",
+        ),
     ] {
         let file = reduced(&dir, |t| t.replacen(edit.0, edit.1, 1));
         let err = Scenario::load(&file).expect_err("refused");
@@ -176,6 +192,63 @@ fn a_malformed_transplant_or_mechanism_table_names_the_file_and_key() {
             "{err}"
         );
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_far_bin_asleep_wakes_where_the_planter_comes_and_is_the_same_on_one_and_two_threads() {
+    // Down to just past the lowest point, where the loads peak: the whole bin live, and the
+    // bin farther than 30 mm from the planter and the pot asleep (put back to sleep once
+    // still). That is an approximation (the sleepers are a fixed boundary), judged over
+    // replicates of the full-size pass; here the loads must stay near the live bin's, as
+    // they could not if the soil ahead of the tip were not woken before the tip reached it
+    // (it would be a fixed wall bonded to what the tip pushes).
+    let dir = temp_dir("transplant-far-bin");
+    let case = |beyond: &str| {
+        Scenario::load(&reduced(&dir, |t| {
+            let t = t.replacen("duration = 0.8 ", "duration = 0.3 ", 1);
+            if beyond == "0" {
+                return t;
+            }
+            t.replacen(
+                "cup = 0",
+                &format!("cup = 0\nsoil_sleeps_beyond = {beyond}\nsoil_sleeps_again_below = 0.002"),
+                1,
+            ) + "\n[solver]\nwake_speed = inf\n"
+        }))
+        .expect("valid scenario")
+    };
+    let live = run_on(2, &case("0"), &dir.join("live"));
+    let asleep = case("0.03");
+    let two = run_on(2, &asleep, &dir.join("two"));
+    let (live, obs) = (&live.observables, &two.observables);
+    let value = |o: &serde_json::Map<String, serde_json::Value>, key: &str| {
+        o[key].as_f64().unwrap_or_else(|| panic!("{key} in {o:?}"))
+    };
+    let n_soil = value(obs, "soil_particles");
+    assert_eq!(value(live, "soil_awake_mean"), n_soil);
+    let awake = value(obs, "soil_awake_mean");
+    assert!(
+        awake > 0.2 * n_soil && awake < 0.8 * n_soil,
+        "{awake} of {n_soil} soil spheres awake on average"
+    );
+    for key in [
+        "peak_vertical_force_n",
+        "peak_draft_n",
+        "peak_drive_torque_nm",
+        "peak_jaw_opening_load_nm",
+    ] {
+        let (a, b) = (value(obs, key), value(live, key));
+        assert!(
+            (a - b).abs() < 0.2 * b,
+            "{key}: {a} with the far bin asleep, {b} with it live"
+        );
+    }
+    let one = run_on(1, &asleep, &dir.join("one"));
+    assert_eq!(
+        serde_json::to_string(&one.observables).unwrap(),
+        serde_json::to_string(obs).unwrap()
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

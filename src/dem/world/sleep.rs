@@ -271,6 +271,26 @@ impl Proximity {
     /// assert!(near.contains(Vec3::new(1.0, 0.009, 0.0)));
     /// ```
     pub fn within(p: &Particles, reach: impl Fn(&Particles, usize) -> Option<f64>) -> Self {
+        Self::within_and_around(p, reach, std::iter::empty())
+    }
+
+    /// As [`Proximity::within`], and also the points within `reach` of each box given as
+    /// `(lower corner, upper corner, reach)` (a moving wall's bounding box): a box with no
+    /// positive, finite reach counts as none.
+    ///
+    /// ```
+    /// use dibble::dem::{particles::Particles, world::Proximity, Vec3};
+    /// let p = Particles::new();
+    /// let jaw = (Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.1, 0.02, 0.05), 0.01);
+    /// let near = Proximity::within_and_around(&p, |_, _| None, [jaw]);
+    /// assert!(near.contains(Vec3::new(0.05, 0.029, 0.0)));
+    /// assert!(!near.contains(Vec3::new(0.05, 0.031, 0.0)));
+    /// ```
+    pub fn within_and_around(
+        p: &Particles,
+        reach: impl Fn(&Particles, usize) -> Option<f64>,
+        boxes_around: impl IntoIterator<Item = (Vec3, Vec3, f64)>,
+    ) -> Self {
         let mut cubes: FxHashSet<([i64; 3], u64)> = FxHashSet::default();
         for k in 0..p.len() {
             let Some(d) = reach(p, k).filter(|&d| d > 0.0 && d.is_finite()) else {
@@ -293,6 +313,12 @@ impl Proximity {
                 let lo = Vec3::new(c[0] as f64, c[1] as f64, c[2] as f64) * side;
                 (lo, lo + Vec3::splat(side), d * d)
             })
+            .chain(
+                boxes_around
+                    .into_iter()
+                    .filter(|b| b.2 > 0.0 && b.2.is_finite())
+                    .map(|(lo, hi, d)| (lo, hi, d * d)),
+            )
             .collect();
         let cell = boxes
             .iter()

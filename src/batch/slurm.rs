@@ -1261,10 +1261,11 @@ fn drive(
             driver.followed.len()
         ));
     }
-    // As a local batch runs its first run alone, for the soil bed and pot it builds to be
-    // cached before the others start (one run per replicate group, whose seeds decide
-    // them), a batch with no earlier run of its scenario here goes in two jobs: one run
-    // per group, then the rest once those ended (`afterany`: they start even if one failed).
+    // As a local batch holds the others until its first run has set up, for the soil bed
+    // and pot it builds to be cached before they start (one run per replicate group, whose
+    // seeds decide them), a batch with no earlier run of its scenario here goes in two
+    // jobs: one run per group, then the rest once those ended (`afterany`: they start even
+    // if one failed; a task cannot tell the scheduler that its set-up is done).
     let earlier_run = std::fs::read_dir(dir.runs())
         .into_iter()
         .flatten()

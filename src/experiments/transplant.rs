@@ -1430,11 +1430,11 @@ impl Experiment for Transplant<'_> {
             "soil_awake_at_end".into(),
             json!(on.n_soil as usize - world.sleeping),
         );
-        let stepped = run.last_step.saturating_sub(run.first_step - 1);
-        if stepped > 0 {
+        // The sum runs over every step since the start (a checkpoint keeps it).
+        if run.last_step > 0 {
             obs.insert(
                 "soil_awake_mean".into(),
-                json!(on.awake_soil_steps / stepped as f64),
+                json!(on.awake_soil_steps / run.last_step as f64),
             );
         }
         obs.insert("pot_mass_kg".into(), json!(on.pot.mass()));

@@ -9,6 +9,9 @@
 //!   replicate seeds, which decide the pot and bed built), one sets up before its siblings
 //!   start, for the same reason. A run that never says its set-up is done
 //!   ([`RunControl::on_set_up`]) holds the others until it ends.
+//! - A run that fails for a reason another attempt would meet again (bad input, an
+//!   unstable run) is reported on stderr at once and leaves its reason in
+//!   `runs/<hash>.failed`; the batch goes on, and a later batch tries it again.
 //! - A run in progress holds `runs/<hash>.lock` (process id and start time). Another batch
 //!   on the same directory skips a run whose lock belongs to a live process and waits for
 //!   its result; a lock left by a process that died is taken over.
@@ -290,6 +293,25 @@ fn run_here(
             Err(RunError::Interrupted { .. } | RunError::StoppedInSetup(_))
         ) {
             *interrupted.lock().expect("flag") = true;
+        }
+        // Said at once and kept beside the run: a long batch reports its failures only
+        // at its end.
+        match &result {
+            Err(e @ (RunError::Failed(_) | RunError::Unstable(_))) => {
+                let failure = dir.failure_path(hash);
+                let _ = crate::io::write_atomic(&failure, e.to_string().as_bytes());
+                bar.suspend(|| {
+                    eprintln!(
+                        "run {} failed (kept in {}): {e}",
+                        request.label,
+                        failure.display()
+                    )
+                });
+            }
+            Ok(_) => {
+                let _ = std::fs::remove_file(dir.failure_path(hash));
+            }
+            Err(_) => {}
         }
         let record = result.map_err(|e| format!("run {}: {e}", request.label));
         drop(lock);

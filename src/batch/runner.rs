@@ -55,6 +55,12 @@ impl BatchDir {
         self.runs().join(hash)
     }
 
+    /// Why a run failed for a reason that another attempt would meet again (bad input, an
+    /// unstable run): written when it fails, removed when it succeeds.
+    pub fn failure_path(&self, hash: &str) -> PathBuf {
+        self.runs().join(format!("{hash}.failed"))
+    }
+
     pub(crate) fn lock_path(&self, hash: &str) -> PathBuf {
         self.runs().join(format!("{hash}.lock"))
     }

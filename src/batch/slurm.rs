@@ -411,7 +411,7 @@ impl Layout {
 }
 
 fn failed_path(dir: &BatchDir, hash: &str) -> PathBuf {
-    dir.runs().join(format!("{hash}.failed"))
+    dir.failure_path(hash)
 }
 
 /// One run of a submission, as its task reads it from the manifest.

@@ -122,6 +122,13 @@ fn batch_runs_once_resumes_and_retries_failures() {
     assert_eq!(first.cache_hits, 1);
     assert_eq!(calls.load(Ordering::SeqCst), 4);
     assert!(first.results[4].as_ref().unwrap_err().contains("diverged"));
+    let failure = dir.failure_path(&requests[4].resolved.hash);
+    assert!(
+        std::fs::read_to_string(&failure)
+            .unwrap()
+            .contains("diverged"),
+        "the reason is kept beside the run"
+    );
     let e = first.records().unwrap_err();
     assert!(
         e.contains("1 of 5 runs failed") && e.contains("run 5"),
@@ -153,6 +160,10 @@ fn batch_runs_once_resumes_and_retries_failures() {
     // A restart runs only what is missing: the failed run.
     let second = run_batch(&dir, &requests, &table, &options, &synthetic).unwrap();
     assert_eq!(second.executed, 1);
+    assert!(
+        !failure.exists(),
+        "a run that succeeds leaves no failure behind"
+    );
     assert_eq!(second.cache_hits, 4);
     let records = second.records().unwrap();
     assert_eq!(records.len(), 5);

@@ -294,24 +294,16 @@ fn run_here(
         ) {
             *interrupted.lock().expect("flag") = true;
         }
-        // Said at once and kept beside the run: a long batch reports its failures only
-        // at its end.
-        match &result {
-            Err(e @ (RunError::Failed(_) | RunError::Unstable(_))) => {
-                let failure = dir.failure_path(hash);
-                let _ = crate::io::write_atomic(&failure, e.to_string().as_bytes());
-                bar.suspend(|| {
-                    eprintln!(
-                        "run {} failed (kept in {}): {e}",
-                        request.label,
-                        failure.display()
-                    )
-                });
-            }
-            Ok(_) => {
-                let _ = std::fs::remove_file(dir.failure_path(hash));
-            }
-            Err(_) => {}
+        // Said at once (the report comes only at the batch's end); `run_and_record` kept
+        // the reason beside the run.
+        if let Err(e @ (RunError::Failed(_) | RunError::Unstable(_))) = &result {
+            bar.suspend(|| {
+                eprintln!(
+                    "run {} failed (kept in {}): {e}",
+                    request.label,
+                    dir.failure_path(hash).display()
+                )
+            });
         }
         let record = result.map_err(|e| format!("run {}: {e}", request.label));
         drop(lock);

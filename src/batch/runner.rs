@@ -167,7 +167,9 @@ pub fn dem_executor(
 /// Runs `request` into `dir` with `executor` (its outputs in `runs/<hash>/`) and writes its
 /// record, `runs/<hash>.json`, atomically: what every backend does with a run it executes,
 /// on this machine or in a cluster task, so that a run's record is the same wherever it ran.
-/// The caller holds the run's lock and chooses the thread pool.
+/// A run that fails for a reason another attempt would meet again leaves it in
+/// `runs/<hash>.failed`, which a later success removes. The caller holds the run's lock and
+/// chooses the thread pool.
 pub fn run_and_record(
     dir: &BatchDir,
     request: &RunRequest,
@@ -176,7 +178,11 @@ pub fn run_and_record(
 ) -> Result<RunRecord, RunError> {
     let hash = &request.resolved.hash;
     let started = std::time::Instant::now();
-    let output = executor(&request.resolved, &dir.output_dir(hash), control)?;
+    let output = executor(&request.resolved, &dir.output_dir(hash), control).inspect_err(|e| {
+        if matches!(e, RunError::Failed(_) | RunError::Unstable(_)) {
+            let _ = crate::io::write_atomic(&dir.failure_path(hash), e.to_string().as_bytes());
+        }
+    })?;
     let record = RunRecord {
         format: RECORD_FORMAT,
         hash: hash.clone(),
@@ -192,6 +198,7 @@ pub fn run_and_record(
     };
     let json = serde_json::to_string_pretty(&record).map_err(|e| e.to_string())?;
     crate::io::write_atomic(&dir.record_path(hash), json.as_bytes())?;
+    let _ = std::fs::remove_file(dir.failure_path(hash));
     Ok(record)
 }
 

@@ -402,16 +402,12 @@ impl Layout {
     }
 
     fn failed_path(&self, hash: &str) -> PathBuf {
-        failed_path(&self.dir, hash)
+        self.dir.failure_path(hash)
     }
 
     fn task_log(&self, job: &str, index: usize) -> PathBuf {
         self.slurm.join("logs").join(format!("{job}_{index}.err"))
     }
-}
-
-fn failed_path(dir: &BatchDir, hash: &str) -> PathBuf {
-    dir.failure_path(hash)
 }
 
 /// One run of a submission, as its task reads it from the manifest.
@@ -1463,21 +1459,17 @@ pub fn run_task(
     let result =
         pool.install(|| run_and_record(&dir, &request, control, &super::runner::dem_executor));
     drop(lock);
-    match result {
-        Ok(record) => Ok(format!(
+    // A failure that would recur is kept in `runs/<hash>.failed` by `run_and_record`.
+    result.map(|record| {
+        format!(
             "run {}: {} particles, {} steps in {:.1} s; record {}",
             request.label,
             record.particles,
             record.steps,
             record.wall_seconds,
             dir.record_path(hash).display()
-        )),
-        Err(e @ (RunError::Failed(_) | RunError::Unstable(_))) => {
-            let _ = crate::io::write_atomic(&failed_path(&dir, hash), e.to_string().as_bytes());
-            Err(e)
-        }
-        Err(e) => Err(e),
-    }
+        )
+    })
 }
 
 /// What `dibble batch status DIR` prints: the directory's Slurm jobs and each run's state.

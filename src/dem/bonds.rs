@@ -717,11 +717,11 @@ impl BondSet {
 
     /// The fastest free oscillation of the intact bonds whose particles (array indices, the
     /// smaller id first) `which` picks, on the masses and moments of inertia of their
-    /// particles: for each of the four springs ω² = stiffness × the sum of its ends' inverse masses (inertias), the
-    /// shear spring with its ends' lever arms (r²/I) and a compacting bond's normal spring on
-    /// its unloading branch (1/e_b² stiffer). Velocity Verlet is stable for ω Δt < 2 and
-    /// follows the oscillation for ω Δt well below 1; `None` when no bond is picked or every
-    /// picked bond joins fixed particles.
+    /// particles: for each of the four springs ω² = stiffness × the sum of its ends' inverse
+    /// masses (inertias), the shear spring with its ends' lever arms (r²/I) and a compacting
+    /// bond's normal spring on its unloading branch (1/e_b² stiffer). Velocity Verlet is
+    /// stable for ω Δt < 2 and follows the oscillation for ω Δt well below 1; `None` when no
+    /// bond is picked or every picked bond joins fixed particles.
     pub fn fastest_oscillation(
         &self,
         particles: &Particles,

@@ -707,6 +707,11 @@ fn near_pot_and_planter(
     )
 }
 
+/// Soil spheres stepped now: the bin less its sleepers (the pot never sleeps).
+fn awake_soil(world: &World, n_soil: u32) -> usize {
+    n_soil as usize - world.sleeping
+}
+
 /// The fastest a pot particle or a point of a planter wall near the particles moves, m/s.
 fn fastest(world: &World, n_soil: u32, walls: std::ops::Range<usize>) -> f64 {
     let p = &world.particles;
@@ -1142,7 +1147,7 @@ impl Experiment for Transplant<'_> {
                 world.sleep_still_outside(&keep, again_below, |p, k| p.id[k] < n_soil);
             }
         }
-        on.awake_soil_steps += (on.n_soil as usize - world.sleeping) as f64;
+        on.awake_soil_steps += awake_soil(world, on.n_soil) as f64;
         if beyond > 0.0 && at.step.is_multiple_of(STRAY_CHECK_EVERY) {
             let anchor = on.balance.anchor().to_vec();
             let bonds = &world.bonds;
@@ -1258,7 +1263,7 @@ impl Experiment for Transplant<'_> {
             pot_bonds_broken(world, on.n_soil) as f64,
             lift_by_planter,
             lift_by_soil,
-            (on.n_soil as usize - world.sleeping) as f64,
+            awake_soil(world, on.n_soil) as f64,
         ]);
         on.force_curve.push((at.time, -force.x, force.z));
         on.torque_curve.push((at.time, jaw, drive));
@@ -1428,7 +1433,7 @@ impl Experiment for Transplant<'_> {
         obs.insert("soil_spheres_flung_off".into(), json!(soil_flung));
         obs.insert(
             "soil_awake_at_end".into(),
-            json!(on.n_soil as usize - world.sleeping),
+            json!(awake_soil(world, on.n_soil)),
         );
         // The sum runs over every step since the start (a checkpoint keeps it).
         if run.last_step > 0 {

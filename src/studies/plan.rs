@@ -237,13 +237,9 @@ impl StudyPlan {
             (Some(grid), None) => grid_points(grid, &offsets.grid, &err)?,
             (None, Some(list)) => listed_points(list, &offsets.points, &base, &err)?,
         };
-        if spec.points.is_some() {
-            // A point's keys are checked together: one may need another (a setting that is
-            // only valid with the switch it refines).
-            for (k, point) in points.iter().enumerate() {
-                check_point(&base, &factors, point, k, origin)?;
-            }
-        } else {
+        // A listed point's keys are checked together, when its runs are resolved below: one
+        // may need another (a setting that is only valid with the switch it refines).
+        if spec.points.is_none() {
             for factor in &factors {
                 check_factor(&base, factor, origin)?;
             }
@@ -272,9 +268,13 @@ impl StudyPlan {
                 overrides.truncate(set_by_point);
                 overrides.extend(replicate_seeds.overrides(replicate));
                 let resolved = base.resolve(&overrides).map_err(|e| {
+                    // A listed point is named as its table is counted in the file.
+                    let at = match spec.points {
+                        Some(_) => format!("key 'point[{p}]'"),
+                        None => format!("point {}", p + 1),
+                    };
                     format!(
-                        "{origin}: point {} ({}), replicate {replicate}: {e}",
-                        p + 1,
+                        "{origin}: {at} ({}), replicate {replicate}: {e}",
                         point.describe(&factors)
                     )
                 })?;
@@ -566,19 +566,6 @@ fn point_overrides(factors: &[StudyFactor], point: &StudyPoint) -> Vec<Override>
             })
         })
         .collect()
-}
-
-/// Tries the listed point `point` (number `k`, from 0) with all its values at once.
-fn check_point(
-    base: &BaseScenario,
-    factors: &[StudyFactor],
-    point: &StudyPoint,
-    k: usize,
-    origin: &str,
-) -> Result<(), String> {
-    base.resolve(&point_overrides(factors, point))
-        .map_err(|e| format!("{origin}: key 'point[{k}]': {e}"))?;
-    Ok(())
 }
 
 /// `list` as names: non-empty, each once.

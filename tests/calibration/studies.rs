@@ -22,15 +22,20 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// A plan over the full-size drop scenario with `body` after its first lines.
-fn drop_plan(dir: &Path, body: &str) -> Result<StudyPlan, String> {
+/// A plan over the shipped scenario `scenario` with `body` after its first line.
+fn plan_over(dir: &Path, scenario: &str, body: &str) -> Result<StudyPlan, String> {
     let text = format!(
         "scenario = \"{}\"\n{body}",
-        scenarios().join("drop-350mm.toml").display()
+        scenarios().join(scenario).display()
     );
     let path = dir.join("plan.toml");
     std::fs::write(&path, text).unwrap();
     StudyPlan::load(&path)
+}
+
+/// A plan over the full-size drop scenario with `body` after its first lines.
+fn drop_plan(dir: &Path, body: &str) -> Result<StudyPlan, String> {
+    plan_over(dir, "drop-350mm.toml", body)
 }
 
 #[test]
@@ -117,15 +122,7 @@ fn plan_errors_name_the_file_the_key_and_what_was_expected() {
 #[test]
 fn a_listed_point_is_checked_with_all_its_keys_at_once() {
     let dir = scratch("point-keys");
-    let plan = |points: &str| {
-        let text = format!(
-            "scenario = \"{}\"\n{points}",
-            scenarios().join("transplant-reduced.toml").display()
-        );
-        let path = dir.join("plan.toml");
-        std::fs::write(&path, text).unwrap();
-        StudyPlan::load(&path)
-    };
+    let plan = |points: &str| plan_over(&dir, "transplant-reduced.toml", points);
     // `soil_sleeps_again_below` is only valid with `soil_sleeps_beyond`: alone it is an
     // error, with it a point.
     let live = "[[point]]\n\"transplant.soil_sleeps_beyond\" = 0.0\n";

@@ -346,6 +346,72 @@ pub fn file_safe(name: &str) -> String {
 /// The colours of the curves of a plot, in turn.
 pub const CURVE_COLOURS: [RGBColor; 6] = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
 
+/// Where a line plot's legend of `labels` hides the least of its `curves` (drawn over the
+/// axis ranges `x` and `y` on a plotting area of `area_px` pixels): of the places on a 5 × 5
+/// grid over the area, the four corners first, the one whose box, as large as the legend,
+/// holds the fewest points sampled along the curves.
+pub fn legend_position<'a>(
+    curves: impl IntoIterator<Item = &'a [(f64, f64)]>,
+    labels: &[&str],
+    x: (f64, f64),
+    y: (f64, f64),
+    area_px: (u32, u32),
+) -> SeriesLabelPosition {
+    // Samples per segment, so that a line crossing the box counts, not only its points.
+    const SAMPLES: usize = 24;
+    const GRID: usize = 5;
+    let (area_w, area_h) = (area_px.0.max(1) as f64, area_px.1.max(1) as f64);
+    // plotters' legend: a 30 px swatch, 10 px margins, a line of text a label (with slack).
+    let longest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64;
+    let width = ((7.0 * longest + 60.0) / area_w).min(1.0);
+    let height = ((18.0 * labels.len() as f64 + 24.0) / area_h).min(1.0);
+    let edge = (5.0 / area_w, 5.0 / area_h);
+    let lefts: Vec<f64> = (0..GRID)
+        .map(|k| edge.0 + (1.0 - width - 2.0 * edge.0) * k as f64 / (GRID - 1) as f64)
+        .collect();
+    let tops: Vec<f64> = (0..GRID)
+        .map(|k| 1.0 - edge.1 - (1.0 - height - 2.0 * edge.1) * k as f64 / (GRID - 1) as f64)
+        .collect();
+    let last = GRID - 1;
+    let corners = [(last, 0), (0, 0), (last, last), (0, last)];
+    let places: Vec<(f64, f64)> = corners
+        .iter()
+        .copied()
+        .chain((0..GRID).flat_map(|r| (0..GRID).map(move |c| (c, r))))
+        .map(|(c, r)| (lefts[c], tops[r]))
+        .collect();
+    let unit = |(px, py): (f64, f64)| ((px - x.0) / (x.1 - x.0), (py - y.0) / (y.1 - y.0));
+    let mut samples = Vec::new();
+    for curve in curves {
+        samples.extend(curve.windows(2).flat_map(|w| {
+            (0..SAMPLES).map(move |k| {
+                let t = k as f64 / SAMPLES as f64;
+                (
+                    w[0].0 + t * (w[1].0 - w[0].0),
+                    w[0].1 + t * (w[1].1 - w[0].1),
+                )
+            })
+        }));
+        samples.extend(curve.last().copied());
+    }
+    let samples: Vec<(f64, f64)> = samples.into_iter().map(unit).collect();
+    let covered = |&(left, top): &(f64, f64)| {
+        samples
+            .iter()
+            .filter(|&&(u, v)| u >= left && u <= left + width && v <= top && v >= top - height)
+            .count()
+    };
+    let (left, top) = places
+        .iter()
+        .min_by_key(|p| covered(p))
+        .copied()
+        .unwrap_or((lefts[last], tops[0]));
+    SeriesLabelPosition::Coordinate(
+        (left * area_w).round() as i32,
+        ((1.0 - top) * area_h).round() as i32,
+    )
+}
+
 /// One curve of a plot.
 pub struct Curve<'a> {
     /// Legend label.
@@ -377,6 +443,20 @@ pub fn line_plot(
         let fail = |e: String| format!("{}: plot failed: {e}", path.display());
         root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
         let colours = CURVE_COLOURS;
+        // On a log axis the legend's corner is judged where the points are drawn.
+        let shown = |y: f64| {
+            if log_y {
+                y.max(f64::MIN_POSITIVE).log10()
+            } else {
+                y
+            }
+        };
+        let drawn: Vec<Vec<(f64, f64)>> = curves
+            .iter()
+            .map(|c| c.points.iter().map(|&(x, y)| (x, shown(y))).collect())
+            .collect();
+        let labels: Vec<&str> = curves.iter().map(|c| c.label).collect();
+        let y_shown = (shown(y_axis.range.0), shown(y_axis.range.1));
         let mut builder = ChartBuilder::on(&root);
         builder
             .caption(title, ("sans-serif", 22))
@@ -413,8 +493,16 @@ pub fn line_plot(
                             PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
                         });
                 }
+                let area = chart.plotting_area().dim_in_pixel();
                 chart
                     .configure_series_labels()
+                    .position(legend_position(
+                        drawn.iter().map(Vec::as_slice),
+                        &labels,
+                        x_axis.range,
+                        y_shown,
+                        area,
+                    ))
                     .background_style(WHITE.mix(0.8))
                     .border_style(BLACK)
                     .draw()
@@ -547,6 +635,35 @@ pub fn framed_chart<'a, DB: DrawingBackend + 'a>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_legend_goes_where_the_curves_leave_room() {
+        // A 800 × 400 px area over the unit square; a 20-character label's box is 200 × 42 px.
+        let at = |curves: &[&[(f64, f64)]]| {
+            legend_position(
+                curves.iter().copied(),
+                &["a label of 20 chars."],
+                (0.0, 1.0),
+                (0.0, 1.0),
+                (800, 400),
+            )
+        };
+        let (right, left, top, bottom) = (595, 5, 5, 353);
+        // Nothing to avoid: the upper right.
+        assert_eq!(at(&[]), SeriesLabelPosition::Coordinate(right, top));
+        // Along the diagonal: the upper left is free.
+        let rising: &[(f64, f64)] = &[(0.0, 0.0), (1.0, 1.0)];
+        assert_eq!(at(&[rising]), SeriesLabelPosition::Coordinate(left, top));
+        // A line along the top and one crossing the lower corners between far points: the
+        // legend goes between them, clear of both.
+        let top_line: &[(f64, f64)] = &[(0.0, 0.98), (1.0, 0.98)];
+        let low_line: &[(f64, f64)] = &[(-1.0, 0.05), (2.0, 0.05)];
+        let place = at(&[top_line, low_line]);
+        let SeriesLabelPosition::Coordinate(_, y) = place else {
+            panic!("{place:?}")
+        };
+        assert!(y > top && y < bottom, "{place:?}");
+    }
 
     /// A `<text>` element of a plotters SVG: x, anchor, font size, rotated or not, content.
     struct Text {

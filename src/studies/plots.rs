@@ -6,8 +6,8 @@
 use super::tables::Stats;
 use crate::io::numbers::significant;
 use crate::io::plot::{
-    colour_bar_px, colour_scale, draw_colour_bar, framed_chart, value_range, Axis, Frame,
-    CURVE_COLOURS, TICK_FONT_PX,
+    colour_bar_px, colour_scale, draw_colour_bar, framed_chart, legend_position, value_range, Axis,
+    Frame, CURVE_COLOURS, TICK_FONT_PX,
 };
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -85,8 +85,21 @@ pub fn response_lines(
                 .map_err(|e| fail(e.to_string()))?;
         }
         if curves.iter().any(|c| !c.label.is_empty()) {
+            let means: Vec<Vec<(f64, f64)>> = curves
+                .iter()
+                .map(|c| c.points.iter().map(|(x, s)| (*x, s.mean)).collect())
+                .collect();
+            let labels: Vec<&str> = curves.iter().map(|c| c.label.as_str()).collect();
+            let area = chart.plotting_area().dim_in_pixel();
             chart
                 .configure_series_labels()
+                .position(legend_position(
+                    means.iter().map(Vec::as_slice),
+                    &labels,
+                    x_axis.range,
+                    y_axis.range,
+                    area,
+                ))
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)
                 .draw()

@@ -13,7 +13,8 @@
 //! value, on the 1:1 line), `<experiment>-<observable>.svg` against each condition that
 //! takes more than one value (a number, or true / false as 1 / 0), measured and predicted
 //! with their bars, one pair of lines per setting of the other conditions, and
-//! `z-vs-<condition>.svg`. Each compare also
+//! `z-vs-<condition>.svg`. The report also sets each measured film reading against what its
+//! impact can give a sampled film ([`super::consistency`]). Each compare also
 //! appends one row to the ledger ([`super::ledger`]).
 
 use super::engine::{Engine, Point, PointPrediction, Prediction};
@@ -161,6 +162,8 @@ impl Comparison {
 pub struct CompareOutcome {
     /// The comparison.
     pub comparison: Comparison,
+    /// The measured film readings against what their impacts can give.
+    pub film_ceilings: Vec<super::consistency::FilmCeiling>,
     /// The output directory.
     pub out_dir: PathBuf,
     /// Files written.
@@ -203,14 +206,26 @@ pub fn compare(
         .map_err(|e| crate::run::RunError::Failed(format!("{}: {e}", out_dir.display())))?;
     let mut files = write_table(&comparison, out_dir).map_err(crate::run::RunError::Failed)?;
     files.extend(draw(&comparison, measurements, out_dir).map_err(crate::run::RunError::Failed)?);
-    let report = report(model, variant, measurements, &comparison);
+    let film_ceilings = super::consistency::film_ceilings(model, measurements, |point| {
+        engine.first_record(variant, point)
+    });
+    let report = report(model, variant, measurements, &comparison, &film_ceilings);
     let report_path = out_dir.join("report.md");
     crate::io::write_atomic(&report_path, report.as_bytes())
         .map_err(crate::run::RunError::Failed)?;
     files.push(report_path);
-    let summary = summary_line(&comparison);
+    let mut summary = summary_line(&comparison);
+    let above = film_ceilings.iter().filter(|c| c.exceeded()).count();
+    if above > 0 {
+        let _ = write!(
+            summary,
+            "; {above} measured film reading{} above what the impact can give (report.md)",
+            if above == 1 { "" } else { "s" }
+        );
+    }
     Ok(CompareOutcome {
         comparison,
+        film_ceilings,
         out_dir: out_dir.to_path_buf(),
         files,
         executed: engine.executed.get(),
@@ -536,6 +551,7 @@ pub fn report(
     variant: &Variant,
     m: &Measurements,
     c: &Comparison,
+    film_ceilings: &[super::consistency::FilmCeiling],
 ) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# {} against {}\n", model.name, m.file);
@@ -597,6 +613,7 @@ pub fn report(
         "\nUncertainties: σ = √(u_m² + u_s²), u_m the measured value's standard uncertainty (SD/√repeats, a range's (hi − lo)/√12, or {} % of the value where the file gives none: marked assumed), u_s the standard error of the replicates' mean.",
         significant(100.0 * model.settings.unreported_uncertainty, 3)
     );
+    s.push_str(&super::consistency::report_section(film_ceilings));
     s
 }
 

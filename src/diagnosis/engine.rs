@@ -6,7 +6,7 @@
 
 use super::model_file::{ComparisonModel, Variant};
 use crate::batch::results::{write_run_rows, ResultsWriter, RunRow};
-use crate::batch::runner::{run_batch, BatchDir, BatchOptions, Executor, RunRequest};
+use crate::batch::runner::{run_batch, BatchDir, BatchOptions, Executor, RunRecord, RunRequest};
 use crate::run::{RunControl, RunError};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -139,6 +139,10 @@ pub struct Engine<'a> {
     pub executed: std::cell::Cell<usize>,
     /// Runs answered from the cache so far.
     pub cached: std::cell::Cell<usize>,
+    /// The record of each variant's first replicate at each point predicted so far (by the
+    /// variant's label): what the run reports beyond the observables measured (the dropped
+    /// mass, the film's frame rate) for checks of the measurements themselves.
+    first_records: std::cell::RefCell<BTreeMap<(String, Point), RunRecord>>,
 }
 
 /// Run-time settings of an engine.
@@ -185,7 +189,16 @@ impl<'a> Engine<'a> {
             executor,
             executed: Default::default(),
             cached: Default::default(),
+            first_records: Default::default(),
         })
+    }
+
+    /// The record of `variant`'s first replicate at `point`, once predicted.
+    pub fn first_record(&self, variant: &Variant, point: &Point) -> Option<RunRecord> {
+        self.first_records
+            .borrow()
+            .get(&(variant.label.clone(), point.clone()))
+            .cloned()
     }
 
     /// Predictions of every variant at every point: `[variant][point]`. Every run must
@@ -277,7 +290,7 @@ impl<'a> Engine<'a> {
         let mut failed: Vec<Vec<String>> = vec![Vec::new(); variants.len()];
         let mut values: Vec<Vec<BTreeMap<String, Vec<f64>>>> =
             vec![vec![BTreeMap::new(); points.len()]; variants.len()];
-        for (result, &(v, p, _)) in report.results.iter().zip(&slots) {
+        for (result, &(v, p, r)) in report.results.iter().zip(&slots) {
             let record = match result {
                 Ok(record) => record,
                 Err(e) => {
@@ -285,6 +298,12 @@ impl<'a> Engine<'a> {
                     continue;
                 }
             };
+            if r == 0 {
+                self.first_records.borrow_mut().insert(
+                    (variants[v].label.clone(), points[p].clone()),
+                    record.clone(),
+                );
+            }
             let experiment = self
                 .model
                 .experiment(&points[p].experiment)

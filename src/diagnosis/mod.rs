@@ -8,6 +8,8 @@
 //!   observable maps, own parameters, effects on ([`crate::effects`]);
 //! - [`engine`] — predictions of model variants at measured conditions, replicates and all;
 //! - [`compare`] — residuals, normalised residuals, χ², failing points, plots, report;
+//! - [`consistency`] — measured values no simulation can match (a film reading above what
+//!   its impact can give);
 //! - [`diagnose`] — sensitivities, score statistics, identifiability, the confirmation by
 //!   re-calibration, the verdict;
 //! - [`synth`] — synthetic measurements from a truth model, with noise;
@@ -16,6 +18,7 @@
 
 pub mod cli;
 pub mod compare;
+pub mod consistency;
 pub mod diagnose;
 pub mod engine;
 pub mod ledger;

@@ -538,9 +538,25 @@ impl Experiment for PotDrop<'_> {
             obs.insert("impact_force_sensor_phase_mean_n".into(), json!(mean));
             obs.insert("impact_force_sensor_phase_range_n".into(), json!([lo, hi]));
         }
+        let restitution = (h2 / spec.height).sqrt();
+        if spec.film.frame_rate_hz > 0.0 {
+            // What this impact's momentum allows such a film to read at most: a reading
+            // near it is set by the impulse, not the peak.
+            obs.insert("film_frame_rate_hz".into(), json!(spec.film.frame_rate_hz));
+            obs.insert(
+                "film_reading_ceiling_n".into(),
+                json!(crate::instruments::film::sampled_reading_ceiling_n(
+                    spec.film.frame_rate_hz,
+                    on.pot.mass(),
+                    on.impact_speed,
+                    restitution,
+                    world.config.gravity.length(),
+                )),
+            );
+        }
         obs.insert("matrix_loss_pct".into(), json!(weighing.loss_pct));
         obs.insert("bounce_height_mm".into(), json!(h2 * 1e3));
-        obs.insert("restitution".into(), json!((h2 / spec.height).sqrt()));
+        obs.insert("restitution".into(), json!(restitution));
         obs.insert("pot_mass_kg".into(), json!(on.pot.mass()));
         // Where the root ball ended, from the centre of its footprint at release (the pieces
         // broken off are left out).

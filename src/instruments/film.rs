@@ -32,6 +32,32 @@ pub const TEKSCAN_5250_SATURATION_PA: f64 = 0.179e6;
 /// Highest frame rate of the study's acquisition (frames per second).
 pub const TEKSCAN_5250_FRAME_RATE_HZ: f64 = 100.0;
 
+/// The largest mean reading (over frame phases) that a film sampling at `frame_rate_hz`,
+/// statically calibrated, can record of a body of `mass_kg` hitting it at `impact_speed`
+/// and leaving at `restitution` times that speed under `gravity`: f m v (1 + e) + 2 m g, N.
+///
+/// Why it bounds every reading, whatever the pulse's shape or length: the reading of one
+/// drop is the largest frame, at most the sum of the frames that fall in the impact plus
+/// the largest outside it (the body at rest: m g; a later, smaller bounce aside). Over
+/// frame phases drawn uniformly, the mean of that sum is f times the impulse the film
+/// carried during the impact, m v (1 + e) + m g τ by the body's momentum, and m g τ f ≤
+/// m g for an impact shorter than a frame. An exposure (frame averages) obeys the same
+/// sum. The momentum fixes the net force; a film senses compression only, so adhesion that
+/// pulls the body down while other contacts push adds the compression that balances it:
+/// the ceiling holds where that pull is small beside the impact. A reading above it cannot
+/// come from that mass, speed and restitution through such a film: the sensor then reads
+/// above its static calibration under impact, or samples faster, or more mass hit it, or
+/// an adhesive pull of at least (reading − ceiling) / f newton-seconds acted unsensed.
+pub fn sampled_reading_ceiling_n(
+    frame_rate_hz: f64,
+    mass_kg: f64,
+    impact_speed: f64,
+    restitution: f64,
+    gravity: f64,
+) -> f64 {
+    frame_rate_hz * mass_kg * impact_speed * (1.0 + restitution) + 2.0 * mass_kg * gravity
+}
+
 /// One contact patch pressing on the film plane.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PointLoad {

@@ -109,7 +109,13 @@ fn comparisons(
         )?;
         let variant = model.baseline();
         let outcome = compare::compare(&engine, &variant, &data, &root.join("compare"))?;
-        let report = compare::report(&model, &variant, &data, &outcome.comparison);
+        let report = compare::report(
+            &model,
+            &variant,
+            &data,
+            &outcome.comparison,
+            &outcome.film_ceilings,
+        );
         // One level down: the document's sections are ##.
         let report = report.replacen("# ", "## Compare: ", 1);
         text.push_str(&report);

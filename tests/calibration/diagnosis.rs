@@ -415,3 +415,81 @@ fn shipped_comparison_models_load_with_their_effects() {
     let effects: Vec<&str> = yielding.effects.iter().map(|e| e.schema.name).collect();
     assert_eq!(effects, ["compacting_soil", "yielding_soil"]);
 }
+
+#[test]
+fn film_readings_above_what_their_impact_allows_are_named() {
+    use dibble::diagnosis::consistency::film_ceilings;
+    let scenarios = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let model = ComparisonModel::load(&scenarios.join("model-bench-reduced.toml")).unwrap();
+    let data = Measurements::read(&scenarios.join("measurements/zeng-2024.csv")).unwrap();
+    let (data, _) = data
+        .without(&["transplant".into(), "incline".into(), "firmness".into()])
+        .unwrap();
+    let data = model.route(data);
+    // What the runs would report: the study's 15 g pot (18 g with the model's shoot) at the
+    // measured height, its film at 100 frames per second.
+    let record = |point: &dibble::diagnosis::engine::Point| {
+        let height = point.conditions["height_mm"].parse::<f64>().unwrap() * 1e-3;
+        let mass = if point.experiment == "drop-whole-seedling" {
+            0.018
+        } else {
+            0.015
+        };
+        let observables = serde_json::json!({
+            "pot_mass_kg": mass,
+            "drop_height_m": height,
+            "film_frame_rate_hz": 100.0,
+        });
+        Some(dibble::batch::runner::RunRecord {
+            format: 1,
+            hash: String::new(),
+            scenario: point.experiment.clone(),
+            label: String::new(),
+            overrides: Default::default(),
+            observables: observables.as_object().unwrap().clone(),
+            particles: 0,
+            steps: 0,
+            simulated_time_s: 0.0,
+            wall_seconds: 0.0,
+            resolved: String::new(),
+        })
+    };
+    let ceilings = film_ceilings(&model, &data, record);
+    let find = |experiment: &str, height: &str| {
+        ceilings
+            .iter()
+            .find(|c| c.row.experiment == experiment && c.row.conditions["height_mm"] == height)
+            .unwrap_or_else(|| panic!("{experiment} at {height} mm"))
+    };
+    // Eight film readings: four heights, pot and whole seedling.
+    assert_eq!(ceilings.len(), 8, "{ceilings:?}");
+    // 350 mm, restitution measured 0.24–0.36: 15 g at 2.62 m/s can read at most
+    // 100 × 0.015 × 2.621 × 1.36 + 2 × 0.147 = 5.64 N; the study read 7.87 N, which needs
+    // 20.9 g, or 22 mN s of pull the film did not sense.
+    let top = find("drop", "350");
+    assert_eq!(top.restitution.map(|(e, _)| e), Some(0.36));
+    assert!((top.ceiling_at_measured_n.unwrap() - 5.64).abs() < 0.01);
+    assert!(top.exceeded());
+    assert!(
+        (top.mass_needed_kg() - 0.0209).abs() < 0.0002,
+        "{}",
+        top.mass_needed_kg()
+    );
+    assert!((top.unsensed_impulse_needed_ns() - 0.0223).abs() < 0.0002);
+    // 50 mm, no restitution measured there: even an elastic rebound reads 3.26 N at most,
+    // against 4.37 N.
+    let low = find("drop", "50");
+    assert!(low.restitution.is_none() && low.exceeded());
+    assert!((low.elastic_ceiling_n - 3.26).abs() < 0.01);
+    // 150 and 250 mm lie within what an elastic rebound can give: not named.
+    assert!(!find("drop", "150").exceeded() && !find("drop", "250").exceeded());
+    // The whole seedling at 350 mm (8.99 N) is above its ceiling at 18 g too (6.77 N).
+    let whole = find("drop-whole-seedling", "350");
+    assert!(whole.exceeded() && (whole.ceiling_at_measured_n.unwrap() - 6.77).abs() < 0.01);
+    // A reading within its ceiling is not named, and the report says which are.
+    let section = dibble::diagnosis::consistency::report_section(&ceilings);
+    assert!(
+        section.contains("4.37 N **above**") && section.contains("5.3 N |"),
+        "{section}"
+    );
+}

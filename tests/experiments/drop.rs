@@ -1,5 +1,6 @@
 //! The drop experiment end to end on a reduced bed: it runs, conserves the pot's mass, reads
-//! an impact on the film, and a higher drop hits harder.
+//! an impact on the film, a higher drop hits harder, and a sampled film reads no more than
+//! the pot's momentum allows.
 
 use dibble::experiments::{self, RunOptions};
 use dibble::scenario::Scenario;
@@ -11,7 +12,21 @@ fn scenario(height: f64, cache: &Path) -> Scenario {
 
 /// The reduced drop with `extra` appended to its `[drop]` table.
 fn scenario_with(height: f64, cache: &Path, extra: &str) -> Scenario {
-    let text = format!(
+    parse(&scenario_text(height, cache, extra))
+}
+
+fn parse(text: &str) -> Scenario {
+    Scenario::from_str(
+        text,
+        "drop-reduced.toml",
+        Path::new(env!("CARGO_MANIFEST_DIR")),
+        None,
+    )
+    .expect("valid scenario")
+}
+
+fn scenario_text(height: f64, cache: &Path, extra: &str) -> String {
+    format!(
         r#"
 name = "drop-reduced"
 kind = "drop"
@@ -37,14 +52,7 @@ frame_interval = 0.0
 series_interval = 0.002
 "#,
         cache.display()
-    );
-    Scenario::from_str(
-        &text,
-        "drop-reduced.toml",
-        Path::new(env!("CARGO_MANIFEST_DIR")),
-        None,
     )
-    .expect("valid scenario")
 }
 
 #[test]
@@ -145,4 +153,55 @@ fn a_bonded_drop_is_bitwise_identical_on_one_and_two_threads() {
     let two = run(2);
     assert_eq!(one.0, two.0, "observables differ between 1 and 2 threads");
     assert_eq!(one.1, two.1, "series differ between 1 and 2 threads");
+}
+
+#[test]
+fn a_film_at_100_hz_reads_what_the_impulse_allows_not_the_peak() {
+    let dir = std::env::temp_dir().join(format!("dibble-drop-ceiling-{}", std::process::id()));
+    let cache = dir.join("cache");
+    let text = scenario_text(0.25, &cache, "").replace(
+        "frame_rate_hz = 0.0",
+        "frame_rate_hz = 100.0\nsampling = \"scan\"",
+    );
+    let s = experiments::run(&parse(&text), &dir.join("run"), &RunOptions::default()).unwrap();
+    let o = &s.observables;
+    let number = |k: &str| {
+        o[k].as_f64()
+            .unwrap_or_else(|| panic!("{k}: {:?}", o.get(k)))
+    };
+    let (reading, ceiling, peak) = (
+        number("impact_force_sensor_phase_mean_n"),
+        number("film_reading_ceiling_n"),
+        number("impact_force_peak_n"),
+    );
+    let (mass, speed, e) = (
+        number("pot_mass_kg"),
+        number("impact_speed_m_s"),
+        number("restitution"),
+    );
+    println!(
+        "250 mm, 100 Hz: reading {reading:.3} N, ceiling {ceiling:.3} N, true peak {peak:.3} N (e {e:.3})"
+    );
+    assert_eq!(number("film_frame_rate_hz"), 100.0);
+    assert!(
+        (ceiling - (100.0 * mass * speed * (1.0 + e) + 2.0 * mass * 9.81)).abs() < 1e-9,
+        "ceiling {ceiling}"
+    );
+    // The reading stays at the ceiling and well below the true peak: the impulse per frame
+    // sets it. The ceiling bounds the net force; the film senses compression only, and the
+    // pot's adhesion to the soil (γ 1.07 J/m²) adds the compression that balances its pull,
+    // hence 2 % of room (the reading comes within 0.1 % of the ceiling here).
+    assert!(
+        reading <= 1.02 * ceiling,
+        "{reading} N above the ceiling {ceiling} N"
+    );
+    assert!(
+        reading >= 0.9 * ceiling,
+        "{reading} N far below the ceiling {ceiling} N"
+    );
+    assert!(
+        reading < 0.8 * peak,
+        "{reading} N against a peak of {peak} N"
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }

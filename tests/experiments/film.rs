@@ -1,11 +1,14 @@
 //! The virtual pressure film against loads given by hand: force conservation over the
 //! sensel grid, the under-reading of a short impact by a 100 frames/s scan, the exposure
-//! average, saturation, loads off the sensing area, determinism and the pictures.
+//! average, saturation, loads off the sensing area, determinism and the pictures; the
+//! ceiling a body's momentum puts on what a sampled film can read.
 
 use dibble::instruments::film::{
-    FilmConfig, FrameSampling, PointLoad, PressureFilm, TEKSCAN_5250_SATURATION_PA,
+    sampled_reading_ceiling_n, FilmConfig, FrameSampling, PointLoad, PressureFilm,
+    TEKSCAN_5250_SATURATION_PA,
 };
 use dibble::instruments::film_output::{pressure_map_svg, write_film_outputs};
+use dibble::probes::film_feed::scan_reading_over_phases;
 use std::f64::consts::PI;
 use std::path::PathBuf;
 
@@ -484,4 +487,71 @@ fn a_film_sensitivity_lowers_the_reading_of_a_drop_not_its_force() {
         "reading {dull:?} vs {ideal:?}"
     );
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The force a body of `mass` puts on the film when it hits at `speed`, pressed for
+/// `contact` seconds (a half-sine carrying the momentum change and the weight over it),
+/// flies up at `restitution` times the speed and rests on the film from its return on; one
+/// value per step of `dt` over `duration`.
+fn drop_history(
+    mass: f64,
+    speed: f64,
+    restitution: f64,
+    contact: f64,
+    dt: f64,
+    duration: f64,
+) -> Vec<f64> {
+    let g = 9.81;
+    let start = 0.013;
+    let impulse = mass * speed * (1.0 + restitution) + mass * g * contact;
+    let peak = impulse * PI / (2.0 * contact);
+    let back = start + contact + 2.0 * restitution * speed / g;
+    (0..(duration / dt) as usize)
+        .map(|k| {
+            let t = k as f64 * dt;
+            let u = (t - start) / contact;
+            if (0.0..1.0).contains(&u) {
+                peak * (PI * u).sin()
+            } else if t >= back {
+                mass * g
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn no_sampled_reading_exceeds_what_the_body_s_momentum_allows() {
+    // The study's pot from 350 mm: 15 g at 2.62 m/s, read at 100 frames per second.
+    let (mass, speed, rate, dt) = (0.015, (2.0 * 9.81 * 0.35f64).sqrt(), 100.0, 1e-5);
+    for restitution in [0.0, 0.3, 0.6, 1.0] {
+        let ceiling = sampled_reading_ceiling_n(rate, mass, speed, restitution, 9.81);
+        for contact in [0.0005, 0.002, 0.005, 0.010] {
+            let history = drop_history(mass, speed, restitution, contact, dt, 0.6);
+            let (mean, _, _) = scan_reading_over_phases(&history, dt, rate);
+            let true_peak = history.iter().copied().fold(0.0, f64::max);
+            println!(
+                "e {restitution}, contact {:.1} ms: true peak {true_peak:.2} N, reading {mean:.3} N, ceiling {ceiling:.3} N",
+                contact * 1e3
+            );
+            assert!(
+                mean <= ceiling,
+                "e {restitution}, contact {contact} s: {mean} N above {ceiling} N"
+            );
+            // A short impact is seen by one frame at most: the ceiling is then nearly what
+            // the film reads, whatever the true peak (16 times the reading at 0.5 ms).
+            if contact <= 0.002 {
+                let momentum_reading = rate * mass * speed * (1.0 + restitution);
+                assert!(
+                    mean >= 0.97 * momentum_reading,
+                    "e {restitution}, contact {contact} s: {mean} N against {momentum_reading} N"
+                );
+            }
+        }
+    }
+    // The study's pot would need a restitution of 1 to read its 7.87 N; at the measured
+    // 0.36 the ceiling is 5.64 N.
+    let at_measured = sampled_reading_ceiling_n(rate, mass, speed, 0.36, 9.81);
+    assert!((at_measured - 5.64).abs() < 0.01, "{at_measured}");
 }

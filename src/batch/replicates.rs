@@ -4,7 +4,7 @@
 //! bounce (and a drop series) varies `drop.pot.seed` (another packing of the pot) and
 //! `drop.film.seed` (another phase of the pressure film's frame clock), an incline
 //! `drop.pot.seed`, a transplant `transplant.pot.seed` and `transplant.seat_seed` (where
-//! in the cup the pot comes to rest), and any other kind the scenario's `seed` (the jitter of its particle
+//! in the cup the pot comes to rest), a bench `bench.replicate` (each of its tests' seeds), and any other kind the scenario's `seed` (the jitter of its particle
 //! lattices). A seed absent from the scenario counts as 0. Naming `drop.soil.seed` too
 //! gives each replicate its own soil bed (built once per seed).
 
@@ -16,6 +16,7 @@ pub fn default_seed_paths(kind: Option<&str>) -> Vec<String> {
         Some("drop" | "bounce" | "drop_series") => &["drop.pot.seed", "drop.film.seed"],
         Some("incline") => &["drop.pot.seed"],
         Some("transplant") => &["transplant.pot.seed", "transplant.seat_seed"],
+        Some("bench") => &["bench.replicate"],
         _ => &["seed"],
     };
     paths.iter().map(|p| p.to_string()).collect()

@@ -26,11 +26,12 @@ use super::desirability::{
 use super::nelder_mead::{self, NelderMeadOptions, NelderMeadResult};
 use super::plan::{CalibrationPlan, Method, PlannedRun};
 use super::plots;
-use super::rsm::{fit_full_quadratic, format_p, EliminationStep, RsmFit};
+use super::rsm::{fit_full_quadratic, format_p, EliminationStep, RsmFit, Term};
 use crate::batch::results::{ResultRow, ResultsTable};
 use crate::batch::runner::{
     run_batch, BatchDir, BatchOptions, BatchReport, Executor, RunRecord, RunRequest,
 };
+use crate::io::numbers::significant;
 use crate::io::plot::file_safe;
 use crate::run::RunControl;
 
@@ -906,6 +907,145 @@ fn rsm_plots(
     Ok(PlotNames { scatter, contours })
 }
 
+/// Which factors move which targets (the terms of each reduced model that hold the factor,
+/// with their smallest p), whether each target's band lies within what the design ran, and
+/// what follows: a target no factor moves, or one outside every run, cannot be reached by
+/// these factors over this box; a factor that moves no target is not pinned down by these
+/// tests; two that move only the same one target trade off on it.
+fn identifiability(
+    out: &mut String,
+    study: &CalibrationPlan,
+    models: &[ResponseModel],
+    planned: &[PlannedRun],
+    records: &[RunRecord],
+) {
+    let names = factor_names(study);
+    let involves = |term: Term, i: usize| match term {
+        Term::Linear(a) | Term::Square(a) => a == i,
+        Term::Interaction(a, b) => a == i || b == i,
+        Term::Intercept => false,
+    };
+    let _ = writeln!(
+        out,
+        "## What the tests pin down
+"
+    );
+    let _ = writeln!(
+        out,
+        "Per target, the smallest p of the terms holding each factor in its reduced model (— : none kept), and the span the design's runs covered.\n"
+    );
+    let _ = write!(out, "| target |");
+    for n in &names {
+        let _ = write!(out, " {n} |");
+    }
+    let _ = writeln!(
+        out,
+        " runs spanned | band |\n|{}",
+        "---|".repeat(names.len() + 3)
+    );
+    let mut moved_by: Vec<Vec<usize>> = Vec::new();
+    let mut findings = Vec::new();
+    for t in &study.spec.targets {
+        let Some(m) = models.iter().find(|m| m.response == t.response) else {
+            continue;
+        };
+        let mut moving = Vec::new();
+        let _ = write!(out, "| {} |", t.response);
+        for i in 0..names.len() {
+            let p = m
+                .reduced
+                .terms()
+                .into_iter()
+                .filter(|term| involves(*term, i))
+                .filter_map(|term| m.reduced.term_row(term).and_then(|r| r.p_value))
+                .fold(None, |best: Option<f64>, p| {
+                    Some(best.map_or(p, |b| b.min(p)))
+                });
+            match p {
+                Some(p) => {
+                    moving.push(i);
+                    let p = format_p(Some(p));
+                    let sep = if p.starts_with('<') { "" } else { "= " };
+                    let _ = write!(out, " p {sep}{p} |");
+                }
+                None => {
+                    let _ = write!(out, " — |");
+                }
+            }
+        }
+        let ys: Vec<f64> = records
+            .iter()
+            .zip(planned)
+            .filter_map(|(r, _)| r.number(&t.response))
+            .collect();
+        let (lo, hi) = ys
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+                (a.min(*y), b.max(*y))
+            });
+        let (band_lo, band_hi) = (t.value - t.band(), t.value + t.band());
+        let _ = writeln!(
+            out,
+            " {} … {} | {} … {} |",
+            significant(lo, 4),
+            significant(hi, 4),
+            significant(band_lo, 4),
+            significant(band_hi, 4)
+        );
+        if moving.is_empty() {
+            findings.push(format!(
+                "- {}: no factor moves it (its reduced model is its mean): these factors cannot steer it.",
+                t.response
+            ));
+        }
+        if band_hi < lo || band_lo > hi {
+            findings.push(format!(
+                "- {}: every run lies {} its band ({} … {} against {} … {}): no setting in this box reaches it.",
+                t.response,
+                if band_hi < lo { "above" } else { "below" },
+                significant(lo, 4),
+                significant(hi, 4),
+                significant(band_lo, 4),
+                significant(band_hi, 4)
+            ));
+        }
+        moved_by.push(moving);
+    }
+    for (i, n) in names.iter().enumerate() {
+        if !moved_by.iter().any(|m| m.contains(&i)) {
+            findings.push(format!(
+                "- {n} moves no target: these tests do not pin it down."
+            ));
+        }
+        let targets_of = |k: usize| -> Vec<usize> {
+            (0..moved_by.len())
+                .filter(|&t| moved_by[t].contains(&k))
+                .collect()
+        };
+        for (j, other) in names.iter().enumerate().skip(i + 1) {
+            let (a, b) = (targets_of(i), targets_of(j));
+            if a.len() == 1 && a == b {
+                findings.push(format!(
+                    "- {n} and {other} move only {}: they trade off on it, and these tests cannot tell them apart.",
+                    study.spec.targets[a[0]].response
+                ));
+            }
+        }
+    }
+    let _ = writeln!(out);
+    if findings.is_empty() {
+        let _ = writeln!(
+            out,
+            "Every target is moved by some factor and spanned by the runs; every factor moves a target.\n"
+        );
+    } else {
+        for f in findings {
+            let _ = writeln!(out, "{f}");
+        }
+        let _ = writeln!(out);
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn rsm_report(
     study: &CalibrationPlan,
@@ -1012,6 +1152,7 @@ fn rsm_report(
         let _ = writeln!(out);
     }
 
+    identifiability(&mut out, study, models, planned, records);
     let _ = writeln!(
         out,
         "## Optimum (Derringer–Suich desirability on the reduced surfaces)\n"

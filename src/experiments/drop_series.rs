@@ -339,7 +339,7 @@ fn run_series(
 }
 
 /// The time step a run's summary.json in `dir` reports.
-fn read_time_step(dir: &Path) -> Option<TimeStepReport> {
+pub(crate) fn read_time_step(dir: &Path) -> Option<TimeStepReport> {
     let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
     let summary: serde_json::Value = serde_json::from_str(&text).ok()?;
     serde_json::from_value(summary.get("time_step")?.clone()).ok()

@@ -500,6 +500,14 @@ impl Experiment for Tilt<'_> {
             json!(at_onset(Onset::Slide, angle.to_radians().tan())),
         );
         obs.insert("tip_angle_deg".into(), json!(at_onset(Onset::Tip, angle)));
+        // A number whatever happened, for a calibration to aim at: the angle the pot slid
+        // or tipped at, or, where it held, the largest tilt it held at (a lower bound).
+        let held_to = if onset == Onset::None {
+            on.phi.to_degrees()
+        } else {
+            angle
+        };
+        obs.insert("onset_or_held_angle_deg".into(), json!(held_to));
         obs.insert("pot_mass_kg".into(), json!(on.pot_mass));
         obs.insert("tilt".into(), json!(self.settings.incline));
         obs.extend(on.facts);

@@ -9,12 +9,15 @@
 //! tracker) and `bounce` (the same, stopped at the rebound's apex); [`incline`] (the bed
 //! tilted until the pot slides); [`drop_series`] (drops from several heights as one cached,
 //! parallel sweep, beside measured forces); [`firmness`] (the firmness tester: a cone pushed
-//! into the bed, read in N/cm²).
+//! into the bed, read in N/cm²); [`bench`] (several of these tests with one model as one
+//! run, each test's observables prefixed by its name: what a joint calibration runs at each
+//! design point); [`transplant`] (the planter's pass over the soil bin).
 //!
 //! [`run`] runs a scenario and writes summary.json; [`run_controlled`] does so with
 //! checkpoints and interrupts, and [`resume`] continues a run from its newest checkpoint
 //! (see [`control`]).
 
+pub mod bench;
 pub mod control;
 pub mod drop;
 pub mod drop_series;

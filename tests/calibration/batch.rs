@@ -379,6 +379,8 @@ fn rsm_flow_reaches_the_targets_and_reports() {
         "Verification run",
         "plots/y1-A-B.svg",
         "plots/y2-predicted-vs-actual.svg",
+        "## What the tests pin down",
+        "Every target is moved by some factor and spanned by the runs; every factor moves a target.",
     ] {
         assert!(report.contains(needle), "report lacks {needle}");
     }
@@ -422,5 +424,44 @@ fn nelder_mead_flow_recovers_known_parameters() {
     assert_eq!(
         again.executed, 0,
         "the same search again is answered from the cache"
+    );
+}
+
+#[test]
+fn the_report_names_a_target_no_factor_moves_and_one_no_run_reaches() {
+    let root = scratch("identifiability");
+    let path = write_calibration(&root, "rsm", truth());
+    // A third target on an observable the factors do not move, far from every run.
+    let text = std::fs::read_to_string(&path).unwrap()
+        + "\n[[target]]\nresponse = \"y3\"\nvalue = 5.0\ntolerance = 0.1\n";
+    std::fs::write(&path, text).unwrap();
+    let with_y3 = |r: &ResolvedScenario, out: &Path, control: &RunControl| {
+        let mut output = synthetic(r, out, control)?;
+        let seed = r.scenario.spec.seed as f64;
+        output
+            .observables
+            .insert("y3".into(), serde_json::json!(1.0 + 1e-3 * (seed % 3.0)));
+        Ok(output)
+    };
+    let options = CalibrateOptions {
+        out: Some(root.join("study")),
+        jobs: Some(2),
+        ..CalibrateOptions::default()
+    };
+    let outcome = run_calibration(&path, &options, &with_y3).unwrap();
+    let report = std::fs::read_to_string(&outcome.report).unwrap();
+    for needle in [
+        "| y3 | — | — | — |",
+        "- y3: no factor moves it (its reduced model is its mean): these factors cannot steer it.",
+        "- y3: every run lies below its band",
+    ] {
+        assert!(
+            report.contains(needle),
+            "report lacks «{needle}»:\n{report}"
+        );
+    }
+    assert!(
+        !report.contains("- y1:") && !report.contains("- y2:"),
+        "{report}"
     );
 }

@@ -9,7 +9,7 @@
 //! tracker) and `bounce` (the same, stopped at the rebound's apex); [`incline`] (the bed
 //! tilted until the pot slides); [`drop_series`] (drops from several heights as one cached,
 //! parallel sweep, beside measured forces); [`firmness`] (the firmness tester: a cone pushed
-//! into the bed, read in N/cm²); [`bench`] (several of these tests with one model as one
+//! into the bed, read in N/cm²); [`bench`](mod@bench) (several of these tests with one model as one
 //! run, each test's observables prefixed by its name: what a joint calibration runs at each
 //! design point); [`transplant`] (the planter's pass over the soil bin).
 //!

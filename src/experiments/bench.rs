@@ -29,11 +29,11 @@
 //! interrupted bench resumes with what it finished. `bench_results.csv` lists each test's
 //! run.
 
-use super::control::sweep_interrupted;
+use super::control::run_sweep;
 use crate::batch::overrides::{BaseScenario, Override, ResolvedScenario, TargetPath};
 use crate::batch::replicates::ReplicateSeeds;
 use crate::batch::results::{ResultRow, ResultsTable};
-use crate::batch::runner::{dem_executor, run_batch, BatchDir, BatchOptions, RunRequest};
+use crate::batch::runner::{BatchDir, RunRequest};
 use crate::run::{RunControl, RunError, RunOptions, Summary, WallReport};
 use crate::scenario::kinds::{from_table, KindSchema, KindSettings};
 use crate::scenario::Scenario;
@@ -251,19 +251,7 @@ fn run_bench(
             })
             .collect(),
     };
-    let batch = BatchOptions::new(None, None, options.progress).with_control(control.clone());
-    let report = run_batch(&dir, &requests, &table, &batch, &dem_executor)?;
-    if report.interrupted {
-        let done = report.results.iter().filter(|r| r.is_ok()).count() as u64;
-        return Err(sweep_interrupted(
-            scenario,
-            out,
-            control,
-            done,
-            started.elapsed().as_secs_f64(),
-        ));
-    }
-    let records = report.records()?;
+    let records = run_sweep(scenario, out, &requests, &table, options, control)?;
     let mut obs = serde_json::Map::new();
     let mut csv_text = String::from("test,scenario,run_dir,steps,particles\n");
     let (mut steps, mut particles, mut particle_steps) = (0u64, 0usize, 0.0);

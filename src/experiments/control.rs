@@ -196,6 +196,36 @@ fn recorded_origin(scenario: &Scenario) -> String {
     }
 }
 
+/// Runs a sweep's `requests` (the drops of a series, the tests of a bench) through the shared
+/// batch runner into `out` (one single-threaded run per core, each kept as
+/// `out/runs/<hash>.json`), and returns their records in request order; an interrupt
+/// writes the sweep's checkpoint ([`sweep_interrupted`]) and is returned.
+pub fn run_sweep(
+    scenario: &Scenario,
+    out: &Path,
+    requests: &[crate::batch::runner::RunRequest],
+    table: &crate::batch::results::ResultsTable,
+    options: &crate::run::RunOptions,
+    control: &RunControl,
+) -> Result<Vec<crate::batch::runner::RunRecord>, RunError> {
+    use crate::batch::runner::{dem_executor, run_batch, BatchDir, BatchOptions};
+    let started = Instant::now();
+    let dir = BatchDir::create(out)?;
+    let batch = BatchOptions::new(None, None, options.progress).with_control(control.clone());
+    let report = run_batch(&dir, requests, table, &batch, &dem_executor)?;
+    if report.interrupted {
+        let done = report.results.iter().filter(|r| r.is_ok()).count() as u64;
+        return Err(sweep_interrupted(
+            scenario,
+            out,
+            control,
+            done,
+            started.elapsed().as_secs_f64(),
+        ));
+    }
+    Ok(report.records()?)
+}
+
 /// Writes the checkpoint of a sweep of runs (a drop series) interrupted after `done` of
 /// them finished, into `out/checkpoint/`: it holds no world and no state, since every run of
 /// the sweep keeps its own result and checkpoint, only what `dibble resume` needs to run the

@@ -12,11 +12,11 @@
 //! [`crate::diagnosis::measurements`], see `scenarios/measurements/README.md`): the rows
 //! with experiment `drop`, a `height_mm` and the chosen observable.
 
-use super::control::sweep_interrupted;
+use super::control::run_sweep;
 use super::drop::DropSpec;
 use crate::batch::overrides::{BaseScenario, Override, TargetPath};
 use crate::batch::results::{ResultRow, ResultsTable};
-use crate::batch::runner::{dem_executor, run_batch, BatchDir, BatchOptions, RunRequest};
+use crate::batch::runner::{BatchDir, RunRequest};
 use crate::dem::timestep::TimeStepReport;
 use crate::io::plot::{line_plot, Curve};
 use crate::run::{RunControl, RunError, RunOptions, Summary, WallReport};
@@ -224,19 +224,7 @@ fn run_series(
             })
             .collect(),
     };
-    let batch = BatchOptions::new(None, None, options.progress).with_control(control.clone());
-    let report = run_batch(&dir, &requests, &table, &batch, &dem_executor)?;
-    if report.interrupted {
-        let done = report.results.iter().filter(|r| r.is_ok()).count() as u64;
-        return Err(sweep_interrupted(
-            scenario,
-            out,
-            control,
-            done,
-            started.elapsed().as_secs_f64(),
-        ));
-    }
-    let records = report.records()?;
+    let records = run_sweep(scenario, out, &requests, &table, options, control)?;
     let mut rows = Vec::new();
     let mut csv_text = String::from(
         "height_mm,impact_force_peak_n,impact_force_sensor_n,impact_force_sensor_phase_mean_n,matrix_loss_pct,restitution,measured_n,relative_error_pct,run_dir\n",

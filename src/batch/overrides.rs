@@ -302,7 +302,7 @@ impl BaseScenario {
                 created.push(o.path.to_string());
             }
         }
-        let text = toml::to_string(&table).map_err(|e| OverrideError::Scenario {
+        let mut text = toml::to_string(&table).map_err(|e| OverrideError::Scenario {
             message: format!("{}: cannot write the resolved scenario: {e}", self.origin),
             created: Vec::new(),
         })?;
@@ -313,6 +313,18 @@ impl BaseScenario {
                     created: created.clone(),
                 }
             })?;
+        // Files the run reads besides (a bench's tests) are hashed with it, as comments.
+        if let Some(inputs) =
+            scenario
+                .settings
+                .inputs(&scenario)
+                .map_err(|message| OverrideError::Scenario {
+                    message,
+                    created: created.clone(),
+                })?
+        {
+            text.push_str(&inputs);
+        }
         Ok(ResolvedScenario {
             hash: run_hash(&text),
             text,

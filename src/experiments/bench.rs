@@ -149,6 +149,19 @@ impl KindSettings for BenchSettings {
         run_bench(scenario, &self.bench, out, options, control)
     }
 
+    fn inputs(&self, scenario: &Scenario) -> Result<Option<String>, String> {
+        // Each test as resolved: its file, the bench's model, its settings and seeds.
+        let tests = resolve_tests(scenario, &self.bench)?;
+        Ok(Some(
+            self.bench
+                .tests
+                .iter()
+                .zip(tests)
+                .map(|(t, r)| format!("# bench.test {}: {} {}\n", t.name, t.scenario, r.hash))
+                .collect(),
+        ))
+    }
+
     fn as_any(&self) -> &dyn std::any::Any {
         self
     }

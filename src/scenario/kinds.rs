@@ -41,6 +41,12 @@ pub trait KindSettings: Any + Debug + Send + Sync {
     fn size(&self, _scenario: &Scenario) -> Option<RunSize> {
         None
     }
+    /// What a run reads beyond the scenario and its model (other scenario files), as lines
+    /// of text appended to the resolved scenario, so that its hash changes when they do and
+    /// a cached result is not taken for a run of changed inputs; `None` when nothing else is read.
+    fn inputs(&self, _scenario: &Scenario) -> Result<Option<String>, String> {
+        Ok(None)
+    }
     /// The settings, for the kind's experiment to take back its own type.
     fn as_any(&self) -> &dyn Any;
 }

@@ -222,3 +222,34 @@ fn bad_bench_tables_are_refused_with_their_key() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_bench_s_hash_follows_its_tests_files() {
+    let dir = scratch("hash");
+    let drop = write_drop(&dir, &dir.join("cache"));
+    let bench_path = dir.join("bench.toml");
+    std::fs::write(&bench_path, bench_text("", TWO_DROPS)).unwrap();
+    let resolve = || {
+        BaseScenario::load(&bench_path)
+            .unwrap()
+            .resolve(&[])
+            .unwrap()
+    };
+    let before = resolve();
+    assert!(
+        before.text.contains("# bench.test low: drop-tiny.toml ")
+            && before.text.contains("# bench.test high: drop-tiny.toml "),
+        "{}",
+        before.text
+    );
+    assert_eq!(resolve().hash, before.hash, "the same files, the same hash");
+    // A test's file changed: a cached result of the bench must not serve.
+    let text = std::fs::read_to_string(&drop).unwrap();
+    std::fs::write(
+        &drop,
+        text.replace("series_interval = 0.005", "series_interval = 0.004"),
+    )
+    .unwrap();
+    assert_ne!(resolve().hash, before.hash);
+    std::fs::remove_dir_all(&dir).ok();
+}

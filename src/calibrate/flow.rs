@@ -91,6 +91,8 @@ pub struct Verification {
     pub actual: Vec<f64>,
     /// Per target.
     pub rows: Vec<VerificationRow>,
+    /// Per held-out value: predicted, not fitted.
+    pub held_out: Vec<VerificationRow>,
 }
 
 /// What a calibration produced.
@@ -334,12 +336,14 @@ fn rsm_flow(
         let report = batch_run(dir, &[request_of(&run)], &table, batch, executor)?;
         counters.add(&report);
         let record = report.records()?.remove(0);
-        Some(verification_of(
-            study,
-            &run,
-            &record,
-            Some(&optimum.responses),
-        )?)
+        let at = &optimum.coded;
+        let predict = |response: &str| {
+            models
+                .iter()
+                .find(|m| m.response == response)
+                .map(|m| m.reduced.predict(at))
+        };
+        Some(verification_of(study, &run, &record, &predict)?)
     } else {
         None
     };
@@ -430,34 +434,36 @@ fn actual_of(study: &CalibrationPlan, coded: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// The verification of `run`: each target's and each held-out value's DEM value beside
+/// it, with what `predict` (the fitted surface of a response, if any) says at the run's point.
 fn verification_of(
     study: &CalibrationPlan,
     run: &PlannedRun,
     record: &RunRecord,
-    predicted: Option<&[f64]>,
+    predict: &dyn Fn(&str) -> Option<f64>,
 ) -> Result<Verification, String> {
-    let rows = study
-        .spec
-        .targets
-        .iter()
-        .enumerate()
-        .map(|(i, t)| {
-            let simulated = response_of(record, &t.response, &run.label)?;
-            Ok(VerificationRow {
-                response: t.response.clone(),
-                target: t.value,
-                predicted: predicted.map(|p| p[i]),
-                simulated,
-                relative_error: (simulated - t.value) / t.scale(),
+    let rows_of = |specs: &[super::plan::TargetSpec]| {
+        specs
+            .iter()
+            .map(|t| {
+                let simulated = response_of(record, &t.response, &run.label)?;
+                Ok(VerificationRow {
+                    response: t.response.clone(),
+                    target: t.value,
+                    predicted: predict(&t.response),
+                    simulated,
+                    relative_error: (simulated - t.value) / t.scale(),
+                })
             })
-        })
-        .collect::<Result<_, String>>()?;
+            .collect::<Result<Vec<_>, String>>()
+    };
     Ok(Verification {
         label: run.label.clone(),
         hash: run.resolved.hash.clone(),
         coded: run.coded.clone(),
         actual: run.actual.clone(),
-        rows,
+        rows: rows_of(&study.spec.targets)?,
+        held_out: rows_of(&study.spec.held_out)?,
     })
 }
 
@@ -545,7 +551,7 @@ fn nelder_mead_flow(
                 failure.as_ref().map_or(String::new(), |e| format!(": {e}"))
             )
         })?;
-    let verification = verification_of(study, best_run, best_record, None)?;
+    let verification = verification_of(study, best_run, best_record, &|_| None)?;
 
     std::fs::create_dir_all(dir.root.join("plots"))
         .map_err(|e| format!("{}: {e}", dir.root.join("plots").display()))?;
@@ -719,6 +725,16 @@ fn terminal_summary(
                 100.0 * r.relative_error
             );
         }
+        for r in &v.held_out {
+            let _ = writeln!(
+                out,
+                "  held out: {} = {:.4} (measured {}, relative error {:+.1} %)",
+                r.response,
+                r.simulated,
+                r.target,
+                100.0 * r.relative_error
+            );
+        }
     }
     let _ = writeln!(out, "report: {}", root.join("report.md").display());
     out
@@ -808,6 +824,28 @@ fn report_verification(out: &mut String, study: &CalibrationPlan, v: &Verificati
             r.simulated,
             100.0 * r.relative_error
         );
+    }
+    if !v.held_out.is_empty() {
+        let _ = writeln!(
+            out,
+            "\nHeld out (measured, kept out of the fit; what the calibrated model predicts):\n"
+        );
+        let _ = writeln!(
+            out,
+            "| response | measured | surface at the point | DEM | relative error |"
+        );
+        let _ = writeln!(out, "|---|---|---|---|---|");
+        for r in &v.held_out {
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} | {:.4} | {:+.2} % |",
+                r.response,
+                r.target,
+                r.predicted.map_or("–".into(), |p| format!("{p:.4}")),
+                r.simulated,
+                100.0 * r.relative_error
+            );
+        }
     }
     let _ = writeln!(out);
 }

@@ -348,6 +348,11 @@ pub struct CalibrationSpec {
     /// Targets.
     #[serde(rename = "target")]
     pub targets: Vec<TargetSpec>,
+    /// Measured values kept out of the fit: their observables are fitted and reported like
+    /// any response, and predicted at the optimum and by its verification run beside the
+    /// measured value (what a calibration must predict, not fit).
+    #[serde(default, rename = "held_out")]
+    pub held_out: Vec<TargetSpec>,
     /// Further observables to fit and report (not aimed at).
     #[serde(default)]
     pub responses: Vec<String>,
@@ -526,10 +531,28 @@ impl CalibrationPlan {
                 ));
             }
         }
+        for (k, t) in spec.held_out.iter().enumerate() {
+            if t.response.trim().is_empty() || !t.value.is_finite() {
+                return Err(err(
+                    &format!("held_out[{k}]"),
+                    "expected a response name and a finite value".into(),
+                ));
+            }
+            if spec.targets.iter().any(|g| g.response == t.response) {
+                return Err(err(
+                    &format!("held_out[{k}].response"),
+                    format!(
+                        "\"{}\" is a target too; a held-out value must be kept out of the fit",
+                        t.response
+                    ),
+                ));
+            }
+        }
         let mut responses: Vec<String> = Vec::new();
         for r in spec
             .targets
             .iter()
+            .chain(&spec.held_out)
             .map(|t| &t.response)
             .chain(&spec.responses)
         {

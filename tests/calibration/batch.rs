@@ -465,3 +465,55 @@ fn the_report_names_a_target_no_factor_moves_and_one_no_run_reaches() {
         "{report}"
     );
 }
+
+#[test]
+fn a_held_out_value_is_fitted_and_predicted_but_not_aimed_at() {
+    let root = scratch("held-out");
+    let path = write_calibration(&root, "rsm", truth());
+    // y2 no longer a target but held out; y1 alone is aimed at.
+    let text = std::fs::read_to_string(&path).unwrap();
+    let y2 = format!("[[target]]\nresponse = \"y2\"\nvalue = {}\n", truth().1);
+    assert!(text.contains(&y2), "{text}");
+    std::fs::write(
+        &path,
+        text.replace(&y2, &y2.replace("[[target]]", "[[held_out]]")),
+    )
+    .unwrap();
+    let options = CalibrateOptions {
+        out: Some(root.join("study")),
+        jobs: Some(2),
+        ..CalibrateOptions::default()
+    };
+    let outcome = run_calibration(&path, &options, &synthetic).unwrap();
+    let v = outcome.verification.as_ref().unwrap();
+    assert_eq!(v.rows.len(), 1, "one target: y1");
+    assert_eq!(v.held_out.len(), 1, "one held-out value: y2");
+    let held = &v.held_out[0];
+    assert_eq!(held.response, "y2");
+    // Its surface at the optimum and the verification run agree (the synthetic y2 is a
+    // quadratic), whatever point the fit of y1 alone chose.
+    let predicted = held.predicted.expect("the surface's prediction");
+    assert!(
+        (predicted - held.simulated).abs() < 1e-2 * held.simulated.abs(),
+        "{held:?}"
+    );
+    let report = std::fs::read_to_string(&outcome.report).unwrap();
+    assert!(
+        report.contains("Held out (measured, kept out of the fit"),
+        "{report}"
+    );
+    assert!(
+        outcome.summary.contains("held out: y2 = "),
+        "{}",
+        outcome.summary
+    );
+    // A value both aimed at and held out is refused.
+    let both =
+        std::fs::read_to_string(&path).unwrap() + "\n[[target]]\nresponse = \"y2\"\nvalue = 1.0\n";
+    std::fs::write(&path, both).unwrap();
+    let e = run_calibration(&path, &options, &synthetic).unwrap_err();
+    assert!(
+        e.contains("key 'held_out[0].response'") && e.contains("is a target too"),
+        "{e}"
+    );
+}

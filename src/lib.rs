@@ -42,15 +42,18 @@
 //!   (filled into the cell's frustum), cached as snapshots keyed by a hash of their recipe;
 //!   [`builders::pot_on_soil`] puts a bonded pot, or a whole seedling (its shoot as mass on
 //!   the root ball), over a bonded bed.
-//! - [`instruments`] — virtual measuring devices fed with simulated loads: the pressure film.
+//! - [`instruments`] — virtual measuring devices fed with simulated loads: the pressure film
+//!   (and the ceiling a body's momentum puts on what it can read).
 //! - [`probes`] — measuring pieces any experiment attaches (film feed, body tracker, rebound
 //!   and rest detectors, balance, per-particle track), each registered by type for
 //!   `[[probe]]` tables.
 //! - [`scenario`] — the scenario file: the keys every kind shares, their checks, particle
 //!   blocks, walls, the time step and guards; experiment kinds register themselves by name
 //!   in [`scenario::kinds`] and parse their own tables.
-//! - [`experiments`] — the kinds (settle, drop, bounce, incline, drop series, firmness, transplant),
-//!   each a set of hooks on the one loop of [`experiments::run_loop`], which owns cadence,
+//! - [`experiments`] — the kinds (settle, drop, bounce, incline, drop series, firmness,
+//!   transplant, and the bench: several of them with one model as one run, what a joint
+//!   calibration runs at each design point), each stepping kind a set of hooks on the one
+//!   loop of [`experiments::run_loop`], which owns cadence,
 //!   series, frames, progress, checkpoints and the summary; [`experiments::control`] steers a run from
 //!   outside (checkpoints, interrupts, resume).
 //! - [`run`] — the vocabulary of a run: its options, the interrupt it watches, its errors
@@ -74,7 +77,8 @@
 //!   observables it moves, written into a scenario as the model and scenario keys it stands for.
 //! - [`diagnosis`] — `dibble compare`, `diagnose`, `synth` and `ledger`: measurements in one
 //!   format, models under test, predictions through the batch runner, residuals and χ²,
-//!   score statistics with identifiability, confirmation by re-calibration, the ledger. It
+//!   score statistics with identifiability, confirmation by re-calibration, the ledger, and
+//!   the measured values no simulation can match (a film reading above its ceiling). It
 //!   only asks for scenarios to be run and reads their observables.
 //! - [`results`] — the results document: the shipped bench-test scenarios run through the
 //!   batch runner and set beside the study's measurements.
@@ -95,7 +99,7 @@
 //! [`experiments::resume`] goes on. A transplant adds the mechanism: each step
 //! [`coupling::PlanterCoupling`] advances it and poses its walls before the DEM step, and
 //! hands the links their loads after it. Commands over many runs (calibration, the drop series,
-//! the results document) resolve one scenario per point with [`batch::overrides`] and run
+//! a bench, the results document) resolve one scenario per point with [`batch::overrides`] and run
 //! them with [`batch::runner::run_batch`], which caches each run under the hash of its
 //! resolved scenario. A study is that path without the surfaces: study TOML →
 //! [`studies::plan::StudyPlan`] (a grid or points, times replicates) → the batch runner →

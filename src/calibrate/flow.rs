@@ -801,20 +801,14 @@ fn report_header(out: &mut String, study: &CalibrationPlan, counters: &Counters)
     );
 }
 
-fn report_verification(out: &mut String, study: &CalibrationPlan, v: &Verification, note: &str) {
-    let _ = writeln!(out, "## Verification run\n");
-    let _ = writeln!(out, "{note}\n");
-    let _ = write!(out, "Point (run {}, `runs/{}.json`):", v.label, v.hash);
-    for (f, a) in study.factors.iter().zip(&v.actual) {
-        let _ = write!(out, " {} = {a:.4} {};", f.factor.name, f.factor.unit);
-    }
-    let _ = writeln!(out, "\n");
+/// One verification table: each response's aimed-at or measured value, the surface's
+/// prediction, the DEM value and the relative error.
+fn verification_table(out: &mut String, value: &str, predicted: &str, rows: &[VerificationRow]) {
     let _ = writeln!(
         out,
-        "| response | target | predicted | DEM | relative error |"
+        "| response | {value} | {predicted} | DEM | relative error |\n|---|---|---|---|---|"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|");
-    for r in &v.rows {
+    for r in rows {
         let _ = writeln!(
             out,
             "| {} | {} | {} | {:.4} | {:+.2} % |",
@@ -825,27 +819,23 @@ fn report_verification(out: &mut String, study: &CalibrationPlan, v: &Verificati
             100.0 * r.relative_error
         );
     }
+}
+
+fn report_verification(out: &mut String, study: &CalibrationPlan, v: &Verification, note: &str) {
+    let _ = writeln!(out, "## Verification run\n");
+    let _ = writeln!(out, "{note}\n");
+    let _ = write!(out, "Point (run {}, `runs/{}.json`):", v.label, v.hash);
+    for (f, a) in study.factors.iter().zip(&v.actual) {
+        let _ = write!(out, " {} = {a:.4} {};", f.factor.name, f.factor.unit);
+    }
+    let _ = writeln!(out, "\n");
+    verification_table(out, "target", "predicted", &v.rows);
     if !v.held_out.is_empty() {
         let _ = writeln!(
             out,
             "\nHeld out (measured, kept out of the fit; what the calibrated model predicts):\n"
         );
-        let _ = writeln!(
-            out,
-            "| response | measured | surface at the point | DEM | relative error |"
-        );
-        let _ = writeln!(out, "|---|---|---|---|---|");
-        for r in &v.held_out {
-            let _ = writeln!(
-                out,
-                "| {} | {} | {} | {:.4} | {:+.2} % |",
-                r.response,
-                r.target,
-                r.predicted.map_or("–".into(), |p| format!("{p:.4}")),
-                r.simulated,
-                100.0 * r.relative_error
-            );
-        }
+        verification_table(out, "measured", "surface at the point", &v.held_out);
     }
     let _ = writeln!(out);
 }

@@ -395,7 +395,12 @@ fn set_in_table(
     }
     match table.get_mut(key) {
         Some(toml::Value::Table(sub)) => set_in_table(sub, rest, value, path, &here),
-        Some(toml::Value::Array(items)) => set_in_array(items, rest, value, path, &here),
+        Some(toml::Value::Array(items)) => {
+            if key == "interaction" {
+                write_out_preset_for_role(items, rest, path, &here)?;
+            }
+            set_in_array(items, rest, value, path, &here)
+        }
         Some(other) => Err(OverrideError::NotFound {
             path: path.to_string(),
             reason: format!(
@@ -444,6 +449,34 @@ fn set_in_array(
             ),
         }),
     }
+}
+
+/// Setting one contact role (`interaction.pot/soil.normal = "plastic"`) of an interaction
+/// that names a preset (`law = "hertz_mindlin_jkr"`): the preset is written out as its four
+/// roles first, so the others stay what the preset made them (a model may not give both).
+fn write_out_preset_for_role(
+    items: &mut [toml::Value],
+    segments: &[String],
+    path: &str,
+    trail: &str,
+) -> Result<(), OverrideError> {
+    let [selector, role] = segments else {
+        return Ok(());
+    };
+    if !crate::dem::contact::registry::PRESET_ROLES.contains(&role.as_str()) {
+        return Ok(());
+    }
+    let Ok(index) = select(items, selector) else {
+        return Ok(()); // set_in_array names the bad selector
+    };
+    if let toml::Value::Table(entry) = &mut items[index] {
+        crate::dem::contact::registry::expand_preset(entry, &format!("{trail} › {selector}"))
+            .map_err(|reason| OverrideError::Invalid {
+                path: path.to_string(),
+                reason,
+            })?;
+    }
+    Ok(())
 }
 
 /// Index of the element `selector` names (see the module docs).

@@ -765,10 +765,10 @@ fn report_header(out: &mut String, study: &CalibrationPlan, counters: &Counters)
     for f in &study.factors {
         let _ = writeln!(
             out,
-            "| {} | {} | `{}` | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} |",
             f.factor.name,
             f.label,
-            f.path,
+            f.paths_text(),
             f.factor.low,
             f.factor.centre(),
             f.factor.high,
@@ -1305,7 +1305,7 @@ pub fn plan(path: &Path, out: Option<&Path>) -> Result<String, String> {
             text,
             "  {} → {} [{} | {} | {}] {}",
             f.factor.name,
-            f.path,
+            f.paths_text(),
             f.factor.low,
             f.factor.centre(),
             f.factor.high,

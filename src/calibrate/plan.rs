@@ -169,6 +169,9 @@ pub struct FactorSpec {
     pub label: String,
     /// The path it overrides.
     pub target: String,
+    /// Further paths set to the same value (a yield stress in tension and in shear).
+    #[serde(default)]
+    pub also: Vec<String>,
     /// Actual value at coded −1.
     pub low: f64,
     /// Actual value at coded 0 when not the centre of the range.
@@ -385,6 +388,29 @@ pub struct StudyFactor {
     pub label: String,
     /// Overridden path.
     pub path: TargetPath,
+    /// Further paths given the same value.
+    pub also: Vec<TargetPath>,
+}
+
+impl StudyFactor {
+    /// Every path the factor sets, its own first.
+    pub fn paths(&self) -> impl Iterator<Item = &TargetPath> {
+        std::iter::once(&self.path).chain(&self.also)
+    }
+
+    /// The overrides that put the factor at `value`.
+    pub fn overrides(&self, value: f64) -> impl Iterator<Item = Override> + '_ {
+        self.paths()
+            .map(move |p| Override::number(p.clone(), value))
+    }
+
+    /// Its paths as the report names them (`a` or `a` + `b`).
+    pub fn paths_text(&self) -> String {
+        self.paths()
+            .map(|p| format!("`{p}`"))
+            .collect::<Vec<_>>()
+            .join(" + ")
+    }
 }
 
 /// A loaded, checked calibration.
@@ -482,30 +508,55 @@ impl CalibrationPlan {
                 .map_err(|e| err(&format!("factor[{k}]"), e.to_string()))?;
             let path =
                 TargetPath::parse(&f.target).map_err(|e| err(&format!("factor[{k}].target"), e))?;
-            if spec.factors[..k]
+            let mut also = Vec::with_capacity(f.also.len());
+            for (j, text) in f.also.iter().enumerate() {
+                also.push(
+                    TargetPath::parse(text)
+                        .map_err(|e| err(&format!("factor[{k}].also[{j}]"), e))?,
+                );
+            }
+            let mut seen: Vec<&str> = factors
                 .iter()
-                .any(|g| g.target.trim() == path.as_str())
-            {
-                return Err(err(
-                    &format!("factor[{k}].target"),
-                    format!("\"{path}\" is the target of another factor too"),
-                ));
+                .flat_map(StudyFactor::paths)
+                .map(TargetPath::as_str)
+                .collect();
+            let own = std::iter::once(("target".to_string(), &path)).chain(
+                also.iter()
+                    .enumerate()
+                    .map(|(j, p)| (format!("also[{j}]"), p)),
+            );
+            for (key, p) in own {
+                if seen.contains(&p.as_str()) {
+                    return Err(err(
+                        &format!("factor[{k}].{key}"),
+                        format!("\"{p}\" is set by another factor too, or twice by this one"),
+                    ));
+                }
+                seen.push(p.as_str());
             }
-            // Try the path at each level on its own, so a bad path or range names its factor.
-            for (level, value) in [("low", f.low), ("mid", factor.centre()), ("high", f.high)] {
-                base.resolve(&[Override::number(path.clone(), value)])
-                    .map_err(|e| {
-                        format!(
-                            "{origin}: {at}: target \"{path}\" at its {level} level {value}: {}",
-                            e
-                        )
-                    })?;
-            }
-            factors.push(StudyFactor {
+            let study_factor = StudyFactor {
                 factor,
                 label: f.label.clone(),
                 path,
-            });
+                also,
+            };
+            // Try the paths at each level on their own, so a bad path or range names its
+            // factor.
+            for (level, value) in [
+                ("low", f.low),
+                ("mid", study_factor.factor.centre()),
+                ("high", f.high),
+            ] {
+                let overrides: Vec<Override> = study_factor.overrides(value).collect();
+                base.resolve(&overrides).map_err(|e| {
+                    format!(
+                        "{origin}: {at}: target {} at its {level} level {value}: {}",
+                        study_factor.paths_text(),
+                        e
+                    )
+                })?;
+            }
+            factors.push(study_factor);
         }
 
         for (k, t) in spec.targets.iter().enumerate() {
@@ -568,7 +619,7 @@ impl CalibrationPlan {
             ));
         }
 
-        let factor_paths: Vec<&TargetPath> = factors.iter().map(|f| &f.path).collect();
+        let factor_paths: Vec<&TargetPath> = factors.iter().flat_map(StudyFactor::paths).collect();
         let replicate_seeds = ReplicateSeeds::check(
             &base,
             spec.replicates.seeds.as_deref(),
@@ -667,7 +718,7 @@ impl CalibrationPlan {
             .factors
             .iter()
             .zip(&actual)
-            .map(|(f, v)| Override::number(f.path.clone(), *v))
+            .flat_map(|(f, v)| f.overrides(*v))
             .collect();
         overrides.extend(self.replicate_seeds.overrides(replicate));
         let resolved = self

@@ -28,6 +28,7 @@ pub mod plastic_soil_surface;
 pub mod pot_mass_bias;
 pub mod root_reinforcement;
 pub mod velocity_dependent_restitution;
+pub mod yielding_pot;
 pub mod yielding_soil;
 
 use crate::batch::overrides::BaseScenario;
@@ -364,19 +365,7 @@ pub fn interaction_roles_mut<'a>(
     b: &str,
 ) -> Result<&'a mut toml::Table, String> {
     let entry = pair_entry_mut(root, "interaction", a, b)?;
-    if let Some(law) = entry.remove("law") {
-        let name = law.as_str().unwrap_or("");
-        let preset = crate::dem::contact::registry::preset(name)
-            .ok_or_else(|| format!("interaction {a}/{b}: unknown law \"{name}\""))?;
-        for (role, choice) in [
-            ("normal", preset.normal),
-            ("adhesion", preset.adhesion),
-            ("damping", preset.damping),
-            ("tangential", preset.tangential),
-        ] {
-            entry.insert(role.into(), toml::Value::String(choice.into()));
-        }
-    }
+    crate::dem::contact::registry::expand_preset(entry, &format!("interaction {a}/{b}"))?;
     Ok(entry)
 }
 

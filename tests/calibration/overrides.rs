@@ -89,6 +89,49 @@ fn overrides_reach_model_and_scenario_keys() {
 }
 
 #[test]
+fn one_role_of_a_preset_law_is_set_and_the_others_stay_the_preset_s() {
+    let text = |path: &str, value: &str| Override {
+        path: TargetPath::parse(path).unwrap(),
+        value: toml::Value::String(value.into()),
+    };
+    let resolved = drop_base()
+        .resolve(&[
+            text("interaction.pot/soil.normal", "plastic"),
+            number("interaction.pot/soil.yield_pressure", 3.0e5),
+        ])
+        .expect("a role of the preset's interaction can be set");
+    let pot_soil_table = resolved
+        .scenario
+        .model
+        .interaction
+        .iter()
+        .find(|t| {
+            t["materials"].as_array().unwrap().len() == 2 && t.get("surface_energy").is_some()
+        })
+        .expect("the pot–soil interaction");
+    assert!(
+        pot_soil_table.get("law").is_none(),
+        "the preset is written out"
+    );
+    for (role, choice) in [
+        ("normal", "plastic"),
+        ("adhesion", "jkr"),
+        ("damping", "viscoelastic"),
+        ("tangential", "mindlin"),
+    ] {
+        assert_eq!(pot_soil_table[role].as_str(), Some(choice), "{role}");
+    }
+    assert_eq!(pot_soil(&resolved, "yield_pressure"), 3.0e5);
+    // The soil's own contact, which names no preset, is as the model gives it.
+    let base = drop_base();
+    let unchanged = base.resolve(&[]).unwrap();
+    assert_eq!(
+        resolved.scenario.model.interaction[0],
+        unchanged.scenario.model.interaction[0]
+    );
+}
+
+#[test]
 fn bad_paths_are_named() {
     let base = drop_base();
     let message = |o: Override| base.resolve(&[o]).unwrap_err().to_string();
@@ -217,6 +260,58 @@ fn calibration_errors_name_file_factor_and_path() {
     )
     .unwrap_err();
     assert!(e.contains("fixed") && e.contains("lenght"), "{e}");
+}
+
+#[test]
+fn a_factor_sets_its_further_paths_to_the_same_value() {
+    let dir = scratch("also");
+    let yield_factor = r#"
+[[factor]]
+name = "Y"
+target = "bond.pot/pot.tensile_yield"
+also = ["bond.pot/pot.shear_yield"]
+low = 2000.0
+high = 6000.0
+"#;
+    let text = calibration_text("interaction.pot/soil.restitution", "") + yield_factor;
+    let plan = calibration(&dir, &text).expect("a factor with a further path loads");
+    let run = plan.plan("high", &[0.0, 0.0, 0.0, 1.0], 0).unwrap();
+    let bond = run
+        .resolved
+        .scenario
+        .model
+        .bond
+        .iter()
+        .find(|b| b.materials == ["pot", "pot"])
+        .expect("the pot's bond")
+        .clone();
+    assert_eq!(bond.tensile_yield, Some(6000.0));
+    assert_eq!(bond.shear_yield, Some(6000.0));
+
+    // A path set twice (by this factor or by another) is refused with its key.
+    let twice = yield_factor.replace("shear_yield", "tensile_yield");
+    let e = calibration(
+        &dir,
+        &(calibration_text("interaction.pot/soil.restitution", "") + &twice),
+    )
+    .unwrap_err();
+    assert!(
+        e.contains("factor[3].also[0]") && e.contains("twice"),
+        "{e}"
+    );
+    let taken = yield_factor.replace(
+        "bond.pot/pot.shear_yield",
+        "interaction.pot/soil.surface_energy",
+    );
+    let e = calibration(
+        &dir,
+        &(calibration_text("interaction.pot/soil.restitution", "") + &taken),
+    )
+    .unwrap_err();
+    assert!(
+        e.contains("factor[3].also[0]") && e.contains("another factor"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -1076,48 +1076,79 @@ fn hysteretic_bond_keeps_a_permanent_set_of_one_minus_e_b_squared() {
     assert!(relative_error(w.bonds.bond(0).max_compression, beyond) < 1e-12);
 }
 
+/// A soft bonded cube dropped 20 mm onto a floor: the rise of its centre after the bounce
+/// over its fall before it (both from the centre at rest height, RADIUS + the cube's half
+/// height above the floor, approximately). Its bonds store part of the impact and give it
+/// back.
+fn cube_rebound_ratio(params: BondParams, spin: f64) -> f64 {
+    let mut w = bonded_cube(4, params, 0.5, 0.02, 0.0, 20);
+    let mass: f64 = w.particles.mass.iter().sum();
+    let middle = (0..w.particles.len())
+        .map(|k| w.particles.position[k] * w.particles.mass[k])
+        .fold(Vec3::ZERO, |a, b| a + b)
+        * (1.0 / mass);
+    // Turning about x as a rigid body, the cube lands on an edge, which bends and shears its
+    // bonds as well as compressing them.
+    let omega = Vec3::new(spin, 0.0, 0.0);
+    for k in 0..w.particles.len() {
+        let arm = w.particles.position[k] - middle;
+        w.particles.velocity[k] += omega.cross(arm);
+        w.particles.omega[k] = omega;
+    }
+    let centre = |w: &World| {
+        (0..w.particles.len())
+            .map(|k| w.particles.mass[k] * w.particles.position[k].z)
+            .sum::<f64>()
+            / mass
+    };
+    let start = centre(&w);
+    let (mut touched, mut left, mut apex) = (false, false, f64::NEG_INFINITY);
+    for _ in 0..60_000 {
+        w.step().unwrap();
+        let on_floor = w.walls[0].force.z != 0.0;
+        touched |= on_floor;
+        left |= touched && !on_floor;
+        if left {
+            apex = apex.max(centre(&w));
+        }
+        if left && on_floor {
+            break;
+        }
+    }
+    assert!(left, "{params:?}: the cube never left the floor");
+    assert_eq!(w.bonds.broken_count(), 0, "{params:?}");
+    let rest = start - 0.02;
+    (apex - rest) / (start - rest)
+}
+
+fn soft_cube_bonds() -> BondParams {
+    BondParams::new(1e8, 7e7, f64::INFINITY, f64::INFINITY, 0.001)
+}
+
 #[test]
 fn hysteretic_bonds_lower_the_rebound_of_a_dropped_cluster() {
-    // A soft bonded cube dropped 20 mm onto a floor: its bonds store part of the impact and
-    // give it back. Hysteretic bonds keep part of it, so the cube rises less after the bounce.
-    let apex = |e_b: f64| {
-        let params = BondParams::new(1e8, 7e7, f64::INFINITY, f64::INFINITY, 0.001)
-            .with_compression_restitution(e_b);
-        let mut w = bonded_cube(4, params, 0.5, 0.02, 0.0, 20);
-        let mass: f64 = w.particles.mass.iter().sum();
-        let centre = |w: &World| {
-            (0..w.particles.len())
-                .map(|k| w.particles.mass[k] * w.particles.position[k].z)
-                .sum::<f64>()
-                / mass
-        };
-        let start = centre(&w);
-        let (mut touched, mut left, mut apex) = (false, false, f64::NEG_INFINITY);
-        for _ in 0..60_000 {
-            w.step().unwrap();
-            let on_floor = w.walls[0].force.z != 0.0;
-            touched |= on_floor;
-            left |= touched && !on_floor;
-            if left {
-                apex = apex.max(centre(&w));
-            }
-            if left && on_floor {
-                break;
-            }
-        }
-        assert!(left, "e_b {e_b}: the cube never left the floor");
-        assert_eq!(w.bonds.broken_count(), 0);
-        // Rise after the bounce over the fall before it (both measured from the centre at rest
-        // height, RADIUS + the cube's half height above the floor, approximately).
-        let rest = start - 0.02;
-        (apex - rest) / (start - rest)
-    };
-    let elastic = apex(1.0);
-    let hysteretic = apex(0.3);
+    // Hysteretic bonds keep part of what the impact stores, so the cube rises less.
+    let elastic = cube_rebound_ratio(soft_cube_bonds(), 0.0);
+    let hysteretic = cube_rebound_ratio(soft_cube_bonds().with_compression_restitution(0.3), 0.0);
     eprintln!("cube rebound height ratio: elastic bonds {elastic:.4}, e_b 0.3 {hysteretic:.4}");
     assert!(elastic > 0.0 && hysteretic > 0.0);
     assert!(
         hysteretic < 0.8 * elastic,
         "hysteretic bonds {hysteretic} vs elastic {elastic}"
     );
+}
+
+#[test]
+fn yielding_bonds_lower_the_rebound_of_a_dropped_cluster_the_more_the_lower_the_yield() {
+    // Bonds that flow past a yield stress do not store what they flow by: the lower the
+    // yield, the less the cube gives back (the pot's substrate, `yielding_pot`). A yield
+    // above every stress the impact makes changes nothing.
+    let ratio = |y: f64| cube_rebound_ratio(soft_cube_bonds().with_yield(y, y, None), 12.0);
+    let elastic = cube_rebound_ratio(soft_cube_bonds(), 12.0);
+    let ratios: Vec<f64> = [1e9, 2e4, 1.5e4, 1e4].map(ratio).to_vec();
+    eprintln!("cube rebound height ratio: elastic {elastic:.4}, yielding at 1e9 / 2e4 / 1.5e4 / 1e4 Pa {ratios:.4?}");
+    assert_eq!(ratios[0], elastic, "a yield never reached changes nothing");
+    assert!(ratios[1..].windows(2).all(|w| w[1] < w[0]), "{ratios:?}");
+    assert!(ratios[1] <= elastic, "{ratios:?}");
+    assert!(ratios[3] < 0.6 * elastic, "{ratios:?} vs elastic {elastic}");
 }

@@ -145,6 +145,32 @@ pub fn preset(name: &str) -> Option<&'static Preset> {
     inventory::iter::<Preset>().find(|p| p.name == name)
 }
 
+/// The four role keys a preset stands for, in the order a model file gives them.
+pub const PRESET_ROLES: [&str; 4] = ["normal", "adhesion", "damping", "tangential"];
+
+/// Writes out the `law = "..."` of an `[[interaction]]` table as its four roles, so that one
+/// role can be changed while the others stay the preset's; a table without `law` is left as
+/// it is. `what` names the interaction in the error for an unknown law.
+pub fn expand_preset(entry: &mut toml::Table, what: &str) -> Result<(), String> {
+    let Some(law) = entry.remove("law") else {
+        return Ok(());
+    };
+    let name = law.as_str().unwrap_or("");
+    let Some(preset) = preset(name) else {
+        entry.insert("law".into(), law.clone());
+        return Err(format!("{what}: unknown law \"{name}\""));
+    };
+    for (role, choice) in PRESET_ROLES.into_iter().zip([
+        preset.normal,
+        preset.adhesion,
+        preset.damping,
+        preset.tangential,
+    ]) {
+        entry.insert(role.into(), toml::Value::String(choice.into()));
+    }
+    Ok(())
+}
+
 /// Names of all registered presets, sorted.
 pub fn preset_names() -> Vec<&'static str> {
     let mut v: Vec<_> = inventory::iter::<Preset>().map(|p| p.name).collect();

@@ -71,7 +71,8 @@
 //!   replicates, through the batch runner, to results.csv, summary.csv (mean, SD, n per
 //!   point) and plots (response against a factor with ± SD bars, heat maps of the mean).
 //! - [`effects`] — physical effects a model switches on by name (air drag, a yielding soil
-//!   surface, a soil bed that compacts under a tool and one whose bonds yield, moisture, root reinforcement, hysteresis, bond damping, the film's frame rate
+//!   surface, a soil bed that compacts under a tool and one whose bonds yield, a pot whose
+//!   substrate yields, moisture, root reinforcement, hysteresis, bond damping, the film's frame rate
 //!   and the soil layer over it, a biased pot mass),
 //!   each one file that registers itself with its parameters, units, absent value and the
 //!   observables it moves, written into a scenario as the model and scenario keys it stands for.

@@ -41,9 +41,19 @@ pub struct InclineSpec {
     /// Tilt rate, degrees per second.
     #[serde(default = "default_rate")]
     pub rate_deg_s: f64,
-    /// Time the pot is given to come to rest on the level bed before the tilt, s.
+    /// Time the pot is given to come to rest on the level bed before the tilt, s: at least
+    /// this long, and on until it is at rest (`rest_speed`) or `max_settle_time` has passed.
     #[serde(default = "default_settle")]
     pub settle_time: f64,
+    /// The pot's root-mean-square particle speed below which it is at rest on the level bed,
+    /// m/s: a pot still ringing from being set down (an adhesive contact snaps it onto the
+    /// bed) walks its base past the slide distance on a slope of a degree.
+    #[serde(default = "default_rest_speed")]
+    pub rest_speed: f64,
+    /// Longest the pot is given to come to rest, s; past it the tilt begins anyway and the
+    /// summary says the pot had not come to rest (`settled_at_rest`).
+    #[serde(default = "default_max_settle")]
+    pub max_settle_time: f64,
     /// Down-slope travel of the pot's base (since the tilt began) that counts as sliding, m.
     #[serde(default = "default_slide_distance")]
     pub slide_distance: f64,
@@ -64,6 +74,12 @@ fn default_settle() -> f64 {
 fn default_slide_distance() -> f64 {
     1e-3
 }
+fn default_rest_speed() -> f64 {
+    5e-3
+}
+fn default_max_settle() -> f64 {
+    1.0
+}
 
 impl Default for InclineSpec {
     fn default() -> Self {
@@ -72,6 +88,8 @@ impl Default for InclineSpec {
             max_angle_deg: default_max(),
             rate_deg_s: default_rate(),
             settle_time: default_settle(),
+            rest_speed: default_rest_speed(),
+            max_settle_time: default_max_settle(),
             slide_distance: default_slide_distance(),
         }
     }
@@ -108,6 +126,16 @@ impl InclineSpec {
         }
         if !(self.settle_time >= 0.0 && self.settle_time.is_finite()) {
             return bad("settle_time", self.settle_time, "≥ 0 (s)");
+        }
+        if self.rest_speed.is_nan() || self.rest_speed <= 0.0 {
+            return bad("rest_speed", self.rest_speed, "a speed > 0 (m/s)");
+        }
+        if !(self.max_settle_time >= self.settle_time && self.max_settle_time.is_finite()) {
+            return bad(
+                "max_settle_time",
+                self.max_settle_time,
+                "a time ≥ settle_time (s)",
+            );
         }
         if !(self.slide_distance > 0.0 && self.slide_distance.is_finite()) {
             return bad("slide_distance", self.slide_distance, "a distance > 0 (m)");
@@ -315,6 +343,27 @@ fn mean_along(w: &World, ids: &[u32]) -> (f64, f64) {
     }
 }
 
+/// Steps between two looks at whether the pot has come to rest on the level bed.
+const REST_CHECK_EVERY: u64 = 100;
+
+/// Root-mean-square speed of the particles `chosen` picks by id (mass-weighted: the speed of
+/// their kinetic energy).
+fn rms_speed(world: &World, chosen: impl Fn(u32) -> bool) -> f64 {
+    let p = &world.particles;
+    let (mut energy, mut mass) = (0.0, 0.0);
+    for k in 0..p.len() {
+        if chosen(p.id[k]) {
+            energy += p.mass[k] * p.velocity[k].length_squared();
+            mass += p.mass[k];
+        }
+    }
+    if mass > 0.0 {
+        (energy / mass).sqrt()
+    } else {
+        0.0
+    }
+}
+
 /// Steps between two looks for the onset of sliding or tipping.
 const ONSET_CHECK_EVERY: u64 = 20;
 
@@ -343,19 +392,33 @@ impl Experiment for Tilt<'_> {
             ..
         } = assembly;
         let g = world.config.gravity.length();
-        // Set down and come to rest on the level bed.
-        let settle_steps = (tilt.settle_time / ts.dt).ceil() as u64;
-        for k in 0..settle_steps {
+        let is_pot = |id: u32| id >= n_soil;
+        // Set down and come to rest on the level bed: the settle time at least, then on
+        // until the pot is at rest, up to the longest settle time.
+        let min_settle_steps = (tilt.settle_time / ts.dt).ceil() as u64;
+        let max_settle_steps = (tilt.max_settle_time / ts.dt).ceil() as u64;
+        let mut settle_steps = 0;
+        let mut at_rest = false;
+        while settle_steps < max_settle_steps {
             world
                 .step()
                 .map_err(|e| RunError::Unstable(format!("{}: {e}", self.scenario.origin)))?;
-            if k % 500 == 499 && interrupted() {
+            settle_steps += 1;
+            if settle_steps % 500 == 0 && interrupted() {
                 return Err(RunError::StoppedInSetup(
                     "the pot was coming to rest on the level bed".into(),
                 ));
             }
+            if settle_steps >= min_settle_steps && settle_steps % REST_CHECK_EVERY == 0 {
+                at_rest = rms_speed(&world, is_pot) < tilt.rest_speed;
+                if at_rest {
+                    break;
+                }
+            }
         }
-        let is_pot = |id: u32| id >= n_soil;
+        let mut facts = facts;
+        facts.insert("settled_s".into(), json!(settle_steps as f64 * ts.dt));
+        facts.insert("settled_at_rest".into(), json!(at_rest));
         // The bed becomes a rigid rough surface: every soil particle sleeps for good.
         world.put_to_sleep(|p, k| is_pot(p.id[k]));
         world.config.wake_speed = f64::INFINITY;

@@ -115,3 +115,46 @@ fn slide_angle_grows_with_pot_soil_friction_without_adhesion() {
         "slide angle {angles:?} must grow with the friction coefficient"
     );
 }
+
+#[test]
+fn an_adhesive_block_is_tilted_only_once_it_has_come_to_rest() {
+    // The block of scenarios/incline.toml on a bed with a little adhesion, its substrate
+    // yielding: set down, it snaps onto the bed and rings for several times the least settle
+    // time (in a joint calibration, tilted after 0.1 s, such blocks slid at about 1° in
+    // three runs of five). The tilt waits until it is at rest; then it holds until friction
+    // and adhesion give way.
+    let dir = temp_dir("incline-rest");
+    let model = model_with(&dir, &[("static_friction", 0.7), ("surface_energy", 0.15)]);
+    let mut doc: toml::Table = std::fs::read_to_string(&model).unwrap().parse().unwrap();
+    for bond in doc["bond"].as_array_mut().unwrap() {
+        let t = bond.as_table_mut().unwrap();
+        if t["materials"].as_array().unwrap()[0].as_str() == Some("pot") {
+            t.insert("tensile_yield".into(), toml::Value::Float(3500.0));
+            t.insert("shear_yield".into(), toml::Value::Float(3500.0));
+        }
+    }
+    std::fs::write(&model, toml::to_string(&doc).unwrap()).unwrap();
+    let run = |rest: &str| {
+        let extra = format!(
+            "height = 0.002\n[drop.soil]\nlength = 0.08\nwidth = 0.08\ndepth = 0.03\n[drop.pot]\nheight = 0.012\ntop_side = 0.02533\nbottom_side = 0.020\nmass = 0.002211\n[incline]\nstart_angle_deg = 0.0\nmax_angle_deg = 70.0\nrate_deg_s = 20.0\nsettle_time = 0.1\n{rest}"
+        );
+        let s = scenario("incline", &model, &dir.join("cache"), &extra);
+        let out = dir.join(format!("rest{}", rest.len()));
+        experiments::run(&s, &out, &RunOptions::default())
+            .unwrap()
+            .observables
+    };
+    let waited = run("");
+    eprintln!(
+        "after coming to rest: {} at {} deg (settled {} s)",
+        waited["onset"], waited["onset_or_held_angle_deg"], waited["settled_s"],
+    );
+    assert_eq!(waited["settled_at_rest"], true, "{waited:?}");
+    let settled = waited["settled_s"].as_f64().unwrap();
+    assert!(
+        settled > 0.2,
+        "it rang for longer than the least settle time: {settled}"
+    );
+    let held = waited["onset_or_held_angle_deg"].as_f64().unwrap();
+    assert!(held > 20.0, "a block at rest holds beyond 20°: {held}");
+}

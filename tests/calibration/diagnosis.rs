@@ -398,6 +398,7 @@ fn shipped_comparison_models_load_with_their_effects() {
     let scenarios = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     for name in [
         "model-bench-reduced.toml",
+        "model-bench-reduced-calibrated.toml",
         "model-transplant-reduced.toml",
         "model-transplant-reduced-compacting.toml",
         "model-transplant-reduced-yielding.toml",
@@ -414,6 +415,10 @@ fn shipped_comparison_models_load_with_their_effects() {
         ComparisonModel::load(&scenarios.join("model-transplant-reduced-yielding.toml")).unwrap();
     let effects: Vec<&str> = yielding.effects.iter().map(|e| e.schema.name).collect();
     assert_eq!(effects, ["compacting_soil", "yielding_soil"]);
+    let calibrated =
+        ComparisonModel::load(&scenarios.join("model-bench-reduced-calibrated.toml")).unwrap();
+    let effects: Vec<&str> = calibrated.effects.iter().map(|e| e.schema.name).collect();
+    assert_eq!(effects, ["yielding_pot"]);
 }
 
 #[test]

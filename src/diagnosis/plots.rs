@@ -2,7 +2,7 @@
 //! points with error bars in both directions, optionally joined, optionally with the 1:1
 //! diagonal or horizontal guide lines (z = ±2), and the ledger's error against revision.
 
-use crate::io::plot::{framed_chart, value_range, Axis, Frame, CURVE_COLOURS};
+use crate::io::plot::{framed_chart, legend_position, value_range, Axis, Frame, CURVE_COLOURS};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -139,8 +139,36 @@ pub fn points_plot(
                 )
                 .map_err(|e| fail(e.to_string()))?;
         }
+        // The legend goes where it hides the fewest marks: a joined series is its line, an
+        // unjoined one each point and the ends of its bars on their own.
+        let mut shown: Vec<Vec<(f64, f64)>> = Vec::new();
+        for s in series {
+            if s.joined {
+                shown.push(s.points.iter().map(|p| (p.x, p.y)).collect());
+            }
+            for p in &s.points {
+                for mark in [
+                    (p.x, p.y),
+                    (p.x, p.y - p.y_err),
+                    (p.x, p.y + p.y_err),
+                    (p.x - p.x_err, p.y),
+                    (p.x + p.x_err, p.y),
+                ] {
+                    shown.push(vec![mark]);
+                }
+            }
+        }
+        let labels: Vec<&str> = series.iter().map(|s| s.label.as_str()).collect();
+        let area = chart.plotting_area().dim_in_pixel();
         chart
             .configure_series_labels()
+            .position(legend_position(
+                shown.iter().map(Vec::as_slice),
+                &labels,
+                x_axis.range,
+                y_axis.range,
+                area,
+            ))
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()

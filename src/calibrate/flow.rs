@@ -715,20 +715,12 @@ fn terminal_summary(
     body(&mut out);
     if let Some(v) = verification {
         let _ = writeln!(out, "verification run {}:", v.label);
-        for r in &v.rows {
+        let aimed = v.rows.iter().map(|r| ("", "target", r));
+        let held = v.held_out.iter().map(|r| ("held out: ", "measured", r));
+        for (prefix, value, r) in aimed.chain(held) {
             let _ = writeln!(
                 out,
-                "  {} = {:.4} (target {}, relative error {:+.1} %)",
-                r.response,
-                r.simulated,
-                r.target,
-                100.0 * r.relative_error
-            );
-        }
-        for r in &v.held_out {
-            let _ = writeln!(
-                out,
-                "  held out: {} = {:.4} (measured {}, relative error {:+.1} %)",
+                "  {prefix}{} = {:.4} ({value} {}, relative error {:+.1} %)",
                 r.response,
                 r.simulated,
                 r.target,

@@ -155,10 +155,10 @@ pub fn expand_preset(entry: &mut toml::Table, what: &str) -> Result<(), String> 
     let Some(law) = entry.remove("law") else {
         return Ok(());
     };
-    let name = law.as_str().unwrap_or("");
-    let Some(preset) = preset(name) else {
-        entry.insert("law".into(), law.clone());
-        return Err(format!("{what}: unknown law \"{name}\""));
+    let Some(preset) = preset(law.as_str().unwrap_or("")) else {
+        let message = format!("{what}: unknown law {law}");
+        entry.insert("law".into(), law);
+        return Err(message);
     };
     for (role, choice) in PRESET_ROLES.into_iter().zip([
         preset.normal,

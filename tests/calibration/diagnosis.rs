@@ -398,8 +398,8 @@ fn shipped_comparison_models_load_with_their_effects() {
     let scenarios = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     for name in [
         "model-bench-reduced.toml",
-        "model-bench-reduced-calibrated.toml",
         "model-transplant-reduced.toml",
+        "model-transplant-reduced-calibrated-pot.toml",
         "model-transplant-reduced-compacting.toml",
         "model-transplant-reduced-yielding.toml",
     ] {
@@ -415,10 +415,11 @@ fn shipped_comparison_models_load_with_their_effects() {
         ComparisonModel::load(&scenarios.join("model-transplant-reduced-yielding.toml")).unwrap();
     let effects: Vec<&str> = yielding.effects.iter().map(|e| e.schema.name).collect();
     assert_eq!(effects, ["compacting_soil", "yielding_soil"]);
-    let calibrated =
-        ComparisonModel::load(&scenarios.join("model-bench-reduced-calibrated.toml")).unwrap();
-    let effects: Vec<&str> = calibrated.effects.iter().map(|e| e.schema.name).collect();
-    assert_eq!(effects, ["yielding_pot"]);
+    // The shipped bench model carries the calibrated pot's yield in its model file, not as an
+    // effect switched on, and compares the incline too.
+    let bench = ComparisonModel::load(&scenarios.join("model-bench-reduced.toml")).unwrap();
+    assert!(bench.effects.is_empty());
+    assert!(bench.experiments.iter().any(|e| e.name == "incline"));
 }
 
 #[test]

@@ -22,7 +22,8 @@ fn model_file() -> String {
         .to_string()
 }
 
-/// A short drop on the smallest bed, as a scenario file in `dir`.
+/// A short drop of a coarse pot (2 mm spheres) on the smallest bed, as a scenario file in
+/// `dir`.
 fn write_drop(dir: &Path, cache: &Path) -> PathBuf {
     let text = format!(
         r#"name = "drop-tiny"
@@ -35,6 +36,8 @@ rayleigh_fraction = 0.2
 [drop]
 height = 0.05
 cache_dir = "{}"
+[drop.pot]
+radius = 0.002
 [drop.soil]
 length = 0.07
 width = 0.07

@@ -1,15 +1,18 @@
 //! Letting the far bed sleep (`drop.soil_sleeps_beyond`) during a drop: with the sleepers
 //! 45 mm from the pot (1.5 × the bed's depth) the impact force, the film's reading, the
 //! rebound and the bounce height stay within 0.5 % of the fully live bed while a third of the
-//! bed never wakes (measured: 0.07 % at most); sleepers 10 mm away stiffen the bed enough to
-//! show.
+//! bed never wakes (measured: 0.004 % at most, 2 191 of 3 434 soil spheres woken); sleepers
+//! 10 mm away stiffen the bed enough to show (the bounce height by 16 %).
 //!
 //! At 10 % of the Rayleigh time: at 20 % this drop is chaotic (a 1 µm higher release moves
 //! the peak force by 1.7 % and the bounce height by 3 %), so no change could be held to
 //! 0.5 % there; at 10 % the same 1 µm changes nothing in the fifth digit.
 //!
-//! The pot's bonds are made strong enough that it stays whole: pieces broken off fly across
-//! the bed and rightly wake it, which would leave no far bed to compare on a bed this small.
+//! The pot's bonds are made strong enough, and their yield with them, that it stays whole:
+//! pieces broken off fly across the bed and rightly wake it, which would leave no far bed to
+//! compare on a bed this small. The pot is packed of 2 mm spheres (619 of them, where the
+//! shipped pot has 2 376 of 1.3 mm), which keeps the five drops short; what sleeping changes
+//! is at the bed, not in the pot.
 
 use dibble::experiments::{self, RunOptions};
 use dibble::scenario::Scenario;
@@ -34,8 +37,17 @@ fn scenario_of(
     let model = std::fs::read_to_string(shipped)
         .unwrap()
         .replace("tensile_strength = 7500.0", "tensile_strength = 1e6")
-        .replace("shear_strength = 7500.0", "shear_strength = 1e6");
-    assert!(model.contains("tensile_strength = 1e6") && model.contains("shear_strength = 1e6"));
+        .replace("shear_strength = 7500.0", "shear_strength = 1e6")
+        .replace("tensile_yield = 2840.0", "tensile_yield = 1e6")
+        .replace("shear_yield = 2840.0", "shear_yield = 1e6");
+    for key in [
+        "tensile_strength",
+        "shear_strength",
+        "tensile_yield",
+        "shear_yield",
+    ] {
+        assert!(model.contains(&format!("{key} = 1e6")), "{key} not set");
+    }
     std::fs::create_dir_all(dir).unwrap();
     let model_path = dir.join("pot-whole.toml");
     std::fs::write(&model_path, model).unwrap();
@@ -53,6 +65,8 @@ height = 0.35
 soil_sleeps_beyond = {sleeps_beyond}
 soil_sleeps_again_below = {sleeps_again_below}
 cache_dir = "{}"
+[drop.pot]
+radius = 0.002
 [drop.soil]
 length = 0.16
 width = 0.16
@@ -128,17 +142,22 @@ fn a_sleeping_far_bed_changes_no_observable_beyond_half_a_percent() {
         "{woken} of {soil} soil spheres woke: the far bed did not sleep"
     );
     let (change, key) = largest_change(&live, &far);
+    let (near_change, near_key) = largest_change(&live, &near);
+    eprintln!(
+        "woken {woken} of {soil}; largest change 45 mm away {:.3} % ({key}), 10 mm away {:.3} % ({near_key})",
+        100.0 * change,
+        100.0 * near_change
+    );
     assert!(
         change < 0.005,
         "sleepers 45 mm away moved {key} by {:.2} %",
         100.0 * change
     );
     // The comparison can see a fixed boundary: one a third as far away does show.
-    let (change, key) = largest_change(&live, &near);
     assert!(
-        change > 0.005,
-        "sleepers 10 mm away changed nothing beyond 0.5 % (largest: {key}, {:.2} %)",
-        100.0 * change
+        near_change > 0.005,
+        "sleepers 10 mm away changed nothing beyond 0.5 % (largest: {near_key}, {:.2} %)",
+        100.0 * near_change
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -166,15 +185,17 @@ fn apexes(out: &Path) -> Vec<f64> {
 /// (`drop.soil_sleeps_again_below`): the bed under the rebounding pot sleeps while the pot is
 /// in the air and wakes as it comes down. Below 2 mm/s the second rebound, the first thing
 /// this can change, stays within 0.5 % of the run with the woken bed kept awake (measured:
-/// +0.03 %; a release 1 µm higher moves it by 0.2 %, and what follows the second landing,
-/// the pot tumbling, is a draw), while far less of the bed is awake on average. Below
-/// 5 mm/s it moved by +0.29 %, below 1 cm/s by −0.58 %: the bed still rings that fast.
+/// +0.16 %, 482 of the 3 434 soil spheres awake on average against 2 358; what follows the
+/// second landing, the pot tumbling, is a draw). With the shipped pot's 1.3 mm spheres it
+/// moved by +0.03 % (a release 1 µm higher moves it by 0.2 %), below 5 mm/s by +0.29 % and
+/// below 1 cm/s by −0.58 %: the bed still rings that fast. The coarse, elastic pot rebounds
+/// higher than the shipped one, so the run goes on to 0.6 s for its second rebound.
 #[test]
 fn soil_put_back_to_sleep_changes_no_observable_beyond_half_a_percent() {
     let dir = std::env::temp_dir().join(format!("dibble-sleep-again-{}", std::process::id()));
     let run = |again: f64| {
         let out = dir.join(format!("again-{again}"));
-        let mut s = scenario_of("drop", 0.45, 0.045, again, &dir);
+        let mut s = scenario_of("drop", 0.6, 0.045, again, &dir);
         s.spec.output.series_interval = 1e-5;
         let o = experiments::run(&s, &out, &RunOptions::default())
             .unwrap()

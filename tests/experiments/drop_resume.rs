@@ -27,6 +27,9 @@ depth = 0.018
 frame_rate_hz = 700.0
 sampling = "exposure"
 seed = 3
+[guards]
+# As the shipped drop's: the yielding pot compacts at the impact.
+max_overlap_ratio = 0.8
 [output]
 frame_interval = 0.0
 series_interval = 0.0005

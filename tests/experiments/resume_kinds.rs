@@ -173,6 +173,9 @@ depth = 0.018
 frame_rate_hz = 700.0
 [series]
 heights = [0.05, 0.1]
+[guards]
+# As the shipped drop's: the yielding pot compacts at the impact.
+max_overlap_ratio = 0.8
 [output]
 frame_interval = 0.01
 series_interval = 0.001

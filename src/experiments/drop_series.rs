@@ -304,6 +304,16 @@ fn run_series(
     let time_step = time_step.ok_or("drop series: no drop reported its time step")?;
     let wall_seconds = started.elapsed().as_secs_f64();
     let mut obs = serde_json::Map::new();
+    // Each drop's numbers also as `h<mm>.<observable>`, so that a study or a calibration over
+    // a series reads them as it reads any run's (`h350.film_reading_n`).
+    for row in &rows {
+        let mm = row["height_mm"].as_f64().unwrap_or(f64::NAN);
+        for (key, value) in row.as_object().into_iter().flatten() {
+            if key != "height_mm" && value.is_number() {
+                obs.insert(format!("h{mm}.{key}"), value.clone());
+            }
+        }
+    }
     obs.insert("drops".into(), json!(rows));
     let label = scenario.label();
     Ok(Summary {

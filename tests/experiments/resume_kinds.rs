@@ -183,6 +183,19 @@ series_interval = 0.001
     );
     let whole_out = dir.join("whole");
     let whole = experiments::run(&s, &whole_out, &RunOptions::default()).unwrap();
+    // Each drop's numbers are also flat observables, as a study reads them.
+    let drops = whole.observables["drops"].as_array().unwrap();
+    assert_eq!(drops.len(), 2);
+    for d in drops {
+        let mm = d["height_mm"].as_f64().unwrap();
+        for key in ["film_reading_n", "impact_force_peak_n", "matrix_loss_pct"] {
+            assert_eq!(
+                whole.observables[&format!("h{mm}.{key}")],
+                d[key],
+                "h{mm}.{key}"
+            );
+        }
+    }
     let out = dir.join("cut");
     let control = RunControl {
         stop_after_step: Some(150),

@@ -226,6 +226,7 @@ fn run_series(
     };
     let records = run_sweep(scenario, out, &requests, &table, options, control)?;
     let mut rows = Vec::new();
+    let mut flat = serde_json::Map::new();
     let mut csv_text = String::from(
         "height_mm,impact_force_peak_n,impact_force_sensor_n,impact_force_sensor_phase_mean_n,matrix_loss_pct,restitution,measured_n,relative_error_pct,run_dir\n",
     );
@@ -256,7 +257,7 @@ fn run_series(
             m.map_or(String::new(), |v| v.to_string()),
             error.map_or(String::new(), |v| format!("{v:.2}")),
         ));
-        rows.push(json!({
+        let row = json!({
             "height_mm": mm,
             "impact_force_peak_n": get("impact_force_peak_n"),
             "impact_force_sensor_n": get("impact_force_sensor_n"),
@@ -266,7 +267,15 @@ fn run_series(
             "measured_n": m,
             "relative_error_pct": error,
             "run_dir": run_dir,
-        }));
+        });
+        // Each drop's numbers also as `h<mm>.<observable>`, so that a study or a calibration
+        // over a series reads them as it reads any run's (`h350.film_reading_n`).
+        for (key, value) in row.as_object().into_iter().flatten() {
+            if key != "height_mm" && value.is_number() {
+                flat.insert(format!("h{mm}.{key}"), value.clone());
+            }
+        }
+        rows.push(row);
         steps += record.steps;
         particles = record.particles;
         time_step = read_time_step(&dir.output_dir(&record.hash)).or(time_step);
@@ -303,17 +312,7 @@ fn run_series(
     )?;
     let time_step = time_step.ok_or("drop series: no drop reported its time step")?;
     let wall_seconds = started.elapsed().as_secs_f64();
-    let mut obs = serde_json::Map::new();
-    // Each drop's numbers also as `h<mm>.<observable>`, so that a study or a calibration over
-    // a series reads them as it reads any run's (`h350.film_reading_n`).
-    for row in &rows {
-        let mm = row["height_mm"].as_f64().unwrap_or(f64::NAN);
-        for (key, value) in row.as_object().into_iter().flatten() {
-            if key != "height_mm" && value.is_number() {
-                obs.insert(format!("h{mm}.{key}"), value.clone());
-            }
-        }
-    }
+    let mut obs = flat;
     obs.insert("drops".into(), json!(rows));
     let label = scenario.label();
     Ok(Summary {

@@ -25,6 +25,10 @@ fn parse(text: &str) -> Scenario {
     .expect("valid scenario")
 }
 
+/// A coarse pot (2 mm spheres, about a third of the shipped 1.3 mm pot's): the trends and the
+/// bookkeeping these tests check do not need the fine packing, and it runs five times faster.
+const COARSE_POT: &str = "[drop.pot]\nradius = 0.002\n";
+
 fn scenario_text(height: f64, cache: &Path, extra: &str) -> String {
     format!(
         r#"
@@ -39,7 +43,7 @@ rayleigh_fraction = 0.2
 height = {height}
 cache_dir = "{}"
 {extra}
-[drop.soil]
+{COARSE_POT}[drop.soil]
 length = 0.07
 width = 0.07
 depth = 0.024
@@ -99,8 +103,10 @@ fn a_whole_seedling_lands_harder_than_its_pot_and_its_shoot_is_not_weighed_as_ma
     let cache = dir.join("cache");
     let pot = 357.0 * 42e-6;
     let shoot = 0.005;
+    // The shipped 1.3 mm pot: the coarse one carries the shoot on too few anchor spheres to
+    // pass its mass on to the first peak (1.04× instead of 1.1–1.2×).
     let run = |name: &str, extra: &str| {
-        let s = scenario_with(0.25, &cache, extra);
+        let s = parse(&scenario_text(0.25, &cache, extra).replace(COARSE_POT, ""));
         experiments::run(&s, &dir.join(name), &RunOptions::default()).unwrap()
     };
     let alone = run("pot", "");
@@ -189,7 +195,7 @@ fn a_film_at_100_hz_reads_what_the_impulse_allows_not_the_peak() {
     );
     // The reading stays at the ceiling and well below the true peak: the impulse per frame
     // sets it. The ceiling bounds the net force; the film senses compression only, and the
-    // pot's adhesion to the soil (γ 1.07 J/m²) adds the compression that balances its pull,
+    // pot's adhesion to the soil (its γ) adds the compression that balances its pull,
     // hence 2 % of room (the reading comes within 0.1 % of the ceiling here).
     assert!(
         reading <= 1.02 * ceiling,

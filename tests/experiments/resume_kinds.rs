@@ -165,6 +165,9 @@ rayleigh_fraction = 0.2
 [drop]
 height = 0.1
 cache_dir = "CACHE"
+# A coarse pot (2 mm spheres): resuming bit for bit does not need the fine packing.
+[drop.pot]
+radius = 0.002
 [drop.soil]
 length = 0.05
 width = 0.05

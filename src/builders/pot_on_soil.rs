@@ -452,7 +452,8 @@ pub fn estimated_soil_particles(
             let fraction = soil
                 .compaction
                 .as_ref()
-                .map_or(LOOSE_PACKING, |c| c.target_bulk_density / soil_density);
+                .and_then(|c| c.target_bulk_density)
+                .map_or(LOOSE_PACKING, |t| t / soil_density);
             let sphere = 4.0 / 3.0 * std::f64::consts::PI * soil.radius.powi(3);
             (fraction * soil.length * soil.width * soil.depth / sphere).ceil() as usize
         }

@@ -43,6 +43,14 @@
 //! Walls and the floor loosen the layers next to them, so a small bin packs looser than the
 //! study's, with or without compaction.
 //!
+//! # Compaction to refusal
+//! Without a target ([`CompactionSpec::target_bulk_density`] left out) the bed is pressed
+//! the same way, in one round, until it stops densifying with the friction at its floor (0.1 s
+//! more under the lid gains less than 0.001 in φ): a preparation rather than a density, so a
+//! bin of any size gets the same treatment and packs as dense as its walls let it, as a hand
+//! compaction by a fixed routine would. The floor sets how far it goes: in the study's bin
+//! eased to nothing the bed refuses at φ ≈ 0.613.
+//!
 //! # Formed elastic
 //! A bed is formed with the soil's contact with itself elastic (Hertz, [`forming_model`])
 //! whatever normal law the model gives it: pouring, settling and pressing are the way to a
@@ -204,12 +212,16 @@ impl std::fmt::Debug for SoilBedSpec {
     }
 }
 
-/// Compaction of the settled pour to a target bulk density (see the module notes).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+/// Compaction of the settled pour, to a target bulk density or to refusal (see the module
+/// notes).
+#[derive(Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct CompactionSpec {
     /// Bulk density to reach, kg/m³: the bed's solid fraction times the particle density.
-    pub target_bulk_density: f64,
+    /// Without it the bed is pressed to refusal: with the friction at `friction_floor` until
+    /// it stops densifying, whatever density that is in its bin.
+    #[serde(default)]
+    pub target_bulk_density: Option<f64>,
     /// How far the built bed's solid fraction may end from the target's.
     #[serde(default = "default_tolerance")]
     pub tolerance: f64,
@@ -226,6 +238,24 @@ pub struct CompactionSpec {
     /// Longest time under the lid, all rounds together, s.
     #[serde(default = "default_compaction_time")]
     pub max_time: f64,
+}
+
+// Written out: a bed's cache recipe holds this text, and a bed compacted to a target must
+// keep the text (and so the cached snapshot) it had before a target became optional.
+impl std::fmt::Debug for CompactionSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mut d = f.debug_struct("CompactionSpec");
+        match self.target_bulk_density {
+            Some(target) => d.field("target_bulk_density", &target),
+            None => d.field("to_refusal", &true),
+        };
+        d.field("tolerance", &self.tolerance)
+            .field("lid_pressure", &self.lid_pressure)
+            .field("ramp_time", &self.ramp_time)
+            .field("friction_floor", &self.friction_floor)
+            .field("max_time", &self.max_time)
+            .finish()
+    }
 }
 
 fn default_tolerance() -> f64 {
@@ -245,7 +275,7 @@ impl CompactionSpec {
     /// A compaction to `target_bulk_density` (kg/m³) with the default settings.
     pub fn to(target_bulk_density: f64) -> Self {
         Self {
-            target_bulk_density,
+            target_bulk_density: Some(target_bulk_density),
             tolerance: default_tolerance(),
             lid_pressure: default_lid_pressure(),
             ramp_time: default_ramp_time(),
@@ -306,12 +336,14 @@ impl SoilBedSpec {
         let Some(c) = &self.compaction else {
             return Ok(());
         };
-        if !(c.target_bulk_density > 0.0 && c.target_bulk_density.is_finite()) {
-            return bad(
-                "compaction.target_bulk_density",
-                c.target_bulk_density,
-                "a bulk density > 0 (kg/m³): solid fraction × particle density",
-            );
+        if let Some(target) = c.target_bulk_density {
+            if !(target > 0.0 && target.is_finite()) {
+                return bad(
+                    "compaction.target_bulk_density",
+                    target,
+                    "a bulk density > 0 (kg/m³): solid fraction × particle density",
+                );
+            }
         }
         if !(c.tolerance > 0.0 && c.tolerance <= 0.05) {
             return bad(
@@ -367,10 +399,12 @@ pub struct SoilBedReport {
 /// What a compaction reached.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct CompactionReport {
-    /// The target, kg/m³.
-    pub target_bulk_density: f64,
+    /// The target, kg/m³ (none: pressed to refusal).
+    #[serde(default)]
+    pub target_bulk_density: Option<f64>,
     /// The target as a solid fraction.
-    pub target_fraction: f64,
+    #[serde(default)]
+    pub target_fraction: Option<f64>,
     /// Solid fraction below the bed depth as poured and settled, before compaction.
     pub poured_fraction: f64,
     /// Solid fraction below the bed depth after the lid was lifted and the bed settled.
@@ -404,16 +438,18 @@ pub fn build(
         .ok_or_else(|| format!("soil bed: material '{}' is not in the model", spec.material))?;
     let mat = table.material(m).clone();
     spec.validate("").map_err(|e| format!("soil bed: {e}"))?;
+    // The compaction and its target as a solid fraction (none: to refusal).
     let target = match &spec.compaction {
         Some(c) => {
-            let fraction = c.target_bulk_density / mat.density;
-            if fraction >= RANDOM_CLOSE_PACKING {
-                return Err(format!(
-                    "soil bed: key 'compaction.target_bulk_density': found {} kg/m³ (solid fraction {fraction:.3} of the {} kg/m³ spheres), expected less than {:.0} kg/m³ (random close packing, {RANDOM_CLOSE_PACKING})",
-                    c.target_bulk_density,
-                    mat.density,
-                    RANDOM_CLOSE_PACKING * mat.density
-                ));
+            let fraction = c.target_bulk_density.map(|t| t / mat.density);
+            if let (Some(t), Some(fraction)) = (c.target_bulk_density, fraction) {
+                if fraction >= RANDOM_CLOSE_PACKING {
+                    return Err(format!(
+                        "soil bed: key 'compaction.target_bulk_density': found {t} kg/m³ (solid fraction {fraction:.3} of the {} kg/m³ spheres), expected less than {:.0} kg/m³ (random close packing, {RANDOM_CLOSE_PACKING})",
+                        mat.density,
+                        RANDOM_CLOSE_PACKING * mat.density
+                    ));
+                }
             }
             Some((c, fraction))
         }
@@ -512,15 +548,16 @@ pub fn build(
         (Some((c, fraction)), Some(k)) => {
             settle_time_s += k.release_time;
             came_to_rest &= k.rested;
-            if (packing_fraction - fraction).abs() > c.tolerance {
-                return Err(format!(
-                    "soil bed: key 'compaction.target_bulk_density': {:.1} kg/m³ (solid fraction {fraction:.3} ± {}) not reached: the bed compacted to {:.3} below {:.1} mm, and after the trim and the last settling it is at {packing_fraction:.3} ({:.0} kg/m³); a longer compaction.ramp_time presses more gently",
-                    c.target_bulk_density,
-                    c.tolerance,
-                    k.compacted,
-                    spec.depth * 1e3,
-                    packing_fraction * mat.density
-                ));
+            if let (Some(t), Some(fraction)) = (c.target_bulk_density, fraction) {
+                if (packing_fraction - fraction).abs() > c.tolerance {
+                    return Err(format!(
+                        "soil bed: key 'compaction.target_bulk_density': {t:.1} kg/m³ (solid fraction {fraction:.3} ± {}) not reached: the bed compacted to {:.3} below {:.1} mm, and after the trim and the last settling it is at {packing_fraction:.3} ({:.0} kg/m³); a longer compaction.ramp_time presses more gently",
+                        c.tolerance,
+                        k.compacted,
+                        spec.depth * 1e3,
+                        packing_fraction * mat.density
+                    ));
+                }
             }
             Some(CompactionReport {
                 target_bulk_density: c.target_bulk_density,
@@ -545,13 +582,15 @@ pub fn build(
             k.poured_fraction,
             spec.depth * 1e3,
             target.map_or(0.0, |(c, _)| c.tolerance),
-            k.target_fraction,
-            k.target_bulk_density
+            k.target_fraction.unwrap_or(f64::NAN),
+            k.target_bulk_density.unwrap_or(f64::NAN)
         ),
         Some(k) => format!(
-            ", compacted it towards {:.1} kg/m³ (solid fraction {:.3}) under a lid held at {:.0} Pa while the soil's friction and rolling resistance were eased to {:.2} of the model's ({} round{} of pressing, then lifting the lid and settling: {:.2} s under the lid, {:.2} s settling{}): solid fraction below {:.1} mm {:.3} → {:.3}",
-            k.target_bulk_density,
-            k.target_fraction,
+            ", compacted it {} under a lid held at {:.0} Pa while the soil's friction and rolling resistance were eased to {:.2} of the model's ({} round{} of pressing, then lifting the lid and settling: {:.2} s under the lid, {:.2} s settling{}): solid fraction below {:.1} mm {:.3} → {:.3}",
+            match (k.target_bulk_density, k.target_fraction) {
+                (Some(t), Some(f)) => format!("towards {t:.1} kg/m³ (solid fraction {f:.3})"),
+                _ => "to refusal (until it stopped densifying)".into(),
+            },
             k.lid_pressure_pa,
             k.friction_scale,
             k.rounds,
@@ -692,13 +731,14 @@ struct Compacted {
 }
 
 /// Presses the settled pour in `world` under a servo-held lid while easing the soil's
-/// friction, until its solid fraction below the bed depth reaches `target` (see the module
-/// notes); returns with the model's friction back, the lid parked and the bed at rest.
+/// friction, until its solid fraction below the bed depth reaches `target`, or, without one,
+/// until it stops densifying with the friction at its floor (see the module notes); returns
+/// with the model's friction back, the lid parked and the bed at rest.
 fn compact(
     world: &mut World,
     spec: &SoilBedSpec,
     c: &CompactionSpec,
-    target: f64,
+    target: Option<f64>,
     m: u16,
     rest_energy: f64,
     stop: &dyn Fn() -> bool,
@@ -708,7 +748,6 @@ fn compact(
         solid_volume(&lying_below(w, spec.depth)) / (spec.length * spec.width * spec.depth)
     };
     let poured = fraction(world);
-    let (low, high) = (target - c.tolerance, target + c.tolerance);
     let mut done = Compacted {
         poured,
         compacted: poured,
@@ -718,10 +757,14 @@ fn compact(
         scale: 1.0,
         rested: true,
     };
+    // To refusal: one round, pressed until the plateau check below ends it.
+    let refusal = target.is_none();
+    let target = target.unwrap_or(1.0);
+    let (low, high) = (target - c.tolerance, target + c.tolerance);
     if poured > high {
         return Err(format!(
-            "soil bed: key 'compaction.target_bulk_density': found {} kg/m³ (solid fraction {target:.3}), but the poured bed is denser already: solid fraction {poured:.3} ({:.0} kg/m³) below {:.1} mm; compaction only densifies, so ask for at least {:.0} kg/m³ or leave compaction out",
-            c.target_bulk_density,
+            "soil bed: key 'compaction.target_bulk_density': found {:.1} kg/m³ (solid fraction {target:.3}), but the poured bed is denser already: solid fraction {poured:.3} ({:.0} kg/m³) below {:.1} mm; compaction only densifies, so ask for at least {:.0} kg/m³ or leave compaction out",
+            target * density,
             poured * density,
             spec.depth * 1e3,
             (poured - c.tolerance) * density
@@ -812,6 +855,9 @@ fn compact(
         done.release_time += t;
         done.rested &= rested;
         done.compacted = fraction(world);
+        if refusal {
+            return Ok(done);
+        }
         // The trim keeps just the spheres counted here, so this is the built bed's fraction:
         // within half the tolerance is done; otherwise another round gets nearer (and a bed
         // short by less than the tolerance is taken when no round is left).
@@ -825,7 +871,7 @@ fn compact(
     }
     Err(format!(
         "soil bed: key 'compaction.target_bulk_density': {:.1} kg/m³ (solid fraction {target:.3} ± {}) not reached: {} round{} of pressing at {:.0} Pa with the friction eased to {:.2} of the model's, {:.2} s under the lid, left the bed at solid fraction {:.3} ({:.0} kg/m³) below {:.1} mm{}",
-        c.target_bulk_density,
+        target * density,
         c.tolerance,
         done.rounds,
         if done.rounds == 1 { "" } else { "s" },

@@ -1,6 +1,7 @@
-//! Compaction of the soil bed to a target bulk density, on a small bin (60 × 60 × 30 mm,
+//! Compaction of the soil bed to a target bulk density or to refusal, on a small bin (60 × 60 × 30 mm,
 //! R = 3 mm: about 500 spheres, so each build takes seconds): a reachable target is met
-//! within its tolerance while the same bin poured alone stays looser; a target the bin
+//! within its tolerance while the same bin poured alone stays looser; pressed to refusal it
+//! packs denser the more its friction is eased; a target the bin
 //! cannot pack to, one looser than the pour, and bad settings are errors naming the key;
 //! an interrupt during compaction ends the build with the builder's stop error.
 
@@ -86,6 +87,45 @@ fn compaction_meets_its_target_where_pouring_alone_stays_looser() {
 }
 
 #[test]
+fn pressed_to_refusal_a_bin_packs_as_its_friction_floor_allows_and_no_denser() {
+    // Without a target the lid presses until the bed stops densifying: the same preparation
+    // in any bin, whatever density that bin packs to. The eased friction decides how far.
+    let table = table();
+    let (_, poured) = soil::build(&small_bin(None), &table, &|| false).unwrap();
+    let to_refusal = |floor: f64| {
+        let c = CompactionSpec {
+            target_bulk_density: None,
+            friction_floor: floor,
+            ..CompactionSpec::to(0.0)
+        };
+        soil::build(&small_bin(Some(c)), &table, &|| false)
+            .unwrap()
+            .1
+    };
+    let (frictionless, rough) = (to_refusal(0.0), to_refusal(0.5));
+    let (phi0, phi_rough, phi_smooth) = (
+        poured.packing_fraction,
+        rough.packing_fraction,
+        frictionless.packing_fraction,
+    );
+    println!("poured {phi0:.4}, to refusal at 0.5 of the friction {phi_rough:.4}, at none {phi_smooth:.4}");
+    assert!(
+        phi_smooth > phi_rough + 0.01 && phi_rough > phi0,
+        "poured {phi0:.4}, friction eased to 0.5: {phi_rough:.4}, to 0: {phi_smooth:.4}"
+    );
+    // The bin's walls keep it below what the target test above found it could not reach.
+    assert!(phi_smooth < 0.60, "{phi_smooth}");
+    let k = frictionless.compaction.as_ref().unwrap();
+    assert!(k.target_bulk_density.is_none() && k.target_fraction.is_none());
+    assert_eq!(k.rounds, 1, "{k:?}");
+    assert!(
+        frictionless.how.contains("to refusal"),
+        "{}",
+        frictionless.how
+    );
+}
+
+#[test]
 fn a_target_the_bin_cannot_pack_to_is_an_error_saying_what_was_reached() {
     let e = build_err(&small_bin(Some(CompactionSpec::to(0.60 * DENSITY))));
     for words in [
@@ -116,16 +156,16 @@ fn bad_settings_are_errors_naming_the_key() {
     };
     let cases: [(SoilBedSpec, &str); 9] = [
         (
-            with(&|c| c.target_bulk_density = -800.0),
+            with(&|c| c.target_bulk_density = Some(-800.0)),
             "'compaction.target_bulk_density': found -800",
         ),
         (
-            with(&|c| c.target_bulk_density = f64::NAN),
+            with(&|c| c.target_bulk_density = Some(f64::NAN)),
             "'compaction.target_bulk_density': found NaN",
         ),
         // Solid fraction 0.65: past random close packing.
         (
-            with(&|c| c.target_bulk_density = 943.8),
+            with(&|c| c.target_bulk_density = Some(943.8)),
             "random close packing",
         ),
         (with(&|c| c.tolerance = 0.0), "'compaction.tolerance'"),
@@ -191,6 +231,19 @@ fn scenario_files_take_a_compaction_and_check_it() {
     .err()
     .unwrap();
     assert!(e.contains("pressure"), "{e}");
+    // Without a target: to refusal.
+    let s = Scenario::from_str(&text("friction_floor = 0.02"), "c.toml", dir, None).unwrap();
+    let c = s
+        .settings_as::<dibble::experiments::drop::DropSettings>()
+        .unwrap()
+        .drop
+        .assembly
+        .soil
+        .compaction
+        .clone()
+        .unwrap();
+    assert_eq!(c.target_bulk_density, None);
+    assert_eq!(c.friction_floor, 0.02);
     // The shipped compacted scenario loads.
     Scenario::load(&dir.join("scenarios/drop-350mm-compacted.toml")).unwrap();
 }

@@ -38,8 +38,9 @@
 //! - [`model`] — reads a model file (materials, interactions, bonds) into a material table
 //!   and bond parameters, naming the contact sub-models through the registry.
 //! - [`builders`] — the assemblies experiments start from: soil beds (poured, settled,
-//!   trimmed, compacted to a bulk density; formed elastic whatever the soil's law) and pots
-//!   (filled into the cell's frustum), cached as snapshots keyed by a hash of their recipe;
+//!   trimmed, compacted to a bulk density or to refusal; formed elastic whatever the soil's
+//!   law) and pots (filled into the cell's frustum), cached as snapshots keyed by a hash of
+//!   their recipe;
 //!   [`builders::pot_on_soil`] puts a bonded pot, or a whole seedling (its shoot as mass on
 //!   the root ball), over a bonded bed.
 //! - [`instruments`] — virtual measuring devices fed with simulated loads: the pressure film

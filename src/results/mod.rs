@@ -8,10 +8,12 @@
 //! whose conditions match (a drop's `height_mm`): the film's reading (mean over frame phases)
 //! beside the measured impact force, the matrix loss, the restitution beside the measured
 //! range, the static friction of the incline. A measured range `lo-hi` is met when the
-//! simulated value lies in it. The plan's comparisons add `dibble compare` reports, and its
+//! simulated value lies in it. The plan's comparisons add `dibble compare` reports, its
+//! studies their replicates' means beside the measurements ([`studies`]), and its
 //! `[cluster]` table the Slurm section ([`cluster`], measured anew each time, not cached).
 
 pub mod cluster;
+mod studies;
 
 use crate::batch::overrides::BaseScenario;
 use crate::batch::results::{ResultRow, ResultsTable};
@@ -37,6 +39,11 @@ pub struct ResultsPlan {
     /// into the document (runs kept in `<out>/compare-<model name>/`).
     #[serde(default)]
     pub compare: Vec<ComparePlan>,
+    /// Studies (`dibble study` files, relative to the plan file) whose replicates are set
+    /// beside the measurements as mean ± SD ([`studies`]; runs kept in
+    /// `<out>/<study name>/`).
+    #[serde(default)]
+    pub studies: Vec<String>,
     /// The Slurm section: a calibration run locally and through the Slurm controller that
     /// answers here, measured anew each time ([`cluster`]).
     #[serde(default)]
@@ -308,6 +315,14 @@ pub fn write_results(
     let records = report.records()?;
     let mut text = document(&plan, &requests, &records, &measured);
     text.push_str(&comparisons(&plan, out, progress, control)?);
+    text.push_str(&studies::section(
+        &plan.base_dir,
+        &plan.studies,
+        &plan.base_dir.join(&plan.measurements),
+        out,
+        progress,
+        control,
+    )?);
     if let Some(c) = &plan.cluster {
         text.push_str(&cluster::section(&plan.base_dir, c, out));
     }

@@ -97,7 +97,8 @@ pub(super) fn section(
     Ok(text)
 }
 
-/// The measured row a study's `response` is read against: same kind, same drop height.
+/// The measured row a study's `response` is read against: same kind (a drop's rebound is
+/// the bounce test's, the same drop with its rebound tracked), same drop height.
 fn measured_for<'a>(
     measured: &'a [Measured],
     kind: &str,
@@ -105,7 +106,7 @@ fn measured_for<'a>(
     response: &str,
 ) -> Option<&'a Measured> {
     measured.iter().find(|m| {
-        m.experiment == kind
+        (m.experiment == kind || (kind == "drop" && m.experiment == "bounce"))
             && simulated_name(&m.observable) == Some(response)
             && match (m.condition.get("height_mm"), height_mm) {
                 (Some(h), Some(mm)) => h.parse::<f64>().ok() == Some(mm),

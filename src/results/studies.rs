@@ -84,7 +84,9 @@ pub(super) fn section(
                         .as_ref()
                         .and_then(standard_error)
                         .map_or("—".into(), |se| fmt(Some(se), "")),
-                    m.map_or("—".into(), |m| format!("{} {}", show(m.value), m.unit)),
+                    m.map_or("—".into(), |m| format!("{} {}", show(m.value), m.unit)
+                        .trim_end()
+                        .to_string()),
                     match (stats, m) {
                         (Some(s), Some(m)) => verdict(s, m.value),
                         _ => "—".into(),

@@ -23,7 +23,7 @@ use std::time::Duration;
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"DIBBLECK";
 /// Version of the layout; a checkpoint of another version is refused.
-pub const FORMAT_VERSION: u32 = 8;
+pub const FORMAT_VERSION: u32 = 9;
 /// How many checkpoints a run keeps.
 pub const KEEP: usize = 2;
 

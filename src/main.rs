@@ -326,6 +326,20 @@ fn report(summary: &Summary, out: &Path) {
         summary.particle_steps_per_second / 1e6,
         summary.threads
     );
+    if let Some(s) = &summary.substeps {
+        println!(
+            "  adaptive step: {} of {} steps split, {:.3} sub-steps a step on average, at most {}{}",
+            s.split_steps,
+            s.steps,
+            s.mean(),
+            s.most,
+            if s.capped_steps > 0 {
+                format!(" ({} steps capped by time.max_substeps)", s.capped_steps)
+            } else {
+                String::new()
+            }
+        );
+    }
     for (k, v) in &summary.observables {
         println!("  {k} = {v}");
     }

@@ -192,6 +192,9 @@ pub struct Summary {
     /// Where the stepping time went (wall clock; not an observable: it varies run to run).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub step_timings: Option<StepTimings>,
+    /// How the adaptive step split the steps (absent without one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub substeps: Option<crate::dem::world::SubstepStats>,
 }
 
 /// Which run a summary is of: the scenario's name, kind and seed.
@@ -246,6 +249,7 @@ impl Summary {
             walls: WallReport::all(world),
             setup_wall_seconds: facts.setup_wall_seconds,
             step_timings: Some(world.timings),
+            substeps: world.config.adaptive.map(|_| world.substep_stats),
         }
     }
 }

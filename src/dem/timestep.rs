@@ -68,6 +68,9 @@ pub struct TimeStepReport {
     /// The slow forces of multiple time stepping, if on.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub slow: Option<SlowStepReport>,
+    /// The adaptive sub-stepping, if on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adaptive: Option<crate::dem::world::AdaptiveStep>,
 }
 
 /// The slow forces of a multiple-time-stepping run (see [`crate::dem::slow`]).

@@ -49,6 +49,8 @@ pub mod guards;
 mod sleep;
 pub use sleep::Proximity;
 mod state;
+mod substeps;
+pub use substeps::{AdaptiveStep, ContactPace, PaceElastic, SubstepStats};
 
 /// Settings of a world that are not particles, materials or walls.
 #[derive(Clone, Debug)]
@@ -73,6 +75,9 @@ pub struct WorldConfig {
     /// Multiple time stepping: the forces between particles of slow materials evaluated
     /// every few steps only (see [`SlowForces`]; `None`: every force every step).
     pub slow_forces: Option<SlowForces>,
+    /// Adaptive sub-stepping: a step split while a quick contact is under way (see
+    /// [`AdaptiveStep`]; `None`: every step whole).
+    pub adaptive: Option<AdaptiveStep>,
 }
 
 impl Default for WorldConfig {
@@ -87,6 +92,7 @@ impl Default for WorldConfig {
             wake_speed: 0.05,
             guards: GuardConfig::default(),
             slow_forces: None,
+            adaptive: None,
         }
     }
 }
@@ -206,11 +212,38 @@ struct PairContext<'a> {
     slow: SlowPass<'a>,
     slow_velocity: &'a [Vec3],
     slow_omega: &'a [Vec3],
+    /// E* and stiffening per material pair for the contacts' paces (empty: not noted).
+    paces: &'a [PaceElastic],
+    /// How far ahead, s, a pair about to touch counts as an impact.
+    lookahead: f64,
 }
 
 impl PairContext<'_> {
+    /// The impact pace of the pair (i, j), `d` and `dist2` apart centre to centre, if it
+    /// closes its gap within one step (nothing otherwise).
+    #[inline]
+    fn approach_pace(&self, i: usize, j: usize, d: Vec3, dist2: f64) -> ContactPace {
+        let p = self.p;
+        let dist = dist2.sqrt();
+        let n = d * (1.0 / dist);
+        let approach = (p.velocity[i] - p.velocity[j]).dot(n);
+        let (ri, rj) = (p.radius[i], p.radius[j]);
+        if approach <= 0.0 || dist - ri - rj > approach * self.lookahead {
+            return ContactPace::default();
+        }
+        let (mi, mj) = (p.mass[i], p.mass[j]);
+        let elastic = self.paces[p.material[i] as usize * self.nmat + p.material[j] as usize];
+        let e = elastic.effective_youngs;
+        let (r, m) = (ri * rj / (ri + rj), mi * mj / (mi + mj));
+        ContactPace {
+            impact: r * e * e * approach / (m * m),
+            stiffness: 0.0,
+        }
+    }
+
     /// The load of pair (i, j) with its `history`; a touching pair whose materials have no
-    /// interaction is noted in `missing` (the lowest, whatever the threads).
+    /// interaction is noted in `missing` (the lowest, whatever the threads), and a contact's
+    /// pace raises `pace` when paces are noted.
     #[inline]
     fn pair_load(
         &self,
@@ -218,6 +251,7 @@ impl PairContext<'_> {
         j: usize,
         history: &mut ContactHistory,
         missing: &AtomicU64,
+        pace: &mut ContactPace,
     ) -> PairOutcome {
         let p = self.p;
         let slow = self.slow;
@@ -241,6 +275,11 @@ impl PairContext<'_> {
         if dist2 >= reach * reach {
             if !history.is_empty() {
                 *history = Default::default();
+            }
+            if !self.paces.is_empty() {
+                // A pair that will touch within the step is as quick as its impact already:
+                // the step that carries it into contact is split too.
+                *pace = pace.max(self.approach_pace(i, j, d, dist2));
             }
             return PairOutcome::Load(PairLoad::default(), false);
         }
@@ -285,6 +324,10 @@ impl PairContext<'_> {
         let cf: ContactForce = ix.contact.force(&g, history);
         if !cf.active {
             return PairOutcome::Load(PairLoad::default(), false);
+        }
+        if !self.paces.is_empty() {
+            let elastic = self.paces[mi as usize * self.nmat + mj as usize];
+            *pace = pace.max(ContactPace::of_contact(&g, elastic));
         }
         let arm = n.cross(cf.force);
         let mut ti = arm * lever_i;
@@ -400,6 +443,16 @@ pub struct World {
     /// slow passes has nothing to read but walls), for the lists of `touches_fast_key`.
     touches_fast: Vec<bool>,
     touches_fast_key: Option<(u64, u64, u64)>,
+    /// E* and stiffening per material pair (row-major), for the contacts' paces; empty
+    /// without an adaptive step (made at the first evaluation with one).
+    pace_table: Vec<PaceElastic>,
+    /// The quickest contacts of the last force evaluation (adaptive step only).
+    pace: ContactPace,
+    /// The whole step, s, over which the contacts' paces look ahead for pairs about to touch
+    /// (the settings' step, also while a sub-step runs).
+    whole_step: f64,
+    /// How the steps were split so far.
+    pub substep_stats: SubstepStats,
 }
 
 impl World {
@@ -429,6 +482,16 @@ impl World {
             }
         }
         let reach = config.skin + materials.max_interaction_gap(rmax);
+        let dt = config.dt;
+        if let Some(adaptive) = &config.adaptive {
+            adaptive.validate()?;
+            if config.slow_forces.is_some() {
+                return Err(
+                    "adaptive sub-stepping and multiple time stepping cannot be combined: choose one"
+                        .into(),
+                );
+            }
+        }
         Ok(Self {
             particles,
             materials,
@@ -458,6 +521,10 @@ impl World {
             fast_pairs_key: None,
             touches_fast: Vec::new(),
             touches_fast_key: None,
+            pace_table: Vec::new(),
+            pace: ContactPace::default(),
+            whole_step: dt,
+            substep_stats: SubstepStats::default(),
         })
     }
 
@@ -500,16 +567,54 @@ impl World {
         self.timings.lists_s += started.elapsed().as_secs_f64();
     }
 
-    /// Advances the world by one time step.
+    /// Advances the world by one time step (in equal sub-steps while a quick contact is
+    /// under way, with an adaptive step).
     pub fn step(&mut self) -> Result<(), Instability> {
         if !self.ready {
             self.refresh_lists();
             self.compute_forces();
-            self.check_interactions()?;
+            self.check_interactions(self.step_count)?;
             self.ready = true;
             self.start_energy_ledger();
         }
-        let dt = self.config.dt;
+        self.whole_step = self.config.dt;
+        let substeps = self.substeps_due();
+        let outcome = if substeps == 1 {
+            self.advance(self.config.dt)
+        } else {
+            let (whole, started_at) = (self.config.dt, self.time);
+            let sub = whole / substeps as f64;
+            // Whatever a step reads its length from sees the sub-step's while it runs.
+            self.config.dt = sub;
+            let mut outcome = Ok(());
+            for _ in 0..substeps {
+                outcome = self.advance(sub);
+                if outcome.is_err() {
+                    break;
+                }
+            }
+            self.config.dt = whole;
+            if outcome.is_ok() {
+                // The clock as an unsplit step leaves it, free of the sub-steps' round-off.
+                self.time = started_at + whole;
+            }
+            outcome
+        };
+        self.note_substeps(substeps);
+        // A step that stopped has still moved the world: it counts, as its error says.
+        self.step_count += 1;
+        outcome?;
+        if self.config.guard_every > 0 && self.step_count.is_multiple_of(self.config.guard_every) {
+            self.check_finite()?;
+            self.check_overlaps()?;
+            self.check_domain()?;
+            self.check_energy()?;
+        }
+        Ok(())
+    }
+
+    /// One velocity-Verlet step of `dt` (the step count is the caller's to advance).
+    fn advance(&mut self, dt: f64) -> Result<(), Instability> {
         let half = 0.5 * dt;
         let started = Instant::now();
         // Half kick and drift, measuring how far particles moved since the last list build in
@@ -563,21 +668,14 @@ impl World {
         // Forces, then the second half kick fused into the gather.
         self.evaluate(half, self.step_count + 1);
         self.time += dt;
-        self.step_count += 1;
-        self.check_interactions()?;
+        self.check_interactions(self.step_count + 1)?;
         self.track_energy(dt);
-        if self.config.guard_every > 0 && self.step_count.is_multiple_of(self.config.guard_every) {
-            self.check_finite()?;
-            self.check_overlaps()?;
-            self.check_domain()?;
-            self.check_energy()?;
-        }
         Ok(())
     }
 
     /// Stops if the last force evaluation found two particles, or a particle and a wall,
     /// touching whose materials have no interaction: the model does not say what happens.
-    fn check_interactions(&self) -> Result<(), Instability> {
+    fn check_interactions(&self, step: u64) -> Result<(), Instability> {
         if self.missing_pair == u64::MAX && self.missing_wall == u64::MAX {
             return Ok(());
         }
@@ -595,7 +693,7 @@ impl World {
             );
             let (a, b) = (name(p.material[i]), name(p.material[j]));
             return Err(Instability {
-                step: self.step_count,
+                step,
                 particle: p.id[i],
                 reason: format!(
                     "particle {} ({a}) touches particle {} ({b}), but {}",
@@ -612,7 +710,7 @@ impl World {
         let wall = &self.walls[w];
         let (a, b) = (name(p.material[k]), name(wall.material));
         Err(Instability {
-            step: self.step_count,
+            step,
             particle: p.id[k],
             reason: format!(
                 "particle {} ({a}) touches wall '{}' ({b}), but {}",
@@ -847,6 +945,15 @@ impl World {
     /// them (0: none).
     fn evaluate(&mut self, half_dt: f64, steps: u64) {
         let t0 = Instant::now();
+        // The settings may have been changed since the world was made.
+        if self.config.adaptive.is_some() == self.pace_table.is_empty() {
+            self.pace_table = if self.config.adaptive.is_some() {
+                substeps::pace_table(&self.materials)
+            } else {
+                Vec::new()
+            };
+            self.pace = ContactPace::default();
+        }
         if self.sleeping > 0 {
             self.wake_where_disturbed();
         }
@@ -894,6 +1001,8 @@ impl World {
             slow,
             slow_velocity: &self.slow_velocity,
             slow_omega: &self.slow_omega,
+            paces: &self.pace_table,
+            lookahead: self.whole_step,
         };
         let n_pairs = self.neighbours.pairs.len();
         self.pair_loads.resize(n_pairs, PairLoad::default());
@@ -917,7 +1026,11 @@ impl World {
                 .map(|&k| {
                     let [i, j] = pairs[k as usize];
                     let mut h = history[k as usize];
-                    let outcome = ctx.pair_load(i as usize, j as usize, &mut h, &missing);
+                    // Multiple time stepping and the adaptive step exclude each other: no
+                    // pace to note here.
+                    let mut pace = ContactPace::default();
+                    let outcome =
+                        ctx.pair_load(i as usize, j as usize, &mut h, &missing, &mut pace);
                     (outcome, h)
                 })
                 .collect();
@@ -930,17 +1043,31 @@ impl World {
             // Every slot the gather reads is written (zero for pairs out of range), so it
             // reads loads without a test; only pairs of two sleepers, which it never reads,
             // are left as they are. The flags tell instruments which pairs were in contact.
-            self.neighbours
+            let slots = self
+                .neighbours
                 .pairs
                 .par_iter()
                 .zip(self.neighbours.history.par_iter_mut())
                 .zip(self.pair_loads.par_iter_mut())
                 .zip(self.pair_active.par_iter_mut())
-                .with_min_len(4096)
-                .for_each(|(((&[i, j], history), load), active)| {
-                    ctx.pair_load(i as usize, j as usize, history, &missing)
+                .with_min_len(4096);
+            if self.pace_table.is_empty() {
+                slots.for_each(|(((&[i, j], history), load), active)| {
+                    let mut unnoted = ContactPace::default();
+                    ctx.pair_load(i as usize, j as usize, history, &missing, &mut unnoted)
                         .store(load, active);
                 });
+            } else {
+                // The quickest contact: a maximum, the same however the pairs were split.
+                self.pace = slots
+                    .map(|(((&[i, j], history), load), active)| {
+                        let mut pace = ContactPace::default();
+                        ctx.pair_load(i as usize, j as usize, history, &missing, &mut pace)
+                            .store(load, active);
+                        pace
+                    })
+                    .reduce(ContactPace::default, ContactPace::max);
+            }
         }
         self.missing_pair = missing.into_inner();
     }
@@ -953,12 +1080,17 @@ impl World {
         let reach = self.reach;
         let wc = &mut self.wall_contacts;
         let missing = AtomicU64::new(u64::MAX);
-        wc.entries
+        let paces = &self.pace_table;
+        let lookahead = self.whole_step;
+        let nmat = table.materials().len();
+        let wall_pace = wc
+            .entries
             .par_iter()
             .zip(wc.history.par_iter_mut())
             .zip(wc.loads.par_iter_mut())
             .with_min_len(1024)
-            .for_each(|((&(k, w), history), load)| {
+            .map(|((&(k, w), history), load)| {
+                let mut pace = ContactPace::default();
                 let k = k as usize;
                 let wall = &walls[w as usize];
                 let r = p.radius[k];
@@ -973,7 +1105,7 @@ impl World {
                     }
                     *history = Default::default();
                     *load = WallContactLoad::default();
-                    return;
+                    return pace;
                 };
                 let lever = r - 0.5 * hit.overlap.max(0.0);
                 let n = hit.normal;
@@ -995,9 +1127,25 @@ impl World {
                     dt,
                 };
                 let cf = ix.contact.force(&g, history);
+                let elastic = if paces.is_empty() {
+                    None
+                } else {
+                    Some(paces[p.material[k] as usize * nmat + wall.material as usize])
+                };
                 if !cf.active {
                     *load = WallContactLoad::default();
-                    return;
+                    // A sphere that reaches the wall within the step is as quick as its
+                    // impact already.
+                    if let Some(elastic) = elastic {
+                        let approach = g.relative_velocity.dot(n);
+                        if approach > 0.0 && -hit.overlap <= approach * lookahead {
+                            pace = ContactPace::of_contact(&g, elastic);
+                        }
+                    }
+                    return pace;
+                }
+                if let Some(elastic) = elastic {
+                    pace = ContactPace::of_contact(&g, elastic);
                 }
                 let mut torque = n.cross(cf.force) * lever;
                 let mut wall_rolling = Vec3::ZERO;
@@ -1016,7 +1164,10 @@ impl World {
                     wall_torque: (contact_point - wall.pose.translation).cross(-cf.force)
                         + wall_rolling,
                 };
-            });
+                pace
+            })
+            .reduce(ContactPace::default, ContactPace::max);
+        self.pace = self.pace.max(wall_pace);
         self.missing_wall = missing.into_inner();
         for wall in &mut self.walls {
             wall.force = Vec3::ZERO;

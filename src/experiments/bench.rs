@@ -311,5 +311,6 @@ fn run_bench(
         walls: Vec::<WallReport>::new(),
         setup_wall_seconds: 0.0,
         step_timings: None,
+        substeps: None,
     })
 }

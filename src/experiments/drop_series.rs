@@ -332,6 +332,7 @@ fn run_series(
         walls: Vec::<WallReport>::new(),
         setup_wall_seconds: 0.0,
         step_timings: None,
+        substeps: None,
     })
 }
 

@@ -46,6 +46,28 @@ pub struct TimeSpec {
     /// [`crate::dem::timestep::DEFAULT_FAST_LAYERS`]; 0 with no moving wall: split by
     /// material alone).
     pub fast_layers: Option<u32>,
+    /// Adaptive sub-stepping: while the quickest contact under way (its Hertz impact time at
+    /// its approach speed, or half a period of its present stiffness) spans fewer steps than
+    /// this, each step is split into equal sub-steps until it spans this many (see
+    /// [`crate::dem::world::AdaptiveStep`]). Absent: every step whole.
+    pub steps_per_contact: Option<f64>,
+    /// Most sub-steps of one step (default [`DEFAULT_MAX_SUBSTEPS`]; needs
+    /// `steps_per_contact`).
+    pub max_substeps: Option<u32>,
+}
+
+/// Most sub-steps of one step of an adaptive step, unless `time.max_substeps` says.
+pub const DEFAULT_MAX_SUBSTEPS: u32 = 8;
+
+impl TimeSpec {
+    /// The adaptive step these settings ask for, if any.
+    pub fn adaptive(&self) -> Option<crate::dem::world::AdaptiveStep> {
+        self.steps_per_contact
+            .map(|steps| crate::dem::world::AdaptiveStep {
+                steps_per_contact: steps,
+                max_substeps: self.max_substeps.unwrap_or(DEFAULT_MAX_SUBSTEPS),
+            })
+    }
 }
 
 /// Solver settings.
@@ -71,6 +93,7 @@ impl SolverSpec {
         WorldConfig {
             dt: step.dt,
             slow_forces: step.slow.as_ref().and_then(|s| s.forces()),
+            adaptive: step.adaptive,
             gravity: self.gravity.map(vec3).unwrap_or(defaults.gravity),
             skin: self.skin.unwrap_or(0.0),
             reorder_every: self.reorder_every.unwrap_or(defaults.reorder_every),

@@ -83,9 +83,19 @@ impl Scenario {
         );
         let steps = tc / dt;
         let mut warnings = Vec::new();
-        if steps < MIN_STEPS_PER_CONTACT {
+        let adaptive = t.adaptive();
+        // With an adaptive step the impact gets the sub-steps it asks for, as many as allowed.
+        let resolved = adaptive.map_or(steps, |a| {
+            (steps * a.max_substeps as f64).min(steps.max(a.steps_per_contact))
+        });
+        if resolved < MIN_STEPS_PER_CONTACT {
             warnings.push(format!(
-                "a contact at {speed:.2} m/s lasts {tc:.3e} s = {steps:.1} steps, fewer than {MIN_STEPS_PER_CONTACT}: impacts are under-resolved"
+                "a contact at {speed:.2} m/s lasts {tc:.3e} s = {}, fewer than {MIN_STEPS_PER_CONTACT}: impacts are under-resolved",
+                if adaptive.is_some() {
+                    format!("{steps:.1} steps, split into {resolved:.1} sub-steps")
+                } else {
+                    format!("{steps:.1} steps")
+                }
             ));
         }
         // A material's own contacts are as quick as their stiffest branch: a hysteretic
@@ -126,6 +136,7 @@ impl Scenario {
             steps_per_contact: steps,
             warnings,
             slow,
+            adaptive,
         })
     }
 }

@@ -188,6 +188,40 @@ fn slow_force_settings_without_slow_forces_are_errors() {
 }
 
 #[test]
+fn bad_adaptive_step_settings_are_errors() {
+    for (keys, field, what) in [
+        (
+            "steps_per_contact = 0.0",
+            "time.steps_per_contact",
+            "expected a number of sub-steps > 0",
+        ),
+        (
+            "max_substeps = 4",
+            "time.max_substeps",
+            "without time.steps_per_contact",
+        ),
+        (
+            "steps_per_contact = 15.0\nmax_substeps = 0",
+            "time.max_substeps",
+            "expected at least 1",
+        ),
+        (
+            "steps_per_contact = 15.0\nmultiple_time_stepping = true",
+            "time.steps_per_contact",
+            "choose one",
+        ),
+    ] {
+        let text = scenario(&format!("duration = 0.1\n{keys}"), "radius = 0.003", "");
+        check_fails(
+            "adaptive-settings",
+            &text,
+            MODEL,
+            &["case.toml", field, what],
+        );
+    }
+}
+
+#[test]
 fn negative_radius_is_an_error() {
     let text = scenario("duration = 0.1", "radius = -0.003", "");
     check_fails(

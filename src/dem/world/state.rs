@@ -7,17 +7,19 @@
 //! contact histories, incidence lists, reference positions and build count (the skin test and
 //! the Morton reorder cadence read them); the wall candidate list with its histories; wall
 //! poses, velocities, loads and motion bounds; every bond with its loads and breakage; time,
-//! step counter, the lazily-done first force evaluation, the energy ledger, and the config.
+//! step counter, the lazily-done first force evaluation, the energy ledger, the config, and
+//! the pace of the last evaluation's quickest contacts with the count of sub-steps (the next
+//! step's split reads the pace).
 //!
 //! Not stored, because the next step recomputes it before reading it: the pair load buffer and
 //! its activity flags, the bond index lists (looked up again from the stable ids, giving the
 //! same lists), and the wall contact loads' sums on the walls. Materials, wall geometry, the
-//! per-material gap table and the timings come from the scenario or the clock.
+//! per-material gap and pace tables and the timings come from the scenario or the clock.
 //!
 //! `save_state` destructures the world field by field, so that a field added to [`World`]
 //! does not compile until someone decides here whether checkpoints must carry it.
 
-use super::{SlowForces, World, WorldConfig};
+use super::{AdaptiveStep, ContactPace, SlowForces, SubstepStats, World, WorldConfig};
 use crate::dem::bonds::{Bond, BondProperties, BreakMode, Breakage};
 use crate::dem::contact::ContactHistory;
 use crate::dem::particles::Particles;
@@ -109,6 +111,19 @@ persist_fields!(WorldConfig {
     wake_speed,
     guards,
     slow_forces,
+    adaptive,
+});
+persist_fields!(AdaptiveStep {
+    steps_per_contact,
+    max_substeps
+});
+persist_fields!(ContactPace { impact, stiffness });
+persist_fields!(SubstepStats {
+    steps,
+    substeps,
+    split_steps,
+    most,
+    capped_steps
 });
 persist_fields!(SlowForces {
     materials,
@@ -184,6 +199,10 @@ impl World {
             fast_pairs_key: _,
             touches_fast: _,
             touches_fast_key: _,
+            pace_table: _,
+            pace,
+            whole_step: _,
+            substep_stats,
         } = self;
         let material_names: Vec<String> = materials
             .materials()
@@ -200,6 +219,8 @@ impl World {
         energy.save(out);
         slow_anchored_at.save(out);
         sleeping.save(out);
+        pace.save(out);
+        substep_stats.save(out);
         particles.save(out);
         neighbours.save(out);
         wall_contacts.save(out);
@@ -245,6 +266,8 @@ impl World {
         self.energy = Persist::load(input)?;
         self.slow_anchored_at = Persist::load(input)?;
         self.sleeping = Persist::load(input)?;
+        self.pace = Persist::load(input)?;
+        self.substep_stats = Persist::load(input)?;
         let particles = Particles::load(input)?;
         if particles.len() != self.particles.len() {
             return Err(format!(

@@ -22,8 +22,9 @@
 //!   prescribe a wall's next pose and read back the load on it), [`dem::timestep`] (Rayleigh
 //!   and Hertz times, the largest ω Δt of a bond spring), [`dem::slow`] (multiple time
 //!   stepping: the pairs and bonds of a soft, coarse bed evaluated every few steps),
-//!   [`dem::world`] (the step, bond forming, sleeping particles, timings, checkpointable
-//!   state, and [`dem::world::guards`]: the domain and energy-balance guards that stop a run
+//!   [`dem::world`] (the step, split into sub-steps while a quick contact is under way when
+//!   the step is adaptive, bond forming, sleeping particles, timings, checkpointable state,
+//!   and [`dem::world::guards`]: the domain and energy-balance guards that stop a run
 //!   going unstable with the step, particle and reason).
 //! - [`mechanism`] — machines from URDF (the duckbill planter in models/): links, joints
 //!   with `<mimic>`, forward kinematics, joints driven kinematically, by force-based motors

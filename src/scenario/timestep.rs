@@ -91,7 +91,7 @@ impl Scenario {
         if resolved < MIN_STEPS_PER_CONTACT {
             warnings.push(format!(
                 "a contact at {speed:.2} m/s lasts {tc:.3e} s = {}, fewer than {MIN_STEPS_PER_CONTACT}: impacts are under-resolved",
-                if adaptive.is_some() {
+                if resolved > steps {
                     format!("{steps:.1} steps, split into {resolved:.1} sub-steps")
                 } else {
                     format!("{steps:.1} steps")

@@ -1,6 +1,7 @@
 //! The drop experiment end to end on a reduced bed: it runs, conserves the pot's mass, reads
-//! an impact on the film, a higher drop hits harder, and a sampled film reads no more than
-//! the pot's momentum allows.
+//! an impact on the film, a higher drop hits harder, a sampled film reads no more than the
+//! pot's momentum allows, and at a fifth of the Rayleigh time the adaptive step's split
+//! impacts pass the overlap guard the plain step trips, dropping as a tenth does.
 
 use dibble::experiments::{self, RunOptions};
 use dibble::scenario::Scenario;
@@ -209,5 +210,54 @@ fn a_film_at_100_hz_reads_what_the_impulse_allows_not_the_peak() {
         reading < 0.8 * peak,
         "{reading} N against a peak of {peak} N"
     );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn split_impacts_pass_the_overlap_guard_that_the_plain_step_trips_and_drop_as_the_fine_step() {
+    // The shipped pot (1.3 mm spheres) at a fifth of its Rayleigh time on a small bed: a
+    // pinched pot sphere overlaps its neighbour by more than half its radius at the impact. With the adaptive
+    // step the impact's steps are split, and the drop is the one at a tenth.
+    let dir = std::env::temp_dir().join(format!("dibble-drop-split-{}", std::process::id()));
+    let cache = dir.join("cache");
+    let text = |step: &str| {
+        scenario_text(0.1, &cache, "")
+            .replace(COARSE_POT, "")
+            .replace("duration = 0.12", "duration = 0.03")
+            .replace("max_overlap_ratio = 0.8", "max_overlap_ratio = 0.5")
+            .replace(
+                "length = 0.07\nwidth = 0.07\ndepth = 0.024",
+                "length = 0.05\nwidth = 0.05\ndepth = 0.018",
+            )
+            .replace("rayleigh_fraction = 0.2", step)
+    };
+    let run = |step: &str, name: &str| {
+        experiments::run(&parse(&text(step)), &dir.join(name), &RunOptions::default())
+    };
+    let plain = run("rayleigh_fraction = 0.2", "plain");
+    let err = format!("{}", plain.err().expect("the plain step trips the guard"));
+    assert!(
+        err.contains("overlap") && err.contains("limit 50 %"),
+        "{err}"
+    );
+    let split = run("rayleigh_fraction = 0.2\nsteps_per_contact = 8.0", "split").unwrap();
+    let fine = run("rayleigh_fraction = 0.1", "fine").unwrap();
+    let stats = split.substeps.expect("the split run reports its sub-steps");
+    eprintln!("split drop: {stats:?}");
+    assert!(
+        stats.split_steps > 0 && stats.split_steps < stats.steps / 2,
+        "{stats:?}"
+    );
+    for (key, tolerance) in [("impact_force_peak_n", 0.005), ("restitution", 0.01)] {
+        let (a, b) = (
+            split.observables[key].as_f64().unwrap(),
+            fine.observables[key].as_f64().unwrap(),
+        );
+        eprintln!("{key}: split {a}, fine {b}");
+        assert!(
+            (a / b - 1.0).abs() < tolerance,
+            "{key}: split {a}, fine {b}"
+        );
+    }
     std::fs::remove_dir_all(&dir).ok();
 }

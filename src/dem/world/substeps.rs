@@ -145,7 +145,8 @@ pub(crate) fn pace_table(materials: &MaterialTable) -> Vec<PaceElastic> {
 /// How the steps of a run were split.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct SubstepStats {
-    /// Steps taken with the adaptive step on.
+    /// Steps the world took with the adaptive step on (a set-up's in the same world, such as
+    /// a bed's relaxation, included).
     pub steps: u64,
     /// Sub-steps over those steps (equal to `steps` when none was split).
     pub substeps: u64,

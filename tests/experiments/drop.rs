@@ -236,8 +236,7 @@ fn split_impacts_pass_the_overlap_guard_that_the_plain_step_trips_and_drop_as_th
     };
     let plain = run("rayleigh_fraction = 0.2", "plain");
     let err = plain
-        .err()
-        .expect("the plain step trips the guard")
+        .expect_err("the plain step trips the guard")
         .to_string();
     assert!(
         err.contains("overlap") && err.contains("limit 50 %"),

@@ -9,7 +9,7 @@
 //! beside the measured impact force, the matrix loss, the restitution beside the measured
 //! range, the static friction of the incline. A measured range `lo-hi` is met when the
 //! simulated value lies in it. The plan's comparisons add `dibble compare` reports, its
-//! studies their replicates' means beside the measurements ([`studies`]), and its
+//! studies their replicates' means beside the measurements (the `studies` module), and its
 //! `[cluster]` table the Slurm section ([`cluster`], measured anew each time, not cached).
 
 pub mod cluster;
@@ -40,7 +40,7 @@ pub struct ResultsPlan {
     #[serde(default)]
     pub compare: Vec<ComparePlan>,
     /// Studies (`dibble study` files, relative to the plan file) whose replicates are set
-    /// beside the measurements as mean ± SD ([`studies`]; runs kept in
+    /// beside the measurements as mean ± SD (the `studies` module; runs kept in
     /// `<out>/<study name>/`).
     #[serde(default)]
     pub studies: Vec<String>,

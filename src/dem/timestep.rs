@@ -8,6 +8,9 @@ pub fn rayleigh_time(radius: f64, density: f64, shear_modulus: f64, poisson_rati
         / (0.1631 * poisson_ratio + 0.8766)
 }
 
+/// The factor of the Hertz contact time: t_c = this × (m*² / (R* E*² v))^{1/5}.
+pub const HERTZ_CONTACT_TIME_FACTOR: f64 = 2.868;
+
 /// Duration of a head-on elastic Hertz contact, t_c = 2.868 (m*² / (R* E*² v))^{1/5}.
 pub fn hertz_contact_time(
     effective_mass: f64,
@@ -15,7 +18,7 @@ pub fn hertz_contact_time(
     effective_youngs: f64,
     speed: f64,
 ) -> f64 {
-    2.868
+    HERTZ_CONTACT_TIME_FACTOR
         * (effective_mass * effective_mass
             / (effective_radius * effective_youngs * effective_youngs * speed))
             .powf(0.2)

@@ -225,20 +225,17 @@ impl PairContext<'_> {
     fn approach_pace(&self, i: usize, j: usize, d: Vec3, dist2: f64) -> ContactPace {
         let p = self.p;
         let dist = dist2.sqrt();
-        let n = d * (1.0 / dist);
-        let approach = (p.velocity[i] - p.velocity[j]).dot(n);
+        let approach = (p.velocity[i] - p.velocity[j]).dot(d * (1.0 / dist));
         let (ri, rj) = (p.radius[i], p.radius[j]);
-        if approach <= 0.0 || dist - ri - rj > approach * self.lookahead {
-            return ContactPace::default();
-        }
         let (mi, mj) = (p.mass[i], p.mass[j]);
-        let elastic = self.paces[p.material[i] as usize * self.nmat + p.material[j] as usize];
-        let e = elastic.effective_youngs;
-        let (r, m) = (ri * rj / (ri + rj), mi * mj / (mi + mj));
-        ContactPace {
-            impact: r * e * e * approach / (m * m),
-            stiffness: 0.0,
-        }
+        ContactPace::of_approach(
+            ri * rj / (ri + rj),
+            mi * mj / (mi + mj),
+            self.paces[p.material[i] as usize * self.nmat + p.material[j] as usize],
+            approach,
+            dist - ri - rj,
+            self.lookahead,
+        )
     }
 
     /// The load of pair (i, j) with its `history`; a touching pair whose materials have no
@@ -484,7 +481,9 @@ impl World {
         let reach = config.skin + materials.max_interaction_gap(rmax);
         let dt = config.dt;
         if let Some(adaptive) = &config.adaptive {
-            adaptive.validate()?;
+            adaptive
+                .validate()
+                .map_err(|(field, expected)| format!("adaptive step: {field}: {expected}"))?;
             if config.slow_forces.is_some() {
                 return Err(
                     "adaptive sub-stepping and multiple time stepping cannot be combined: choose one"
@@ -1137,10 +1136,14 @@ impl World {
                     // A sphere that reaches the wall within the step is as quick as its
                     // impact already.
                     if let Some(elastic) = elastic {
-                        let approach = g.relative_velocity.dot(n);
-                        if approach > 0.0 && -hit.overlap <= approach * lookahead {
-                            pace = ContactPace::of_contact(&g, elastic);
-                        }
+                        pace = ContactPace::of_approach(
+                            r,
+                            p.mass[k],
+                            elastic,
+                            g.relative_velocity.dot(n),
+                            -hit.overlap,
+                            lookahead,
+                        );
                     }
                     return pace;
                 }

@@ -21,7 +21,7 @@
 //! # Rayleigh time is at least twice the step's, every few steps (max_slow_ratio limits it;
 //! # fast_layers = n steps those within n neighbour hops of a fast particle or of one a
 //! # moving wall touches every step)
-//! # steps_per_contact = 15.0: adaptive sub-stepping, a step split into up to max_substeps
+//! # steps_per_contact = 8.0: adaptive sub-stepping, a step split into up to max_substeps
 //! # (default 8) equal sub-steps while the quickest contact under way spans fewer steps
 //!
 //! [[particles]]

@@ -49,29 +49,21 @@ impl Scenario {
                 "given without time.multiple_time_stepping = true, which it limits",
             ));
         }
-        if let Some(steps) = t.steps_per_contact {
-            if !(steps > 0.0 && steps.is_finite()) {
-                return Err(self.err(
-                    "time.steps_per_contact",
-                    format!("found {steps}, expected a number of sub-steps > 0"),
-                ));
+        if t.max_substeps.is_some() && t.steps_per_contact.is_none() {
+            return Err(self.err(
+                "time.max_substeps",
+                "given without time.steps_per_contact, the adaptive step it limits",
+            ));
+        }
+        if let Some(adaptive) = t.adaptive() {
+            if let Err((field, expected)) = adaptive.validate() {
+                return Err(self.err(&format!("time.{field}"), expected));
             }
             if t.multiple_time_stepping {
                 return Err(self.err(
                     "time.steps_per_contact",
                     "given with time.multiple_time_stepping = true: sub-stepping and multiple time stepping cannot be combined, choose one",
                 ));
-            }
-        }
-        if let Some(most) = t.max_substeps {
-            if t.steps_per_contact.is_none() {
-                return Err(self.err(
-                    "time.max_substeps",
-                    "given without time.steps_per_contact, the adaptive step it limits",
-                ));
-            }
-            if most == 0 {
-                return Err(self.err("time.max_substeps", "found 0, expected at least 1"));
             }
         }
         if let Some(skin) = self.spec.solver.skin {

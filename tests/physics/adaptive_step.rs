@@ -31,6 +31,15 @@ fn sphere_over_floor(dt: f64) -> World {
     world(t, p, vec![floor], dt, Vec3::ZERO)
 }
 
+/// `w` with an adaptive step of `steps_per_contact` and `max_substeps`.
+fn with_adaptive(mut w: World, steps_per_contact: f64, max_substeps: u32) -> World {
+    w.config.adaptive = Some(AdaptiveStep {
+        steps_per_contact,
+        max_substeps,
+    });
+    w
+}
+
 /// The Hertz contact time of the sphere on the floor at SPEED.
 fn contact_time() -> f64 {
     let w = sphere_over_floor(1e-6);
@@ -59,11 +68,7 @@ fn an_impact_the_step_under_resolves_is_resolved_by_its_sub_steps() {
     let until = ((0.2 * R / SPEED + 3.0 * tc) / coarse_dt).ceil() * coarse_dt;
     let (_, z_fine, v_fine) = run(sphere_over_floor(coarse_dt / 32.0), until);
     let (_, z_coarse, v_coarse) = run(sphere_over_floor(coarse_dt), until);
-    let mut adaptive = sphere_over_floor(coarse_dt);
-    adaptive.config.adaptive = Some(AdaptiveStep {
-        steps_per_contact: 64.0,
-        max_substeps: 32,
-    });
+    let adaptive = with_adaptive(sphere_over_floor(coarse_dt), 64.0, 32);
     let (adaptive, z_split, v_split) = run(adaptive, until);
     let stats = adaptive.substep_stats;
     let travel = SPEED * until;
@@ -102,12 +107,7 @@ fn a_run_whose_contacts_ask_for_no_split_is_the_plain_step_bit_for_bit() {
     let dt = tc / 40.0;
     let until = 0.2 * R / SPEED + 3.0 * tc;
     let (plain, z0, v0) = run(sphere_over_floor(dt), until);
-    let mut w = sphere_over_floor(dt);
-    w.config.adaptive = Some(AdaptiveStep {
-        steps_per_contact: 10.0,
-        max_substeps: 8,
-    });
-    let (w, z1, v1) = run(w, until);
+    let (w, z1, v1) = run(with_adaptive(sphere_over_floor(dt), 10.0, 8), until);
     assert_eq!(w.substep_stats.split_steps, 0);
     assert_eq!(w.step_count, plain.step_count);
     assert_eq!((z0.to_bits(), v0.to_bits()), (z1.to_bits(), v1.to_bits()));
@@ -135,12 +135,8 @@ fn rain_on_block(dt: f64) -> World {
         let id = p.push(c, 0.001, 0, density);
         p.velocity[id as usize] = Vec3::new(0.0, 0.0, -2.0);
     }
-    let mut w = world(t, p, vec![], dt, Vec3::ZERO);
+    let mut w = with_adaptive(world(t, p, vec![], dt, Vec3::ZERO), 20.0, 8);
     w.config.reorder_every = 5;
-    w.config.adaptive = Some(AdaptiveStep {
-        steps_per_contact: 20.0,
-        max_substeps: 8,
-    });
     let params = BondParams::new(2e8, 1.5e8, 3e3, 3e3, 0.7 * r);
     assert!(w.form_bonds(|_, _| Some(params), 1.01) > 0);
     w

@@ -16,6 +16,7 @@
 use super::World;
 use crate::dem::contact::ContactGeometry;
 use crate::dem::material::{MaterialTable, PairElastic};
+use crate::dem::timestep::HERTZ_CONTACT_TIME_FACTOR;
 use std::f64::consts::PI;
 
 /// How finely an adaptive step resolves the contacts under way.
@@ -44,16 +45,19 @@ impl AdaptiveStep {
         }
     }
 
-    /// Checks the settings, naming the field at fault.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks the settings: the field at fault (its key under `[time]`) and what was expected.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
         if !(self.steps_per_contact > 0.0 && self.steps_per_contact.is_finite()) {
-            return Err(format!(
-                "steps_per_contact must be a number > 0, found {}",
-                self.steps_per_contact
+            return Err((
+                "steps_per_contact",
+                format!(
+                    "found {}, expected a number of sub-steps > 0",
+                    self.steps_per_contact
+                ),
             ));
         }
         if self.max_substeps < 1 {
-            return Err("max_substeps must be at least 1".into());
+            return Err(("max_substeps", "found 0, expected at least 1".into()));
         }
         Ok(())
     }
@@ -87,21 +91,43 @@ impl ContactPace {
         let r = geometry.effective_radius;
         let e = elastic.effective_youngs;
         let approach = geometry.relative_velocity.dot(geometry.normal);
-        let impact = if approach > 0.0 {
-            r * e * e * approach / (m * m)
-        } else {
-            0.0
-        };
         let overlap = geometry.overlap.max(0.0);
-        let stiffness = 2.0 * e * (r * overlap).sqrt() * elastic.stiffening / m;
-        Self { impact, stiffness }
+        Self {
+            impact: impact_pace(r, m, e, approach),
+            stiffness: 2.0 * e * (r * overlap).sqrt() * elastic.stiffening / m,
+        }
+    }
+
+    /// The pace of a pair not yet touching, `gap` apart and closing at `approach`: its impact
+    /// if it touches within `lookahead` s, nothing otherwise.
+    #[inline]
+    pub fn of_approach(
+        effective_radius: f64,
+        effective_mass: f64,
+        elastic: PaceElastic,
+        approach: f64,
+        gap: f64,
+        lookahead: f64,
+    ) -> Self {
+        if approach <= 0.0 || gap > approach * lookahead {
+            return Self::default();
+        }
+        Self {
+            impact: impact_pace(
+                effective_radius,
+                effective_mass,
+                elastic.effective_youngs,
+                approach,
+            ),
+            stiffness: 0.0,
+        }
     }
 
     /// The shorter of the quickest contact's Hertz impact time and its half period, s
     /// (infinite when no contact is under way).
     pub fn quickest_time(&self) -> f64 {
         let impact = if self.impact > 0.0 {
-            2.868 * self.impact.powf(-0.2)
+            HERTZ_CONTACT_TIME_FACTOR * self.impact.powf(-0.2)
         } else {
             f64::INFINITY
         };
@@ -111,6 +137,22 @@ impl ContactPace {
             f64::INFINITY
         };
         impact.min(period)
+    }
+}
+
+/// R* E*² v / m*² of a contact closing at `approach` (0 when it is not closing).
+#[inline]
+fn impact_pace(
+    effective_radius: f64,
+    effective_mass: f64,
+    effective_youngs: f64,
+    approach: f64,
+) -> f64 {
+    if approach > 0.0 {
+        effective_radius * effective_youngs * effective_youngs * approach
+            / (effective_mass * effective_mass)
+    } else {
+        0.0
     }
 }
 
@@ -176,11 +218,6 @@ impl World {
             Some(a) => a.substeps(self.config.dt, &self.pace),
             None => 1,
         }
-    }
-
-    /// The quickest contacts of the last force evaluation.
-    pub fn contact_pace(&self) -> ContactPace {
-        self.pace
     }
 
     pub(super) fn note_substeps(&mut self, substeps: u32) {
